@@ -1,0 +1,329 @@
+"""QPMI path: quadratic polynomial interpolation with linear membership blending (spec §3).
+
+Chu et al. (2015), "Path planning based on quadratic polynomial interpolation with
+membership functions". Through waypoints p_0 ... p_{n-1} with knots u_k = cumulative chord
+length, one quadratic Q_k per interior waypoint k = 1 ... n-2 passes through p_{k-1}, p_k,
+p_{k+1}. On [u_0, u_1] the path is Q_1, on [u_{n-2}, u_{n-1}] it is Q_{n-2}, and on an interior
+span [u_k, u_{k+1}] it is the blend
+
+    P(u) = (1 - w) Q_k(u) + w Q_{k+1}(u),     w = (u - u_k) / (u_{k+1} - u_k)
+
+whose derivative includes dw/du (spec §10.5): P' = (1-w) Q_k' + w Q_{k+1}' + (Q_{k+1} - Q_k) / du.
+Both quadratics meet in p_k and p_{k+1}, so the blend is C^1 at the knots.
+
+The path parameter u in [0, u_{n-1}] is a chord-length parameter; as in the original,
+`QPMIPath.length` is u_{n-1}, and the true arc length is `QPMIPath.arc_length` (a little longer).
+
+Geometry is stored as flat arrays; the compiled functions take one path's arrays, and
+`PathBatch` pads several paths into (N, ...) arrays for the batched simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["PathBatch", "QPMIPath", "random_waypoints"]
+
+# Closest-point search around the previous parameter [m of u]: window and coarse spacing.
+# The vehicle moves < 0.3 m of path per 0.1 s step; the window lets the projection run ahead
+# of that while never jumping to a far part of a path that approaches itself.
+SEARCH_BACK = 2.0
+SEARCH_AHEAD = 5.0
+SEARCH_SPACING = 0.5
+
+
+def _validate_waypoints(waypoints) -> np.ndarray:
+    try:
+        wp = np.array(waypoints, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"waypoints must be an (n, 3) array of numbers: {exc}") from None
+    if wp.ndim != 2 or wp.shape[1] != 3:
+        raise ValueError(f"waypoints must have shape (n, 3), got {wp.shape}")
+    if wp.shape[0] < 3:
+        raise ValueError(f"a QPMI path needs at least 3 waypoints, got {wp.shape[0]}")
+    if not np.all(np.isfinite(wp)):
+        bad = int(np.argwhere(~np.isfinite(wp))[0, 0])
+        raise ValueError(f"waypoint {bad} contains NaN or inf: {wp[bad].tolist()}")
+    chords = np.linalg.norm(np.diff(wp, axis=0), axis=1)
+    if np.any(chords < 1e-6):
+        k = int(np.argmax(chords < 1e-6))
+        raise ValueError(f"waypoints {k} and {k + 1} coincide: {wp[k].tolist()}")
+    return wp
+
+
+def _quadratics(wp: np.ndarray, knots: np.ndarray):
+    """Q_j(u) = c_j + b_j s + a_j s^2, s = u - knots[j+1], through waypoints j, j+1, j+2."""
+    d0 = np.diff(knots)[:-1, None]  # u_c - u_{c-1}
+    d1 = np.diff(knots)[1:, None]  # u_{c+1} - u_c
+    slope0 = (wp[1:-1] - wp[:-2]) / d0
+    slope1 = (wp[2:] - wp[1:-1]) / d1
+    a = (slope1 - slope0) / (d0 + d1)
+    b = slope1 - a * d1
+    return np.ascontiguousarray(wp[1:-1]), np.ascontiguousarray(b), np.ascontiguousarray(a)
+
+
+# --------------------------------------------------------------------------------------------
+# Compiled geometry on one path's arrays: knots (n,), qc, qb, qa (n-2, 3)
+# --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _locate(knots, n, u):
+    """Clamp u to [0, u_{n-1}] and return (u, j_a, j_b, w, dw/du) of its span."""
+    u = min(max(u, knots[0]), knots[n - 1])
+    lo, hi = 0, n - 1  # binary search: knots[lo] <= u < knots[hi]
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if knots[mid] <= u:
+            lo = mid
+        else:
+            hi = mid
+    k = min(lo, n - 2)
+    if k == 0:
+        return u, 0, 0, 0.0, 0.0
+    if k == n - 2:
+        return u, n - 3, n - 3, 0.0, 0.0
+    inv = 1.0 / (knots[k + 1] - knots[k])
+    return u, k - 1, k, (u - knots[k]) * inv, inv
+
+
+@njit(cache=True)
+def _eval_axis(knots, qc, qb, qa, ja, jb, w, dw, u, i):
+    """P, P', P'' along axis i for a located parameter."""
+    sa = u - knots[ja + 1]
+    sb = u - knots[jb + 1]
+    Pa = qc[ja, i] + (qb[ja, i] + qa[ja, i] * sa) * sa
+    Pb = qc[jb, i] + (qb[jb, i] + qa[jb, i] * sb) * sb
+    Da = qb[ja, i] + 2.0 * qa[ja, i] * sa
+    Db = qb[jb, i] + 2.0 * qa[jb, i] * sb
+    P = (1.0 - w) * Pa + w * Pb
+    D = (1.0 - w) * Da + w * Db + dw * (Pb - Pa)
+    DD = 2.0 * ((1.0 - w) * qa[ja, i] + w * qa[jb, i]) + 2.0 * dw * (Db - Da)
+    return P, D, DD
+
+
+@njit(cache=True)
+def path_eval(knots, qc, qb, qa, n, u):
+    """(P, P', P'') at u as three 3-tuples."""
+    u, ja, jb, w, dw = _locate(knots, n, u)
+    x, dx, ddx = _eval_axis(knots, qc, qb, qa, ja, jb, w, dw, u, 0)
+    y, dy, ddy = _eval_axis(knots, qc, qb, qa, ja, jb, w, dw, u, 1)
+    z, dz, ddz = _eval_axis(knots, qc, qb, qa, ja, jb, w, dw, u, 2)
+    return (x, y, z), (dx, dy, dz), (ddx, ddy, ddz)
+
+
+@njit(cache=True)
+def _dist2(knots, qc, qb, qa, n, u, px, py, pz):
+    (x, y, z), _, _ = path_eval(knots, qc, qb, qa, n, u)
+    return (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2
+
+
+@njit(cache=True)
+def closest_kernel(knots, qc, qb, qa, n, px, py, pz, u_lo, u_hi, spacing):
+    """Parameter in [u_lo, u_hi] (clamped to the path) minimising |P(u) - p|.
+
+    Coarse samples every `spacing` pick a basin, then a bracketed Newton iteration on
+    g(u) = P'(u) . (P(u) - p) = 0 converges to machine precision (bisection where Newton
+    would leave the bracket). No optimiser library call, no allocation."""
+    u_lo = max(u_lo, knots[0])
+    u_hi = min(u_hi, knots[n - 1])
+    m = max(2, int(math.ceil((u_hi - u_lo) / spacing)) + 1)
+    step = (u_hi - u_lo) / (m - 1)
+    best_u, best_d = u_lo, math.inf
+    for i in range(m):
+        u = u_lo + i * step
+        d = _dist2(knots, qc, qb, qa, n, u, px, py, pz)
+        if d < best_d:
+            best_u, best_d = u, d
+    a = max(u_lo, best_u - step)
+    b = min(u_hi, best_u + step)
+    u = best_u
+    for _ in range(50):
+        (x, y, z), (dx, dy, dz), (ddx, ddy, ddz) = path_eval(knots, qc, qb, qa, n, u)
+        rx, ry, rz = x - px, y - py, z - pz
+        g = dx * rx + dy * ry + dz * rz
+        gg = ddx * rx + ddy * ry + ddz * rz + dx * dx + dy * dy + dz * dz
+        if g > 0.0:
+            b = u
+        else:
+            a = u
+        u_new = u - g / gg if gg > 0.0 else 0.5 * (a + b)
+        if not (a < u_new < b):
+            u_new = 0.5 * (a + b)
+        if abs(u_new - u) < 1e-12 or b - a < 1e-12:
+            u = u_new
+            break
+        u = u_new
+    # The minimum may sit on the bracket's end (path start or end, window edge).
+    for cand in (a, b):
+        if _dist2(knots, qc, qb, qa, n, cand, px, py, pz) < _dist2(
+            knots, qc, qb, qa, n, u, px, py, pz
+        ):
+            u = cand
+    return u
+
+
+@njit(cache=True, parallel=True)
+def closest_batch(knots, qc, qb, qa, n, p, u_guess, back, ahead, spacing, out):
+    """Warm-started closest point for N vehicles on N (padded) paths; writes out (N,)."""
+    for i in prange(p.shape[0]):
+        g = u_guess[i]
+        out[i] = closest_kernel(knots[i], qc[i], qb[i], qa[i], n[i], p[i, 0], p[i, 1], p[i, 2],
+                                g - back, g + ahead, spacing)  # fmt: skip
+
+
+@njit(cache=True)
+def _eval_many(knots, qc, qb, qa, n, us, order, out):
+    for k in range(us.shape[0]):
+        r = path_eval(knots, qc, qb, qa, n, us[k])[order]
+        out[k, 0], out[k, 1], out[k, 2] = r[0], r[1], r[2]
+
+
+# --------------------------------------------------------------------------------------------
+# Public classes
+# --------------------------------------------------------------------------------------------
+
+
+class QPMIPath:
+    """A smooth 3D path through `waypoints` (n >= 3, NED [m]).
+
+    >>> path = QPMIPath([[0, 0, 0], [50, 15, 5], [80, 5, -5], [120, 10, 0]])
+    >>> path.position(0.0)
+    array([0., 0., 0.])
+    """
+
+    def __init__(self, waypoints) -> None:
+        self.waypoints = _validate_waypoints(waypoints)
+        self.waypoints.setflags(write=False)
+        self.n = self.waypoints.shape[0]
+        self.knots = np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1))]
+        )
+        self.qc, self.qb, self.qa = _quadratics(self.waypoints, self.knots)
+
+    def __repr__(self) -> str:
+        return f"QPMIPath(n_waypoints={self.n}, length={self.length:.1f} m)"
+
+    def __reduce__(self):
+        return (QPMIPath, (self.waypoints.copy(),))
+
+    @property
+    def length(self) -> float:
+        """End parameter u_{n-1} [m] (the cumulative chord length, as in the original)."""
+        return float(self.knots[-1])
+
+    @property
+    def arc_length(self) -> float:
+        """True arc length [m] by 8-point Gauss-Legendre quadrature on each knot span."""
+        x, wts = np.polynomial.legendre.leggauss(8)
+        total = 0.0
+        for u0, u1 in zip(self.knots[:-1], self.knots[1:], strict=True):
+            us = 0.5 * (u1 - u0) * x + 0.5 * (u1 + u0)
+            total += 0.5 * (u1 - u0) * float(wts @ np.linalg.norm(self.derivative(us), axis=1))
+        return total
+
+    def _many(self, u, order: int) -> np.ndarray:
+        us = np.asarray(u, dtype=np.float64)
+        flat = np.atleast_1d(us).ravel()
+        if not np.all(np.isfinite(flat)):
+            raise ValueError("path parameter u contains NaN or inf")
+        out = np.empty((flat.size, 3))
+        _eval_many(self.knots, self.qc, self.qb, self.qa, self.n, flat, order, out)
+        return out[0] if us.ndim == 0 else out.reshape(*us.shape, 3)
+
+    def position(self, u) -> np.ndarray:
+        """P(u) [m], (3,) for scalar u or (..., 3); u is clamped to [0, length]."""
+        return self._many(u, 0)
+
+    def derivative(self, u) -> np.ndarray:
+        """dP/du [-] (includes the blending-weight derivative)."""
+        return self._many(u, 1)
+
+    def second_derivative(self, u) -> np.ndarray:
+        """d^2P/du^2 [1/m]."""
+        return self._many(u, 2)
+
+    def direction_angles(self, u) -> tuple[float, float]:
+        """Path azimuth chi_p = atan2(y', x') and elevation upsilon_p = atan2(-z', |xy'|) [rad]."""
+        dx, dy, dz = self.derivative(float(u))
+        return math.atan2(dy, dx), math.atan2(-dz, math.hypot(dx, dy))
+
+    def closest(self, p, u_guess: float | None = None) -> float:
+        """Parameter of the closest path point to p (3,).
+
+        With `u_guess` the search stays in [u_guess - SEARCH_BACK, u_guess + SEARCH_AHEAD]
+        (the simulator's warm start); without it the whole path is searched."""
+        p = np.asarray(p, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"p must be a finite (3,) position, got {p!r}")
+        if u_guess is None:
+            lo, hi = 0.0, self.length
+        else:
+            lo, hi = float(u_guess) - SEARCH_BACK, float(u_guess) + SEARCH_AHEAD
+        return float(closest_kernel(self.knots, self.qc, self.qb, self.qa, self.n,
+                                    p[0], p[1], p[2], lo, hi, SEARCH_SPACING))  # fmt: skip
+
+
+class PathBatch:
+    """N paths padded into arrays for the compiled kernels (each may have its own length)."""
+
+    def __init__(self, paths: Sequence[QPMIPath]) -> None:
+        if len(paths) == 0:
+            raise ValueError("PathBatch needs at least one path")
+        self.paths = list(paths)
+        n_max = max(p.n for p in self.paths)
+        N = len(self.paths)
+        self.n = np.array([p.n for p in self.paths], dtype=np.int64)
+        # Padding repeats the last knot so binary searches stay inside the real knots.
+        self.knots = np.zeros((N, n_max))
+        self.qc = np.zeros((N, n_max - 2, 3))
+        self.qb = np.zeros((N, n_max - 2, 3))
+        self.qa = np.zeros((N, n_max - 2, 3))
+        self.length = np.empty(N)
+        self.end = np.zeros((N, 3))
+        for i, p in enumerate(self.paths):
+            self.set(i, p)
+
+    def set(self, i: int, path: QPMIPath) -> None:
+        """Replace path i (e.g. at an episode reset); it must fit the padded size."""
+        if path.n > self.knots.shape[1]:
+            raise ValueError(
+                f"path with {path.n} waypoints exceeds batch size {self.knots.shape[1]}"
+            )
+        self.paths[i] = path
+        self.n[i] = path.n
+        self.knots[i, : path.n] = path.knots
+        self.knots[i, path.n :] = path.knots[-1]
+        self.qc[i, : path.n - 2] = path.qc
+        self.qb[i, : path.n - 2] = path.qb
+        self.qa[i, : path.n - 2] = path.qa
+        self.length[i] = path.length
+        self.end[i] = path.waypoints[-1]
+
+    def closest(self, p: np.ndarray, u_guess: np.ndarray, out: np.ndarray | None = None):
+        """Warm-started closest-point parameters (N,) for positions p (N, 3)."""
+        out = np.empty(len(self.paths)) if out is None else out
+        closest_batch(self.knots, self.qc, self.qb, self.qa, self.n, p, u_guess,
+                      SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING, out)  # fmt: skip
+        return out
+
+
+def random_waypoints(
+    rng: np.random.Generator,
+    n: int = 7,
+    segment: float = 50.0,
+    max_azimuth_deg: float = 45.0,
+    max_elevation_deg: float = 45.0,
+) -> np.ndarray:
+    """Random waypoints (spec §8): from the origin, each `segment` m from the last, with
+    absolute azimuth ~ U(-45, 45) deg and elevation ~ U(-45, 45) deg (positive = up, -z)."""
+    if n < 3 or segment <= 0:
+        raise ValueError(f"need n >= 3 waypoints and segment > 0, got n={n}, segment={segment}")
+    az = np.radians(rng.uniform(-max_azimuth_deg, max_azimuth_deg, n - 1))
+    el = np.radians(rng.uniform(-max_elevation_deg, max_elevation_deg, n - 1))
+    steps = segment * np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)], 1)
+    return np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
