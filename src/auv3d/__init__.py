@@ -2,20 +2,41 @@
 
 Reproduces and extends Havenstrøm, Rasheed & San (2020), "Deep Reinforcement Learning Controller
 for 3D Path-following and Collision Avoidance by Autonomous Underwater Vehicles".
+
+``import auv3d`` registers the Gymnasium id ``auv3d/PathColav3d-v0``; the environment module and
+Stable-Baselines3 are imported only when an environment is made.
 """
 
 from auv3d.autopilot import AutopilotGains, LOSAutopilot
+from auv3d.config import EnvConfig
+from auv3d.envs import ENV_ID, make, make_vec
 from auv3d.path import QPMIPath
 from auv3d.simulator import Simulator
 from auv3d.vehicle import VehicleParams
 
 __version__ = "0.1.0"
 
+
+def _register() -> None:
+    try:
+        import gymnasium
+    except ImportError:  # pragma: no cover - gymnasium is a dependency
+        return
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(ENV_ID, entry_point="auv3d.envs.gym_env:PathColav3dEnv")
+
+
+_register()
+
 __all__ = [
+    "ENV_ID",
     "AutopilotGains",
+    "EnvConfig",
     "LOSAutopilot",
     "QPMIPath",
     "Simulator",
     "VehicleParams",
     "__version__",
+    "make",
+    "make_vec",
 ]

@@ -49,26 +49,32 @@ def guidance_kernel(P, D, p, v_n, lookahead):
     return e, h, chi_p, ups_p, chi_d, ups_d, ssa(chi_d - chi), ssa(ups_d - ups)
 
 
-@njit(cache=True, parallel=True)
-def track_batch(knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track):
-    """Closest point (warm-started from track[:, U]) and guidance for N vehicles.
+@njit(cache=True)
+def track_one(i, knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track):
+    """Closest point (warm-started from track[i, U]) and guidance for vehicle i of a batch.
 
     end: (N, 3) last waypoints; p, v_n: (N, 3) positions and NED velocities;
     track: (N, 10) in/out, columns as TRACK_FIELDS.
     """
+    g = track[i, U]
+    u = closest_kernel(knots[i], qc[i], qb[i], qa[i], n[i], p[i, 0], p[i, 1], p[i, 2],
+                       g - back, g + ahead, spacing)  # fmt: skip
+    P, D, _ = path_eval(knots[i], qc[i], qb[i], qa[i], n[i], u)
+    r = guidance_kernel(P, D, p[i], v_n[i], lookahead)
+    track[i, U] = u
+    for j in range(8):
+        track[i, E + j] = r[j]
+    # Distance to the last waypoint (success test, spec §7)
+    track[i, DIST_END] = math.sqrt(
+        (p[i, 0] - end[i, 0]) ** 2 + (p[i, 1] - end[i, 1]) ** 2 + (p[i, 2] - end[i, 2]) ** 2
+    )
+
+
+@njit(cache=True, parallel=True)
+def track_batch(knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track):
+    """`track_one` for every vehicle of the batch, in parallel."""
     for i in prange(p.shape[0]):
-        g = track[i, U]
-        u = closest_kernel(knots[i], qc[i], qb[i], qa[i], n[i], p[i, 0], p[i, 1], p[i, 2],
-                           g - back, g + ahead, spacing)  # fmt: skip
-        P, D, _ = path_eval(knots[i], qc[i], qb[i], qa[i], n[i], u)
-        r = guidance_kernel(P, D, p[i], v_n[i], lookahead)
-        track[i, U] = u
-        for j in range(8):
-            track[i, E + j] = r[j]
-        # Distance to the last waypoint (success test, spec §7)
-        track[i, DIST_END] = math.sqrt(
-            (p[i, 0] - end[i, 0]) ** 2 + (p[i, 1] - end[i, 1]) ** 2 + (p[i, 2] - end[i, 2]) ** 2
-        )
+        track_one(i, knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track)
 
 
 class Guidance(NamedTuple):

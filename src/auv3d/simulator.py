@@ -30,30 +30,105 @@ from auv3d.vehicle import VehicleParams
 __all__ = ["Simulator"]
 
 
+@njit(cache=True)
+def vehicle_step(
+    n,
+    x,
+    fins,
+    integral,
+    fin_cmd,
+    V_c,
+    current,
+    xi_n,
+    v_c_n,
+    tau,
+    v_n,
+    finite,
+    h,
+    a_fin,
+    fin_max,
+    thrust_max,
+    u_d,
+    K_p,
+    K_i,
+    e_scale,
+    k,
+    M_inv,
+    work,
+):
+    """Steps 1-4 of the module docstring for vehicle n of the batch arrays (in place);
+    xi_n is its standard-normal draw for the current speed."""
+    # 1-2: actuators (fins first-order, thrust from the PI speed loop)
+    fins[n, 0] = fin_lowpass(fins[n, 0], fin_cmd[n, 0], a_fin, fin_max)
+    fins[n, 1] = fin_lowpass(fins[n, 1], fin_cmd[n, 1], a_fin, fin_max)
+    frac, integral[n] = speed_pi(x[n, 6], integral[n], u_d, K_p, K_i, e_scale, h)
+    tau[n, 0] = frac * thrust_max
+    tau[n, 1] = fins[n, 0]
+    tau[n, 2] = fins[n, 1]
+    # 3: dynamics
+    finite[n] = rk4_kernel(x[n], tau[n], v_c_n[n], h, k, M_inv, work[n], x[n])
+    # 4: current speed for the next step; current = [mu, sigma, V_min, V_max, alpha, beta]
+    c = current[n]
+    V_c[n] = gauss_markov_step(V_c[n], xi_n, c[0], c[1], h, c[2], c[3])
+    ca, sa, cb, sb = math.cos(c[4]), math.sin(c[4]), math.cos(c[5]), math.sin(c[5])
+    v_c_n[n, 0] = V_c[n] * ca * cb
+    v_c_n[n, 1] = V_c[n] * sb
+    v_c_n[n, 2] = V_c[n] * sa * cb
+    vx, vy, vz = ned_velocity(x[n], v_c_n[n])
+    v_n[n, 0], v_n[n, 1], v_n[n, 2] = vx, vy, vz
+
+
 @njit(cache=True, parallel=True)
 def _step_kernel(
-    x, fins, integral, fin_cmd, V_c, current, xi, v_c_n, tau, v_n, finite,
-    h, a_fin, fin_max, thrust_max, u_d, K_p, K_i, e_scale, k, M_inv, work,
-):  # fmt: skip
+    x,
+    fins,
+    integral,
+    fin_cmd,
+    V_c,
+    current,
+    xi,
+    v_c_n,
+    tau,
+    v_n,
+    finite,
+    h,
+    a_fin,
+    fin_max,
+    thrust_max,
+    u_d,
+    K_p,
+    K_i,
+    e_scale,
+    k,
+    M_inv,
+    work,
+):
     for n in prange(x.shape[0]):
-        # 1-2: actuators (fins first-order, thrust from the PI speed loop)
-        fins[n, 0] = fin_lowpass(fins[n, 0], fin_cmd[n, 0], a_fin, fin_max)
-        fins[n, 1] = fin_lowpass(fins[n, 1], fin_cmd[n, 1], a_fin, fin_max)
-        frac, integral[n] = speed_pi(x[n, 6], integral[n], u_d, K_p, K_i, e_scale, h)
-        tau[n, 0] = frac * thrust_max
-        tau[n, 1] = fins[n, 0]
-        tau[n, 2] = fins[n, 1]
-        # 3: dynamics
-        finite[n] = rk4_kernel(x[n], tau[n], v_c_n[n], h, k, M_inv, work[n], x[n])
-        # 4: current speed for the next step; current = [mu, sigma, V_min, V_max, alpha, beta]
-        c = current[n]
-        V_c[n] = gauss_markov_step(V_c[n], xi[n], c[0], c[1], h, c[2], c[3])
-        ca, sa, cb, sb = math.cos(c[4]), math.sin(c[4]), math.cos(c[5]), math.sin(c[5])
-        v_c_n[n, 0] = V_c[n] * ca * cb
-        v_c_n[n, 1] = V_c[n] * sb
-        v_c_n[n, 2] = V_c[n] * sa * cb
-        vx, vy, vz = ned_velocity(x[n], v_c_n[n])
-        v_n[n, 0], v_n[n, 1], v_n[n, 2] = vx, vy, vz
+        vehicle_step(
+            n,
+            x,
+            fins,
+            integral,
+            fin_cmd,
+            V_c,
+            current,
+            xi[n],
+            v_c_n,
+            tau,
+            v_n,
+            finite,
+            h,
+            a_fin,
+            fin_max,
+            thrust_max,
+            u_d,
+            K_p,
+            K_i,
+            e_scale,
+            k,
+            M_inv,
+            work,
+        )
 
 
 class Simulator:

@@ -1,0 +1,361 @@
+"""`AUVBatch`: N environments of the paper's task stepped together in one compiled kernel.
+
+Per vehicle and step (spec §1-§7), composed from the per-concept kernels:
+
+1. `simulator.vehicle_step`: fins, PI thrust, RK4, current;
+2. `guidance.track_one`: warm-started closest point, e, h, chi_err, upsilon_err;
+3. clearance to the nearest obstacle surface;
+4. every `sonar.update_period_steps` steps `sonar.scan_kernel`, the pooled closeness image and
+   the obstacle-avoidance reward r_oa (held between scans);
+5. `reward.reward_terms_one` and `observation.observe_one`.
+
+Termination, truncation, info dictionaries and resets are NumPy / Python on top. Neither
+gymnasium nor torch is imported here: `PathColav3dEnv` (Gymnasium, N = 1) and `AUVVecEnv`
+(Stable-Baselines3 VecEnv) are thin shells over this class.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from auv3d import guidance as gd
+from auv3d.config import EnvConfig
+from auv3d.guidance import track_one
+from auv3d.observation import STATE_NAMES, observe_one
+from auv3d.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, QPMIPath
+from auv3d.reward import REWARD_TERMS, obstacle_reward, reward_terms_one
+from auv3d.scenarios import Scenario, ScenarioSource
+from auv3d.simulator import Simulator, vehicle_step
+from auv3d.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
+
+__all__ = ["AUVBatch", "EnvConsts"]
+
+
+class EnvConsts(NamedTuple):
+    """Scalar constants of the step kernel (one argument instead of thirty)."""
+
+    h: float
+    a_fin: float
+    fin_max: float
+    thrust_max: float
+    u_d: float
+    K_p: float
+    K_i: float
+    e_scale: float
+    back: float
+    ahead: float
+    spacing: float
+    lookahead: float
+    range_m: float
+    pool: int
+    period: int
+    gamma_c: float
+    eps_c: float
+    beta_sum: float
+    lambda_r: float
+    c_chi: float
+    c_ups: float
+    c_phi: float
+    c_p: float
+    c_dr: float
+    c_ds: float
+    success_radius: float
+    end_margin: float
+    safety_radius: float
+    reward_floor: float
+    max_steps: int
+    collision_terminates: bool
+    penalty: float
+
+
+# Columns of AUVBatch.stats (episode accumulators) and AUVBatch.flags
+RETURN, ERR_SUM, IAE_E, IAE_H, EFFORT, MIN_CLEARANCE = range(6)
+COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
+
+
+@njit(cache=True)
+def _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa):
+    """Sonar scan of vehicle n, its pooled closeness image and r_oa."""
+    scan_kernel(x[n, :3], x[n, 3:6], centers[n], radii[n], n_obs[n], rays, c.range_m, dist[n])
+    pool_closeness_kernel(dist[n], c.range_m, c.pool, pooled[n])
+    r_oa[n] = obstacle_reward(dist[n], beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
+
+
+@njit(cache=True)
+def _clearance(n, x, centers, radii, n_obs):
+    """Distance [m] from vehicle n to the nearest obstacle surface (inf without obstacles)."""
+    best = math.inf
+    for m in range(n_obs[n]):
+        d = math.sqrt((x[n, 0] - centers[n, m, 0]) ** 2 + (x[n, 1] - centers[n, m, 1]) ** 2
+                      + (x[n, 2] - centers[n, m, 2]) ** 2) - radii[n, m]  # fmt: skip
+        best = min(best, d)
+    return best
+
+
+def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, v_n, finite,
+               work, knots, qc, qb, qa, n_wp, end, length, track, centers, radii, n_obs, rays,
+               beta, dist, pooled, r_oa, clearance, scales, terms, obs, reward, stats, flags, k,
+               M_inv, c):  # fmt: skip
+    for n in prange(x.shape[0]):
+        xi_n = xi[n, min(steps[n], xi.shape[1] - 1)]
+        vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi_n, v_c_n, tau, v_n, finite,
+                     c.h, c.a_fin, c.fin_max, c.thrust_max, c.u_d, c.K_p, c.K_i, c.e_scale, k,
+                     M_inv, work)  # fmt: skip
+        steps[n] += 1
+        if not finite[n]:  # diverged: no NaN leaves the kernel, the episode ends with a penalty
+            for j in range(terms.shape[1]):
+                terms[n, j] = 0.0
+            terms[n, terms.shape[1] - 1] = c.penalty
+            for j in range(obs.shape[1]):
+                obs[n, j] = 0.0
+            reward[n] = c.penalty
+            stats[n, RETURN] += c.penalty
+            flags[n, SUCCESS] = False
+            flags[n, TERMINATED] = True
+            flags[n, TRUNCATED] = False
+            continue
+        track_one(n, knots, qc, qb, qa, n_wp, end, x[:, :3], v_n, c.back, c.ahead, c.spacing,
+                  c.lookahead, track)  # fmt: skip
+        clearance[n] = _clearance(n, x, centers, radii, n_obs)
+        if steps[n] % c.period == 0:
+            _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa)
+        reward_terms_one(n, c.lambda_r, c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
+                         track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
+                         fins[n, 0] / c.fin_max, fins[n, 1] / c.fin_max, terms)  # fmt: skip
+        observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
+        # Episode rules (spec §7)
+        collision = clearance[n] < c.safety_radius
+        terms[n, terms.shape[1] - 1] = c.penalty if collision and not flags[n, COLLIDED] else 0.0
+        flags[n, COLLIDED] |= collision
+        r = 0.0
+        for j in range(terms.shape[1]):
+            r += terms[n, j]
+        reward[n] = r
+        stats[n, RETURN] += r
+        e, hv = track[n, gd.E], track[n, gd.H]
+        stats[n, ERR_SUM] += math.sqrt(e * e + hv * hv)
+        stats[n, IAE_E] += abs(e) * c.h
+        stats[n, IAE_H] += abs(hv) * c.h
+        stats[n, EFFORT] += (fins[n, 0] ** 2 + fins[n, 1] ** 2) / c.fin_max**2 * c.h
+        stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], clearance[n])
+        success = track[n, gd.DIST_END] < c.success_radius and not flags[n, COLLIDED]
+        term = success or track[n, gd.U] >= length[n] - c.end_margin
+        term = term or (collision and c.collision_terminates)
+        flags[n, SUCCESS] = success
+        flags[n, TERMINATED] = term
+        flags[n, TRUNCATED] = not term and (steps[n] >= c.max_steps
+                                            or stats[n, RETURN] < c.reward_floor)  # fmt: skip
+
+
+# The same body compiled twice: threads pay off only for larger batches.
+_step_parallel = njit(cache=True, parallel=True)(_step_body)
+_step_serial = njit(cache=True)(_step_body)
+PARALLEL_MIN_ENVS = 16
+
+
+@njit(cache=True)
+def _refresh(n, x, track, v_c_n, centers, radii, n_obs, rays, beta, dist, pooled, r_oa,
+             clearance, scales, obs, c):  # fmt: skip
+    """Sensing and observation of vehicle n right after a reset (the first scan, spec §4)."""
+    clearance[n] = _clearance(n, x, centers, radii, n_obs)
+    _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa)
+    observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
+
+
+def _placeholder_path(n_waypoints: int) -> QPMIPath:
+    return QPMIPath(np.column_stack([np.arange(n_waypoints) * 10.0, np.zeros((n_waypoints, 2))]))
+
+
+class AUVBatch:
+    """N copies of the task on one scenario (name or TOML file), one compiled step for all.
+
+    `step` returns (obs (N, 78) float32, reward (N,), terminated (N,), truncated (N,)); the
+    caller decides about resets (`reset_env`). Per-env quantities are public arrays; `info(i)`
+    builds the info dict of env i.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        scenario: str | Path = "beginner",
+        lambda_r: float | None = None,
+        config: EnvConfig | None = None,
+    ) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        cfg = config or EnvConfig()
+        if lambda_r is not None:
+            cfg = cfg.replace(reward={"lambda_r": lambda_r})
+        self.config = cfg
+        self.num_envs = N = int(num_envs)
+        self.source = ScenarioSource(scenario, cfg.scenario, cfg.current)
+        self.scenario_name = self.source.name
+        self.sim = Simulator([_placeholder_path(self.source.max_waypoints)] * N, cfg.vehicle,
+                             cfg.speed, cfg.h, cfg.lookahead)  # fmt: skip
+        s, r, ep = cfg.sonar, cfg.reward, cfg.episode
+        self.rays = np.ascontiguousarray(ray_directions(s))
+        self.beta = np.ascontiguousarray(sector_weights(s, r.eps_oa))
+        p = self.sim.model.params
+        self.consts = EnvConsts(
+            cfg.h, self.sim.a_fin, p.fin_max, p.thrust_max, cfg.speed.u_d, cfg.speed.K_p,
+            cfg.speed.K_i, cfg.speed.error_scale, SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING,
+            cfg.lookahead, s.range_m, s.pool, s.update_period_steps, r.gamma_c, r.eps_c,
+            float(self.beta.sum()), r.lambda_r, r.c_chi, r.c_upsilon, r.c_phi, r.c_p,
+            r.c_delta_r, r.c_delta_s, ep.success_radius, ep.end_of_path_margin, ep.safety_radius,
+            ep.reward_floor, ep.max_steps, ep.collision_terminates, ep.collision_penalty,
+        )  # fmt: skip
+        M = max(1, self.source.max_obstacles)
+        self.centers = np.zeros((N, M, 3))
+        self.radii = np.zeros((N, M))
+        self.n_obs = np.zeros(N, dtype=np.int64)
+        self.dist = np.full((N, s.n_rows, s.n_cols), s.range_m)
+        pr, pc = -(-s.n_rows // s.pool), -(-s.n_cols // s.pool)
+        self.pooled = np.zeros((N, pr, pc))
+        self.obs_dim = len(STATE_NAMES) + pr * pc
+        self.obs = np.zeros((N, self.obs_dim), dtype=np.float32)
+        self.scales = cfg.observation.scales()
+        self.r_oa = np.zeros(N)
+        self.clearance = np.full(N, np.inf)
+        self.terms = np.zeros((N, len(REWARD_TERMS)))
+        self.steps = np.zeros(N, dtype=np.int64)
+        # Current-speed noise, drawn per episode from the env's generator (one column per step)
+        self.xi = np.zeros((N, ep.max_steps if self.source.has_noisy_current else 1))
+        # Episode bookkeeping: accumulators (columns RETURN ...) and flags (COLLIDED ...)
+        self.reward = np.zeros(N)
+        self.stats = np.zeros((N, 6))
+        self.flags = np.zeros((N, 4), dtype=np.bool_)
+        self.t_start = np.zeros(N)
+        self.scenarios: list[Scenario | None] = [None] * N
+        self.rngs: list[np.random.Generator | None] = [None] * N
+        self._parallel = N >= PARALLEL_MIN_ENVS
+        self._cmd = np.zeros((N, 2))
+
+    # ----------------------------------------------------------------------------------------
+    def seed_env(self, i: int, seed: int | None) -> None:
+        """Give env i a fresh generator `numpy.random.default_rng(seed)`."""
+        self.rngs[i] = np.random.default_rng(seed)
+
+    def reset_env(self, i: int) -> None:
+        """Draw a new episode for env i from its generator and start it."""
+        if self.rngs[i] is None:
+            self.rngs[i] = np.random.default_rng()
+        rng = self.rngs[i]
+        sc = self.source.sample(rng)
+        self.scenarios[i] = sc
+        self.sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
+        m = len(sc.obstacle_radii)
+        if m > self.radii.shape[1]:  # a scenario with more obstacles than announced
+            grow = m - self.radii.shape[1]
+            self.centers = np.concatenate([self.centers, np.zeros((self.num_envs, grow, 3))], 1)
+            self.radii = np.concatenate([self.radii, np.zeros((self.num_envs, grow))], 1)
+        self.centers[i, :m] = sc.obstacle_centers
+        self.radii[i, :m] = sc.obstacle_radii
+        self.n_obs[i] = m
+        if sc.current_params is not None and sc.current_params.sigma > 0:
+            self.xi[i] = rng.standard_normal(self.xi.shape[1])
+        self.steps[i] = 0
+        self.terms[i] = 0.0
+        self.stats[i] = 0.0
+        self.flags[i] = False
+        self.t_start[i] = time.perf_counter()
+        sim = self.sim
+        _refresh(i, sim.x, sim.track, sim.v_c_n, self.centers, self.radii, self.n_obs, self.rays,
+                 self.beta, self.dist, self.pooled, self.r_oa, self.clearance, self.scales,
+                 self.obs, self.consts)  # fmt: skip
+        self.stats[i, MIN_CLEARANCE] = self.clearance[i]
+
+    # ----------------------------------------------------------------------------------------
+    def check_actions(self, actions) -> np.ndarray:
+        """(N, 2) finite actions, clipped to [-1, 1]; anything else is a ValueError."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 2):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError("actions contain NaN or inf")
+        return np.clip(a, -1.0, 1.0, out=self._cmd)
+
+    def step(self, actions):
+        a = self.check_actions(actions)
+        a *= self.consts.fin_max
+        sim = self.sim
+        pb = sim.paths
+        kernel = _step_parallel if self._parallel else _step_serial
+        kernel(a, self.steps, self.xi, sim.x, sim.fins, sim.integral, sim.V_c, sim.current,
+               sim.v_c_n, sim.tau, sim.v_n, sim.finite, sim._work, pb.knots, pb.qc, pb.qb, pb.qa,
+               pb.n, pb.end, pb.length, sim.track, self.centers, self.radii, self.n_obs,
+               self.rays, self.beta, self.dist, self.pooled, self.r_oa, self.clearance,
+               self.scales, self.terms, self.obs, self.reward, self.stats, self.flags,
+               sim.model.coef, sim.model.M_inv, self.consts)  # fmt: skip
+        return self.obs, self.reward, self.flags[:, TERMINATED], self.flags[:, TRUNCATED]
+
+    # ----------------------------------------------------------------------------------------
+    def info(self, i: int, done: bool = False) -> dict:
+        """Info dict of env i (after a step or a reset); with `done`, the episode summary."""
+        sim = self.sim
+        tr = sim.track[i]
+        finite = bool(sim.finite[i])
+        success = bool(self.flags[i, SUCCESS])
+        collided = bool(self.flags[i, COLLIDED])
+        info = {
+            "success": success,
+            "collision": collided,
+            "diverged": not finite,
+            "cross_track_error": float(tr[gd.E]) if finite else 0.0,
+            "vertical_track_error": float(tr[gd.H]) if finite else 0.0,
+            "progress": float(tr[gd.U]) if finite else 0.0,
+            "path_length": float(sim.paths.length[i]),
+            "distance_to_end": float(tr[gd.DIST_END]) if finite else math.inf,
+            "min_clearance": float(self.clearance[i]),
+            "state": np.nan_to_num(sim.x[i].copy()),
+            "current_ned": sim.v_c_n[i].copy(),
+            "reward_terms": dict(zip(REWARD_TERMS, self.terms[i].tolist(), strict=True)),
+            "step": int(self.steps[i]),
+        }
+        if done:
+            n = max(int(self.steps[i]), 1)
+            info["end_reason"] = self.end_reason(i)
+            info["is_success"] = success
+            info["episode"] = {
+                "r": float(self.stats[i, RETURN]),
+                "l": int(self.steps[i]),
+                "t": time.perf_counter() - self.t_start[i],
+            }
+            info["episode_summary"] = {
+                "scenario": self.scenario_name,
+                "success": success,
+                "collision": collided,
+                "end_reason": info["end_reason"],
+                "return": float(self.stats[i, RETURN]),
+                "steps": int(self.steps[i]),
+                "time_s": self.steps[i] * self.consts.h,
+                "mean_tracking_error_m": float(self.stats[i, ERR_SUM] / n),
+                "iae_cross_track_m_s": float(self.stats[i, IAE_E]),
+                "iae_vertical_track_m_s": float(self.stats[i, IAE_H]),
+                "min_clearance_m": float(self.stats[i, MIN_CLEARANCE]),
+                "control_effort": float(self.stats[i, EFFORT]),
+                "progress_fraction": float(tr[gd.U] / sim.paths.length[i]) if finite else 0.0,
+            }
+        return info
+
+    def end_reason(self, i: int) -> str:
+        ep, sim = self.config.episode, self.sim
+        if not sim.finite[i]:
+            return "diverged"
+        if self.flags[i, COLLIDED] and ep.collision_terminates:
+            return "collision"
+        tr = sim.track[i]
+        if self.flags[i, SUCCESS]:
+            return "success"
+        if tr[gd.U] >= sim.paths.length[i] - ep.end_of_path_margin:
+            return "end_of_path"
+        if self.stats[i, RETURN] < ep.reward_floor:
+            return "reward_floor"
+        if self.steps[i] >= ep.max_steps:
+            return "time_limit"
+        return "running"

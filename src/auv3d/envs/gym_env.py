@@ -1,0 +1,141 @@
+"""Gymnasium environment `auv3d/PathColav3d-v0`: the batched core with N = 1."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from auv3d.config import EnvConfig
+from auv3d.envs.core import AUVBatch
+from auv3d.reward import REWARD_TERMS
+
+__all__ = ["PathColav3dEnv"]
+
+
+class PathColav3dEnv(gym.Env):
+    """## Description
+
+    3D path following and collision avoidance by an AUV with a forward-looking sonar
+    (Havenstrøm, Rasheed & San 2020). A 6-DOF vehicle (spec `MODEL.md` §1) cruises at 1.5 m/s
+    under a PI speed controller; the agent commands rudder and elevator to follow a smooth QPMI
+    path (§3) while avoiding spherical obstacles it sees through a 15 x 15-ray sonar (§4).
+
+    ## Action space
+
+    `Box(-1, 1, (2,), float32)`: commanded [rudder, elevator] as fractions of the 30 deg fin
+    limit. Values outside [-1, 1] are clipped; NaN/inf or a wrong shape raise `ValueError`. The
+    fins follow the command through a first-order servo (T_f = 0.2 s). A positive rudder yaws
+    the vehicle to port, a positive elevator pitches the nose down.
+
+    ## Observation space
+
+    `Box(-1, 1, (78,), float32)`, each value divided by its scale and clipped:
+
+    | index | quantity | unit | scale |
+    |---|---|---|---|
+    | 0-2 | relative velocity u_r, v_r, w_r | m/s | 2, 0.3, 0.3 |
+    | 3-5 | roll, pitch, yaw | rad | pi |
+    | 6-8 | angular rates p, q, r | rad/s | 1.2, 0.4, 0.4 |
+    | 9-10 | course error, elevation error (LOS, look-ahead 3 m) | rad | pi |
+    | 11-13 | current in the body frame u_c, v_c, w_c | m/s | 1 |
+    | 14-77 | sonar closeness 1 - d/25 m, 2 x 2 max-pooled to 8 x 8 (row 0 up, col 0 port) | - | 1 |
+
+    The sonar scans at reset and then every 10 steps (1 Hz); between scans the image is held.
+
+    ## Rewards
+
+    Per step (§5), all terms reported in `info["reward_terms"]`, the reward is their sum:
+    `path_following` = lambda_r (c_chi (chi_err/pi)^2 + c_ups (ups_err/pi)^2),
+    `obstacle_avoidance` = (1 - lambda_r) r_oa (sector-weighted inverse closeness),
+    `roll` = c_phi phi^2, `roll_rate` = c_p p^2, `rudder`, `elevator` = c (delta / delta_max)^2,
+    `terminal` = the collision penalty (-1000 by default) at the first collision, also paid
+    if the simulation diverges.
+
+    ## Starting state
+
+    Training levels: at rest, x = -5 U(0, 2), y, z ~ 5 N(0, 1) m, roll 0, pitch and yaw
+    along the path's start. Test scenarios and TOML files: their own start (default: the
+    first waypoint, aligned with the path, at rest).
+
+    ## Episode end
+
+    Terminated: success (within 1 m of the last waypoint without any collision), end of path
+    (progress within 0.5 m of its end), collision (< 1 m to an obstacle surface; with
+    `collision_terminates=False` in `EpisodeConfig` the episode goes on and success becomes
+    impossible), or numerical divergence (`info["diverged"]`). Truncated: 4000 steps (400 s),
+    or a cumulative reward below -1000 (truncated, not terminated: with only negative rewards,
+    a terminal floor would teach the agent to reach it quickly).
+
+    ## Arguments
+
+    `gymnasium.make("auv3d/PathColav3d-v0", scenario="expert", lambda_r=0.5, config=None,
+    render_mode=None)`: `scenario` is one of beginner, intermediate, proficient, advanced,
+    expert, test_path, test_path_current, horizontal, vertical, deadend, or a path to a TOML
+    scenario file; `lambda_r` overrides `config.reward.lambda_r`; `config` an `EnvConfig`, a
+    dict of its fields, or a path to a TOML file of them. `render_mode="rgb_array"` returns a
+    3D view of path, obstacles and the vehicle's trail.
+
+    ## Version history
+
+    * v0: first release (spec `MODEL.md` as of 2026-12).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scenario: str | Path = "beginner",
+        lambda_r: float | None = None,
+        config: EnvConfig | dict | str | Path | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.core = AUVBatch(1, scenario, lambda_r, _as_config(config))
+        self.config = self.core.config
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, (self.core.obs_dim,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._trail: list[np.ndarray] = []
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.core.rngs[0] = self.np_random  # same stream as default_rng(seed)
+        self.core.reset_env(0)
+        self._trail = [self.core.sim.x[0, :3].copy()]
+        return self.core.obs[0].copy(), self.core.info(0)
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {a.shape}")
+        obs, reward, terminated, truncated = self.core.step(a[None, :])
+        done = bool(terminated[0] or truncated[0])
+        if self.render_mode is not None:
+            self._trail.append(self.core.sim.x[0, :3].copy())
+        return (obs[0].copy(), float(reward[0]), bool(terminated[0]), bool(truncated[0]),
+                self.core.info(0, done))  # fmt: skip
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from auv3d.render import render_frame
+
+        sc = self.core.scenarios[0]
+        return render_frame(sc, np.array(self._trail), self.core.sim.x[0])
+
+    @property
+    def reward_terms(self) -> tuple[str, ...]:
+        return REWARD_TERMS
+
+
+def _as_config(config) -> EnvConfig | None:
+    if config is None or isinstance(config, EnvConfig):
+        return config
+    from auv3d.config import from_dict
+
+    if isinstance(config, dict):
+        return from_dict(EnvConfig, config)
+    return EnvConfig.from_toml(config)

@@ -1,0 +1,51 @@
+"""RGB frames of an episode in progress: path, obstacles, vehicle trail and the sonar cone."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from auv3d.rotations import Rzyx  # noqa: E402
+from auv3d.scenarios import Scenario  # noqa: E402
+
+__all__ = ["render_frame"]
+
+
+def render_frame(scenario: Scenario, trail: np.ndarray, x: np.ndarray, size=(480, 480),
+                 sonar_range: float = 25.0, apex_deg: float = 140.0) -> np.ndarray:  # fmt: skip
+    """(H, W, 3) uint8 frame: 3D view (depth down) of the scenario and the vehicle."""
+    dpi = 80
+    fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+    ax = fig.add_subplot(projection="3d")
+    path = scenario.path
+    curve = path.position(np.linspace(0, path.length, 300))
+    ax.plot(*curve.T, "k--", lw=1)
+    uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 12), np.linspace(0, np.pi, 7))
+    sphere = np.stack([np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv)])
+    for c, r in zip(scenario.obstacle_centers, scenario.obstacle_radii, strict=True):
+        ax.plot_surface(*(c[:, None, None] + r * sphere), color="tab:red", alpha=0.3, lw=0)
+    if len(trail):
+        ax.plot(*np.asarray(trail).T, "tab:blue", lw=1.5)
+    p = x[:3]
+    R = Rzyx(x[3], x[4], x[5])
+    half = np.radians(apex_deg / 2)
+    for az, el in ((-half, half), (half, half), (half, -half), (-half, -half)):
+        d_b = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)])
+        ax.plot(*np.stack([p, p + sonar_range * R @ d_b]).T, color="tab:green", lw=0.6)
+    ax.scatter(*p, color="tab:blue", s=20)
+    pts = np.vstack([curve, p[None, :]])
+    lo, hi = pts.min(0), pts.max(0)
+    mid, rad = (lo + hi) / 2, max((hi - lo).max() / 2, 10.0)
+    ax.set_xlim(mid[0] - rad, mid[0] + rad)
+    ax.set_ylim(mid[1] - rad, mid[1] + rad)
+    ax.set_zlim(mid[2] + rad, mid[2] - rad)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    fig.canvas.draw()
+    frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return frame
