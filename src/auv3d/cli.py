@@ -15,6 +15,18 @@ def _demo(args: argparse.Namespace) -> int:
     return 0 if all(r["success"] for r in results.values()) else 1
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from auv3d.bench import run_env_bench
+
+    if args.seconds <= 0:
+        raise ValueError(f"--seconds must be > 0, got {args.seconds}")
+    sizes = tuple(args.num_envs)
+    if any(n < 1 for n in sizes):
+        raise ValueError(f"--num-envs must be positive, got {sizes}")
+    run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv3d", description="AUV 3D path following and collision avoidance."
@@ -29,6 +41,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", default="results", help="output folder (default: results)")
     demo.set_defaults(func=_demo)
+
+    from auv3d.bench import BATCH_SIZES, BENCH_SCENARIOS
+
+    bench = sub.add_parser(
+        "bench",
+        help="environment throughput (env-steps/s), single and batched",
+        description="Env-steps/s with random actions for the single Gymnasium env and the "
+        "batched VecEnv, per scenario, with the numba thread count.",
+    )
+    bench.add_argument("--scenario", nargs="+", default=list(BENCH_SCENARIOS),
+                       help="scenarios (default: %(default)s)")  # fmt: skip
+    bench.add_argument("--num-envs", nargs="+", type=int, default=list(BATCH_SIZES),
+                       help="batch sizes (default: %(default)s)")  # fmt: skip
+    bench.add_argument("--seconds", type=float, default=2.0, help="time per measurement")
+    bench.add_argument("--json", help="write the records to this JSON file")
+    bench.set_defaults(func=_bench)
     return parser
 
 

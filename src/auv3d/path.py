@@ -227,6 +227,8 @@ class QPMIPath:
         return total
 
     def _many(self, u, order: int) -> np.ndarray:
+        if isinstance(u, (float, int)) and math.isfinite(u):  # fast path for a scalar
+            return np.array(path_eval(self.knots, self.qc, self.qb, self.qa, self.n, u)[order])
         us = np.asarray(u, dtype=np.float64)
         flat = np.atleast_1d(us).ravel()
         if not np.all(np.isfinite(flat)):

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -33,7 +34,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from auv3d.current import CurrentParams
-from auv3d.path import QPMIPath, random_waypoints
+from auv3d.path import QPMIPath, closest_kernel, path_eval, random_waypoints
 
 __all__ = [
     "LEVELS",
@@ -131,37 +132,55 @@ def start_state(path: QPMIPath, position=None) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
+@njit(cache=True)
+def _obstacle_fits(c, r, centers, radii, m, end, clearance, end_clearance, knots, qc, qb, qa, n,
+                   free_lo, free_hi):  # fmt: skip
+    """Whether a sphere (c, r) keeps `clearance` to the first m placed spheres, `end_clearance`
+    to the end point, and does not touch the path outside [free_lo, free_hi]."""
+    if (
+        math.sqrt((c[0] - end[0]) ** 2 + (c[1] - end[1]) ** 2 + (c[2] - end[2]) ** 2)
+        < r + end_clearance
+    ):
+        return False
+    for k in range(m):
+        d = math.sqrt((c[0] - centers[k, 0]) ** 2 + (c[1] - centers[k, 1]) ** 2
+                      + (c[2] - centers[k, 2]) ** 2)  # fmt: skip
+        if d - radii[k] - r < clearance:
+            return False
+    for lo, hi in ((knots[0], free_lo), (free_hi, knots[n - 1])):
+        u = closest_kernel(knots, qc, qb, qa, n, c[0], c[1], c[2], lo, hi, 1.0)
+        (x, y, z), _, _ = path_eval(knots, qc, qb, qa, n, u)
+        if math.sqrt((c[0] - x) ** 2 + (c[1] - y) ** 2 + (c[2] - z) ** 2) <= r:
+            return False
+    return True
+
+
 class _Placer:
     """Rejection sampling of obstacles under the spec's clearance rules."""
 
-    def __init__(self, path: QPMIPath, cfg: ScenarioConfig) -> None:
+    def __init__(self, path: QPMIPath, cfg: ScenarioConfig, capacity: int) -> None:
         self.cfg = cfg
-        L = path.length
-        u = np.linspace(0.0, L, max(int(L / 0.5), 2) + 1)
-        free = (u < cfg.free_fraction * L) | (u > (1 - cfg.free_fraction) * L)
-        self.free_points = path.position(u[free])
-        self.end = path.waypoints[-1]
-        self.centers: list[np.ndarray] = []
-        self.radii: list[float] = []
+        self.path = path
+        self.free = (cfg.free_fraction * path.length, (1 - cfg.free_fraction) * path.length)
+        self.end = np.ascontiguousarray(path.waypoints[-1])
+        self.centers = np.zeros((capacity, 3))
+        self.radii = np.zeros(capacity)
+        self.m = 0
         self.dropped = 0
 
     def fits(self, c: np.ndarray, r: float) -> bool:
-        cfg = self.cfg
-        if np.linalg.norm(c - self.end) < r + cfg.end_clearance:
-            return False
-        if len(self.free_points) and np.min(np.linalg.norm(self.free_points - c, axis=1)) <= r:
-            return False
-        return all(
-            np.linalg.norm(c - c2) >= r + r2 + cfg.obstacle_clearance
-            for c2, r2 in zip(self.centers, self.radii, strict=True)
-        )
+        p, cfg = self.path, self.cfg
+        return _obstacle_fits(c, r, self.centers, self.radii, self.m, self.end,
+                              cfg.obstacle_clearance, cfg.end_clearance, p.knots, p.qc, p.qb,
+                              p.qa, p.n, self.free[0], self.free[1])  # fmt: skip
 
     def place(self, draw) -> None:
         for _ in range(self.cfg.max_tries):
             c, r = draw()
             if self.fits(c, r):
-                self.centers.append(c)
-                self.radii.append(r)
+                self.centers[self.m] = c
+                self.radii[self.m] = r
+                self.m += 1
                 return
         self.dropped += 1
 
@@ -179,7 +198,7 @@ def random_scenario(level: str, rng: np.random.Generator, cfg: ScenarioConfig | 
     )
     x0 = start_state(path, start)
     L, k = path.length, LEVELS.index(level)
-    placer = _Placer(path, cfg)
+    placer = _Placer(path, cfg, 1 + cfg.n_on_path_extra + cfg.n_off_path)
     radius = lambda: rng.uniform(cfg.radius_min, cfg.radius_max)  # noqa: E731
     middle = lambda: rng.uniform(L / 3, 2 * L / 3)  # noqa: E731
     if k >= 1:
@@ -203,7 +222,7 @@ def random_scenario(level: str, rng: np.random.Generator, cfg: ScenarioConfig | 
                    rng.uniform(-math.pi / 4, math.pi / 4))  # fmt: skip
     return Scenario(
         level, path, x0,
-        np.array(placer.centers).reshape(-1, 3), np.array(placer.radii),
+        placer.centers[: placer.m].copy(), placer.radii[: placer.m].copy(),
         current, cp, placer.dropped,
     )  # fmt: skip
 

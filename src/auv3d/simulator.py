@@ -200,20 +200,41 @@ class Simulator:
         self.v_n[i] = ned_velocity(self.x[i], self.v_c_n[i])
         self.finite[i] = True
         self.track[i, gd.U] = 0.0
-        self._track(np.array([i]))
-
-    def _track(self, idx: np.ndarray | None = None) -> None:
         pb = self.paths
-        if idx is None:
-            gd.track_batch(pb.knots, pb.qc, pb.qb, pb.qa, pb.n, pb.end, self.x[:, :3], self.v_n,
-                           SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING, self.lookahead,
-                           self.track)  # fmt: skip
-        else:
-            track = self.track[idx]
-            gd.track_batch(pb.knots[idx], pb.qc[idx], pb.qb[idx], pb.qa[idx], pb.n[idx],
-                           pb.end[idx], self.x[idx, :3], self.v_n[idx], SEARCH_BACK,
-                           SEARCH_AHEAD, SEARCH_SPACING, self.lookahead, track)  # fmt: skip
-            self.track[idx] = track
+        gd.track_one(
+            i,
+            pb.knots,
+            pb.qc,
+            pb.qb,
+            pb.qa,
+            pb.n,
+            pb.end,
+            self.x[:, :3],
+            self.v_n,
+            SEARCH_BACK,
+            SEARCH_AHEAD,
+            SEARCH_SPACING,
+            self.lookahead,
+            self.track,
+        )
+
+    def _track(self) -> None:
+        pb = self.paths
+        gd.track_batch(
+            pb.knots,
+            pb.qc,
+            pb.qb,
+            pb.qa,
+            pb.n,
+            pb.end,
+            self.x[:, :3],
+            self.v_n,
+            SEARCH_BACK,
+            SEARCH_AHEAD,
+            SEARCH_SPACING,
+            self.lookahead,
+            self.track,
+        )
 
     def step(self, fin_cmd: np.ndarray, xi: np.ndarray | None = None) -> None:
         """Advance every vehicle by h. fin_cmd (N, 2): commanded rudder and elevator [rad]
