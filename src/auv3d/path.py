@@ -129,8 +129,9 @@ def closest_kernel(knots, qc, qb, qa, n, px, py, pz, u_lo, u_hi, spacing):
     Coarse samples every `spacing` pick a basin, then a bracketed Newton iteration on
     g(u) = P'(u) . (P(u) - p) = 0 converges to machine precision (bisection where Newton
     would leave the bracket). No optimiser library call, no allocation."""
-    u_lo = max(u_lo, knots[0])
-    u_hi = min(u_hi, knots[n - 1])
+    # Clamp both ends into the path, so that a guess beyond either end still answers on it
+    u_lo = min(max(u_lo, knots[0]), knots[n - 1])
+    u_hi = min(max(u_hi, knots[0]), knots[n - 1])
     m = max(2, int(math.ceil((u_hi - u_lo) / spacing)) + 1)
     step = (u_hi - u_lo) / (m - 1)
     best_u, best_d = u_lo, math.inf

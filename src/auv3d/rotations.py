@@ -18,7 +18,9 @@ __all__ = ["Rzyx", "Tzyx", "skew", "ssa"]
 @njit(cache=True)
 def ssa(angle: float) -> float:
     """Smallest signed angle: wrap ``angle`` [rad] into [-pi, pi). Fossen (2011) eq. 2.72."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    w = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    # Just below -pi the remainder can round up to exactly 2 pi
+    return -math.pi if w >= math.pi else w
 
 
 @njit(cache=True)

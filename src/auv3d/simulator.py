@@ -199,7 +199,8 @@ class Simulator:
         self.v_c_n[i] = current_velocity_ned(V0, alpha, beta)
         self.v_n[i] = ned_velocity(self.x[i], self.v_c_n[i])
         self.finite[i] = True
-        self.track[i, gd.U] = 0.0
+        # Global search at a reset (the start may lie anywhere); warm-started from then on
+        self.track[i, gd.U] = self.paths.paths[i].closest(x0[:3])
         pb = self.paths
         gd.track_one(
             i,
