@@ -113,8 +113,10 @@ def main() -> None:
     out = np.empty(1024)
     rate = _timeit(lambda: pb.closest(pts, guess, out)) * 1024
     one = _timeit(lambda: path.closest(pts[0], guess[0]), 0.5)
-    print(f"closest point, batched 1024: {rate:12,.0f} queries/s; single call {one:10,.0f}/s"
-          f"  (window [-{SEARCH_BACK}, +{SEARCH_AHEAD}] m, samples every {SEARCH_SPACING} m)")
+    print(
+        f"closest point, batched 1024: {rate:12,.0f} queries/s; single call {one:10,.0f}/s"
+        f"  (window [-{SEARCH_BACK}, +{SEARCH_AHEAD}] m, samples every {SEARCH_SPACING} m)"
+    )
     records.append({"what": "closest_batch", "num_envs": 1024, "steps_per_s": rate,
                     "threads": threads})  # fmt: skip
     records.append({"what": "closest_single", "num_envs": 1, "steps_per_s": one, "threads": 1})

@@ -27,6 +27,34 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from auv3d.config import load_toml
+    from auv3d.train import TrainConfig, resolve_config, train
+
+    if args.resume:
+        out = Path(args.resume)
+        if not (out / "config.toml").is_file():
+            raise ValueError(f"{out}: not a run folder (no config.toml)")
+        given = [a for a in ("lambda_r", "config", "total_steps", "threads") if getattr(args, a)]
+        if given or args.set:
+            flags = ", ".join("--" + g.replace("_", "-") for g in given) or "--set"
+            raise ValueError(f"--resume continues a run with its own config.toml; drop {flags}")
+        cfg = load_toml(TrainConfig, out / "config.toml")
+    else:
+        cfg = resolve_config(args.preset, args.config, args.set, lambda_r=args.lambda_r,
+                             seed=args.seed, total_steps=args.total_steps,
+                             threads=args.threads)  # fmt: skip
+        out = (
+            Path(args.out)
+            if args.out
+            else Path("runs") / (f"{cfg.preset}_lambda{cfg.env.reward.lambda_r:g}_seed{cfg.seed}")
+        )
+    train(cfg, out, resume=bool(args.resume), command=sys.argv, progress=not args.no_progress)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv3d", description="AUV 3D path following and collision avoidance."
@@ -41,6 +69,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", default="results", help="output folder (default: results)")
     demo.set_defaults(func=_demo)
+
+    tr = sub.add_parser(
+        "train",
+        help="curriculum training with PPO (Stable-Baselines3)",
+        description="Train PPO over the curriculum beginner -> expert on the batched env. "
+        "Writes a run folder (config, TensorBoard logs, episodes.csv, checkpoints, the final "
+        "policy). Ctrl-C saves a checkpoint; --resume continues it.",
+    )
+    tr.add_argument("--lambda-r", type=float, help="reward trade-off lambda_r in [0, 1]")
+    tr.add_argument("--seed", type=int, default=None, help="random seed (default: preset's, 0)")
+    tr.add_argument("--preset", default="default", help="default | paper")
+    tr.add_argument("--config", help="TOML file overriding the preset (TrainConfig keys)")
+    tr.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any key, e.g. --set ppo.learning_rate=1e-4 (repeatable)",
+    )
+    tr.add_argument("--total-steps", type=int, help="scale all stage budgets to this total")
+    tr.add_argument("--threads", type=int, help="numba/torch threads (1: reproducible weights)")
+    tr.add_argument("--out", help="run folder (default: runs/<preset>_lambda<l>_seed<s>)")
+    tr.add_argument("--resume", metavar="RUN", help="continue the run in this folder")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bars")
+    tr.set_defaults(func=_train)
 
     from auv3d.bench import BATCH_SIZES, BENCH_SCENARIOS
 

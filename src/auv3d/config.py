@@ -48,7 +48,8 @@ class EpisodeConfig:
     safety_radius: float = 1.0
     """Collision: distance to an obstacle surface below this [m]."""
     reward_floor: float = -1000.0
-    """The episode is truncated when the cumulative reward drops below this."""
+    """The episode is truncated when the cumulative reward, terminal penalties excluded,
+    drops below this."""
     max_steps: int = 4000
     """Time limit [steps] (truncation, not termination)."""
     collision_terminates: bool = True
@@ -58,6 +59,12 @@ class EpisodeConfig:
     episode by a collision never pays better than any way of flying on."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
+            raise ValueError(f"max_steps must be an integer, got {self.max_steps!r}")
+        if not isinstance(self.collision_terminates, bool):
+            raise ValueError(
+                f"collision_terminates must be true or false, got {self.collision_terminates!r}"
+            )
         for name in ("success_radius", "end_of_path_margin", "safety_radius"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)}")
@@ -130,6 +137,10 @@ def _convert(tp, value, where: str):
         return _convert(next(a for a in args if a is not type(None)), value, where)
     if origin is tuple:
         args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:  # tuple[T, ...]: any length
+            if not isinstance(value, (list, tuple)):
+                raise ConfigError(f"{where}: expected a list, got {value!r}")
+            return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
         if not isinstance(value, (list, tuple)) or len(value) != len(args):
             raise ConfigError(f"{where}: expected a list of {len(args)} values, got {value!r}")
         return tuple(
@@ -191,3 +202,37 @@ def load_toml(cls, path: str | Path):
         return from_dict(cls, data)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and not math.isfinite(v):
+            return ("inf" if v > 0 else "-inf") if not math.isnan(v) else "nan"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if v is None:
+        raise ConfigError("TOML has no null: leave the key out instead")
+    raise ConfigError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dump_toml(data: dict) -> str:
+    """TOML text for a nested dict of scalars and lists (what `dataclasses.asdict` gives);
+    `tomllib.loads(dump_toml(d)) == d` for such dicts."""
+    lines: list[str] = []
+
+    def table(d: dict, prefix: str) -> None:
+        scalars = {k: v for k, v in d.items() if v is not None and not isinstance(v, dict)}
+        if prefix and scalars:
+            lines.append(f"\n[{prefix}]")
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items())
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(v, f"{prefix}.{k}" if prefix else k)
+
+    table(data, "")
+    return "\n".join(lines).lstrip("\n") + "\n"

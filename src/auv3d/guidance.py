@@ -53,8 +53,8 @@ def guidance_kernel(P, D, p, v_n, lookahead):
 def track_one(i, knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track):
     """Closest point (warm-started from track[i, U]) and guidance for vehicle i of a batch.
 
-    end: (N, 3) last waypoints; p, v_n: (N, 3) positions and NED velocities;
-    track: (N, 10) in/out, columns as TRACK_FIELDS.
+    end: (N, 3) last waypoints; p: (N, >= 3) positions in columns 0-2 (a state array will do);
+    v_n: (N, 3) NED velocities; track: (N, 10) in/out, columns as TRACK_FIELDS.
     """
     g = track[i, U]
     u = closest_kernel(knots[i], qc[i], qb[i], qa[i], n[i], p[i, 0], p[i, 1], p[i, 2],

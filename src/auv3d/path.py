@@ -33,7 +33,7 @@ __all__ = ["PathBatch", "QPMIPath", "random_waypoints"]
 # of that while never jumping to a far part of a path that approaches itself.
 SEARCH_BACK = 2.0
 SEARCH_AHEAD = 5.0
-SEARCH_SPACING = 0.5
+SEARCH_SPACING = 1.0
 
 
 def _validate_waypoints(waypoints) -> np.ndarray:
@@ -118,8 +118,16 @@ def path_eval(knots, qc, qb, qa, n, u):
 
 @njit(cache=True)
 def _dist2(knots, qc, qb, qa, n, u, px, py, pz):
-    (x, y, z), _, _ = path_eval(knots, qc, qb, qa, n, u)
-    return (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2
+    """|P(u) - p|^2, evaluating positions only (the coarse search's inner loop)."""
+    u, ja, jb, w, _ = _locate(knots, n, u)
+    sa = u - knots[ja + 1]
+    sb = u - knots[jb + 1]
+    d2 = 0.0
+    for i, pi in enumerate((px, py, pz)):
+        Pa = qc[ja, i] + (qb[ja, i] + qa[ja, i] * sa) * sa
+        Pb = qc[jb, i] + (qb[jb, i] + qa[jb, i] * sb) * sb
+        d2 += ((1.0 - w) * Pa + w * Pb - pi) ** 2
+    return d2
 
 
 @njit(cache=True)
@@ -128,7 +136,8 @@ def closest_kernel(knots, qc, qb, qa, n, px, py, pz, u_lo, u_hi, spacing):
 
     Coarse samples every `spacing` pick a basin, then a bracketed Newton iteration on
     g(u) = P'(u) . (P(u) - p) = 0 converges to machine precision (bisection where Newton
-    would leave the bracket). No optimiser library call, no allocation."""
+    would leave the bracket; a minimum on the bracket's end is reached by bisection).
+    No optimiser library call, no allocation."""
     # Clamp both ends into the path, so that a guess beyond either end still answers on it
     u_lo = min(max(u_lo, knots[0]), knots[n - 1])
     u_hi = min(max(u_hi, knots[0]), knots[n - 1])
@@ -143,7 +152,7 @@ def closest_kernel(knots, qc, qb, qa, n, px, py, pz, u_lo, u_hi, spacing):
     a = max(u_lo, best_u - step)
     b = min(u_hi, best_u + step)
     u = best_u
-    for _ in range(50):
+    for _ in range(60):
         (x, y, z), (dx, dy, dz), (ddx, ddy, ddz) = path_eval(knots, qc, qb, qa, n, u)
         rx, ry, rz = x - px, y - py, z - pz
         g = dx * rx + dy * ry + dz * rz
@@ -155,16 +164,13 @@ def closest_kernel(knots, qc, qb, qa, n, px, py, pz, u_lo, u_hi, spacing):
         u_new = u - g / gg if gg > 0.0 else 0.5 * (a + b)
         if not (a < u_new < b):
             u_new = 0.5 * (a + b)
-        if abs(u_new - u) < 1e-12 or b - a < 1e-12:
-            u = u_new
-            break
+        done = abs(u_new - u) < 1e-10 or b - a < 1e-10
         u = u_new
-    # The minimum may sit on the bracket's end (path start or end, window edge).
-    for cand in (a, b):
-        if _dist2(knots, qc, qb, qa, n, cand, px, py, pz) < _dist2(
-            knots, qc, qb, qa, n, u, px, py, pz
-        ):
-            u = cand
+        if done:
+            break
+    # Never worse than the best coarse sample (guards a non-convex bracket)
+    if _dist2(knots, qc, qb, qa, n, u, px, py, pz) > best_d:
+        u = best_u
     return u
 
 

@@ -75,7 +75,8 @@ class EnvConsts(NamedTuple):
 
 
 # Columns of AUVBatch.stats (episode accumulators) and AUVBatch.flags
-RETURN, ERR_SUM, IAE_E, IAE_H, EFFORT, MIN_CLEARANCE = range(6)
+# SHAPED: the return without terminal penalties, which is what the reward floor watches
+RETURN, ERR_SUM, IAE_E, IAE_H, EFFORT, MIN_CLEARANCE, SHAPED = range(7)
 COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
 
 
@@ -120,7 +121,7 @@ def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, 
             flags[n, TERMINATED] = True
             flags[n, TRUNCATED] = False
             continue
-        track_one(n, knots, qc, qb, qa, n_wp, end, x[:, :3], v_n, c.back, c.ahead, c.spacing,
+        track_one(n, knots, qc, qb, qa, n_wp, end, x, v_n, c.back, c.ahead, c.spacing,
                   c.lookahead, track)  # fmt: skip
         clearance[n] = _clearance(n, x, centers, radii, n_obs)
         if steps[n] % c.period == 0:
@@ -138,6 +139,7 @@ def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, 
             r += terms[n, j]
         reward[n] = r
         stats[n, RETURN] += r
+        stats[n, SHAPED] += r - terms[n, terms.shape[1] - 1]
         e, hv = track[n, gd.E], track[n, gd.H]
         stats[n, ERR_SUM] += math.sqrt(e * e + hv * hv)
         stats[n, IAE_E] += abs(e) * c.h
@@ -150,7 +152,7 @@ def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, 
         flags[n, SUCCESS] = success
         flags[n, TERMINATED] = term
         flags[n, TRUNCATED] = not term and (steps[n] >= c.max_steps
-                                            or stats[n, RETURN] < c.reward_floor)  # fmt: skip
+                                            or stats[n, SHAPED] < c.reward_floor)  # fmt: skip
 
 
 # The same body compiled twice: threads pay off only for larger batches.
@@ -228,7 +230,7 @@ class AUVBatch:
         self.xi = np.zeros((N, ep.max_steps if self.source.has_noisy_current else 1))
         # Episode bookkeeping: accumulators (columns RETURN ...) and flags (COLLIDED ...)
         self.reward = np.zeros(N)
-        self.stats = np.zeros((N, 6))
+        self.stats = np.zeros((N, 7))
         self.flags = np.zeros((N, 4), dtype=np.bool_)
         self.t_start = np.zeros(N)
         self.scenarios: list[Scenario | None] = [None] * N
@@ -354,7 +356,7 @@ class AUVBatch:
             return "success"
         if tr[gd.U] >= sim.paths.length[i] - ep.end_of_path_margin:
             return "end_of_path"
-        if self.stats[i, RETURN] < ep.reward_floor:
+        if self.stats[i, SHAPED] < ep.reward_floor:
             return "reward_floor"
         if self.steps[i] >= ep.max_steps:
             return "time_limit"

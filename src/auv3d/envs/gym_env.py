@@ -65,8 +65,9 @@ class PathColav3dEnv(gym.Env):
     (progress within 0.5 m of its end), collision (< 1 m to an obstacle surface; with
     `collision_terminates=False` in `EpisodeConfig` the episode goes on and success becomes
     impossible), or numerical divergence (`info["diverged"]`). Truncated: 4000 steps (400 s),
-    or a cumulative reward below -1000 (truncated, not terminated: with only negative rewards,
-    a terminal floor would teach the agent to reach it quickly).
+    or a cumulative reward (terminal penalties excluded) below -1000 (truncated, not
+    terminated: with only negative rewards, a terminal floor would teach the agent to reach it
+    quickly).
 
     ## Arguments
 
