@@ -11,6 +11,7 @@ from auv3d.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.config import EnvConfig
 from auv3d.envs import ENV_ID, make, make_vec
 from auv3d.path import QPMIPath
+from auv3d.policy import Policy, load_policy
 from auv3d.simulator import Simulator
 from auv3d.vehicle import VehicleParams
 
@@ -39,4 +40,6 @@ __all__ = [
     "__version__",
     "make",
     "make_vec",
+    "load_policy",
+    "Policy",
 ]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run_env_bench"]
+__all__ = ["run_env_bench", "run_train_bench"]
 
 BENCH_SCENARIOS = ("beginner", "advanced", "expert", "deadend")
 BATCH_SIZES = (64, 1024)
@@ -71,6 +71,44 @@ def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: f
             records.append({"scenario": sc, "mode": "batched", "num_envs": N,
                             "steps_per_s": rate, "threads": threads})  # fmt: skip
             echo(f"{sc:12s} {'batched':8s} {N:8d} {rate:14,.0f} {rate / single:9.1f}")
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
+        echo(f"wrote {json_path}")
+    return records
+
+
+def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: int = 20_000,
+                    json_path: str | Path | None = None, echo=print) -> list[dict]:  # fmt: skip
+    """End-to-end training throughput (env steps incl. PPO updates per second of wall time).
+
+    Each preset trains a warm-up stage, then `steps` more on `beginner` through `auv3d.train`;
+    the second stage's wall time gives the figure (compilation and set-up excluded)."""
+    import tempfile
+
+    import numba
+    import torch
+
+    from auv3d.train import resolve_config, train
+
+    echo(f"machine: {platform.machine()}, {os.cpu_count()} CPUs; numba threads "
+         f"{numba.get_num_threads()}, torch threads {torch.get_num_threads()}")  # fmt: skip
+    records = []
+    for preset in presets:
+        stages = [
+            'curriculum.stages=["beginner", "beginner"]',
+            f"curriculum.steps=[{warmup}, {steps}]",
+        ]
+        cfg = resolve_config(preset, overrides=stages)
+        with tempfile.TemporaryDirectory() as tmp:
+            state = train(cfg, Path(tmp) / "run", echo=lambda *a: None, progress=False)
+        stage = state["stages"][1]
+        rate = stage["steps"] / stage["wall_time_s"]
+        rec = {"preset": preset, "env_steps_per_s": rate, "num_envs": cfg.num_envs,
+               "threads": torch.get_num_threads(), "steps": stage["steps"]}  # fmt: skip
+        records.append(rec)
+        echo(f"{preset:8s} num_envs {cfg.num_envs:4d}  {rate:10,.0f} env-steps/s "
+             f"({stage['steps']:,} steps in {stage['wall_time_s']:.1f} s)")  # fmt: skip
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(records, indent=2) + "\n")

@@ -23,7 +23,14 @@ def _bench(args: argparse.Namespace) -> int:
     sizes = tuple(args.num_envs)
     if any(n < 1 for n in sizes):
         raise ValueError(f"--num-envs must be positive, got {sizes}")
-    run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json)
+    if args.train:
+        from auv3d.bench import run_train_bench
+
+        if args.train_steps < 1:
+            raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
+        run_train_bench(tuple(args.preset), args.train_steps, json_path=args.json)
+    else:
+        run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json)
     return 0
 
 
@@ -109,6 +116,23 @@ def build_parser() -> argparse.ArgumentParser:
                        help="batch sizes (default: %(default)s)")  # fmt: skip
     bench.add_argument("--seconds", type=float, default=2.0, help="time per measurement")
     bench.add_argument("--json", help="write the records to this JSON file")
+    bench.add_argument(
+        "--train",
+        action="store_true",
+        help="measure end-to-end training throughput (PPO updates included)",
+    )
+    bench.add_argument(
+        "--preset",
+        nargs="+",
+        default=["default", "paper"],
+        help="with --train: presets (default: %(default)s)",
+    )
+    bench.add_argument(
+        "--train-steps",
+        type=int,
+        default=200_000,
+        help="with --train: steps per preset (default: %(default)s)",
+    )
     bench.set_defaults(func=_bench)
     return parser
 

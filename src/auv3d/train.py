@@ -493,7 +493,14 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
                  f"{time.perf_counter() - t_stage:.0f} s ({reason}); {result}")  # fmt: skip
             state = run.read_state()
             state["stages"] = [s for s in state.get("stages", []) if s["stage"] != k] + [
-                {"stage": k, "scenario": name, "steps": int(steps), "end": reason, **stats}
+                {
+                    "stage": k,
+                    "scenario": name,
+                    "steps": int(steps),
+                    "end": reason,
+                    "wall_time_s": time.perf_counter() - t_stage,
+                    **stats,
+                }  # fmt: skip
             ]
             run.write_state(state)
             run.checkpoint(model, k + 1, model.num_timesteps, name=f"stage{k}_{Path(name).stem}")
