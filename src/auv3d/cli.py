@@ -62,6 +62,42 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from auv3d.evaluate import evaluate, load_controller, markdown_table, write_tables
+
+    policy = load_controller(args.policy)
+    results = {}
+    out = Path(args.out) if args.out else None
+    for sc in args.scenario:
+        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=out is not None)
+        results[metrics["scenario"]] = metrics
+        if out is not None:
+            for ro in rollouts[: args.save_rollouts]:
+                ro.save(out / "rollouts" / f"{metrics['scenario']}_{ro.meta['episode']:03d}.npz")
+    print(markdown_table(results), end="")
+    if out is not None:
+        write_tables(results, out)
+        print(f"wrote {out}/metrics.json, metrics.csv, metrics.md and rollouts/")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from auv3d.plotting import plot_timeseries, plot_trajectory_3d
+    from auv3d.rollout import Rollout
+
+    rollouts = [Rollout.load(p) for p in args.rollout]
+    out = Path(args.out)
+    written = [plot_trajectory_3d(rollouts, out / "trajectory_3d.png")]
+    for path, ro in zip(args.rollout, rollouts, strict=True):
+        written.append(plot_timeseries(ro, out / f"{Path(path).stem}_timeseries.png"))
+    print("wrote " + ", ".join(str(w) for w in written))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv3d", description="AUV 3D path following and collision avoidance."
@@ -101,6 +137,27 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", metavar="RUN", help="continue the run in this folder")
     tr.add_argument("--no-progress", action="store_true", help="no progress bars")
     tr.set_defaults(func=_train)
+
+    ev = sub.add_parser(
+        "evaluate",
+        help="evaluate a policy (or the autopilot) over many episodes",
+        description="Run EPISODES episodes per scenario at once (deterministic policy, episode i "
+        "seeded SEED + i) and print success/collision rates with 95%% Wilson intervals, tracking "
+        "errors, clearance, effort and how episodes ended.",
+    )
+    ev.add_argument("policy", help="policy folder or file, or 'autopilot'")
+    ev.add_argument("--scenario", nargs="+", default=["advanced"], help="names or TOML files")
+    ev.add_argument("--episodes", type=int, default=100)
+    ev.add_argument("--seed", type=int, default=1000)
+    ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here")
+    ev.add_argument("--save-rollouts", type=int, default=10,
+                    help="rollout files per scenario with --out (default: %(default)s)")  # fmt: skip
+    ev.set_defaults(func=_evaluate)
+
+    pl = sub.add_parser("plot", help="figures from saved rollout files (.npz)")
+    pl.add_argument("rollout", nargs="+", help="rollout .npz files (same scenario for one 3D view)")
+    pl.add_argument("--out", default="figures", help="output folder (default: figures)")
+    pl.set_defaults(func=_plot)
 
     from auv3d.bench import BATCH_SIZES, BENCH_SCENARIOS
 

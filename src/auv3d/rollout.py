@@ -42,6 +42,10 @@ class Rollout:
     track: np.ndarray  # (T+1, 10) guidance, columns guidance.TRACK_FIELDS
     obstacle_centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     obstacle_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reward: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T+1,) (row 0: zero)
+    reward_terms: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # (T+1, 7)
+    sonar: np.ndarray = field(default_factory=lambda: np.zeros((0, 15, 15)))  # (K, R, C) [m]
+    sonar_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) scan times [s]
     meta: dict = field(default_factory=dict)
 
     @property

@@ -116,7 +116,3 @@ class AUVVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
-
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        return state
