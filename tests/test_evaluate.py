@@ -42,8 +42,12 @@ def _summary(success, collision, err, clearance=math.inf, reason="success"):
 
 
 def test_summarise_hand_made_episodes():
-    s = [_summary(True, False, 1.0), _summary(False, True, 3.0, 0.5, "collision"),
-         _summary(True, False, 2.0, 4.0), _summary(False, False, 6.0, reason="time_limit")]  # fmt: skip
+    s = [
+        _summary(True, False, 1.0),
+        _summary(False, True, 3.0, 0.5, "collision"),
+        _summary(True, False, 2.0, 4.0),
+        _summary(False, False, 6.0, reason="time_limit"),
+    ]
     m = summarise(s, "x")
     assert m["episodes"] == 4
     assert m["success_rate"] == 0.5 and m["collision_rate"] == 0.25
@@ -56,8 +60,9 @@ def test_summarise_hand_made_episodes():
 
 def test_batched_evaluation_equals_episode_by_episode():
     batched, ros = evaluate(AutopilotPolicy(), "advanced", episodes=3, seed=7)
-    singles = [evaluate(AutopilotPolicy(), "advanced", episodes=1, seed=7 + i)[1][0]
-               for i in range(3)]  # fmt: skip
+    singles = [
+        evaluate(AutopilotPolicy(), "advanced", episodes=1, seed=7 + i)[1][0] for i in range(3)
+    ]
     for a, b in zip(ros, singles, strict=True):
         np.testing.assert_array_equal(a.x, b.x)
         np.testing.assert_array_equal(a.reward, b.reward)

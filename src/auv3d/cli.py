@@ -50,9 +50,15 @@ def _train(args: argparse.Namespace) -> int:
             raise ValueError(f"--resume continues a run with its own config.toml; drop {flags}")
         cfg = load_toml(TrainConfig, out / "config.toml")
     else:
-        cfg = resolve_config(args.preset, args.config, args.set, lambda_r=args.lambda_r,
-                             seed=args.seed, total_steps=args.total_steps,
-                             threads=args.threads)  # fmt: skip
+        cfg = resolve_config(
+            args.preset,
+            args.config,
+            args.set,
+            lambda_r=args.lambda_r,
+            seed=args.seed,
+            total_steps=args.total_steps,
+            threads=args.threads,
+        )
         out = (
             Path(args.out)
             if args.out
@@ -150,8 +156,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=int, default=100)
     ev.add_argument("--seed", type=int, default=1000)
     ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here")
-    ev.add_argument("--save-rollouts", type=int, default=10,
-                    help="rollout files per scenario with --out (default: %(default)s)")  # fmt: skip
+    ev.add_argument(
+        "--save-rollouts",
+        type=int,
+        default=10,
+        help="rollout files per scenario with --out (default: %(default)s)",
+    )
     ev.set_defaults(func=_evaluate)
 
     pl = sub.add_parser("plot", help="figures from saved rollout files (.npz)")
@@ -167,10 +177,19 @@ def build_parser() -> argparse.ArgumentParser:
         description="Env-steps/s with random actions for the single Gymnasium env and the "
         "batched VecEnv, per scenario, with the numba thread count.",
     )
-    bench.add_argument("--scenario", nargs="+", default=list(BENCH_SCENARIOS),
-                       help="scenarios (default: %(default)s)")  # fmt: skip
-    bench.add_argument("--num-envs", nargs="+", type=int, default=list(BATCH_SIZES),
-                       help="batch sizes (default: %(default)s)")  # fmt: skip
+    bench.add_argument(
+        "--scenario",
+        nargs="+",
+        default=list(BENCH_SCENARIOS),
+        help="scenarios (default: %(default)s)",
+    )
+    bench.add_argument(
+        "--num-envs",
+        nargs="+",
+        type=int,
+        default=list(BATCH_SIZES),
+        help="batch sizes (default: %(default)s)",
+    )
     bench.add_argument("--seconds", type=float, default=2.0, help="time per measurement")
     bench.add_argument("--json", help="write the records to this JSON file")
     bench.add_argument(

@@ -60,8 +60,12 @@ class AutopilotPolicy:
             self.autopilot = LOSAutopilot(obs.shape[0], self.autopilot.gains, self.autopilot.h)
         if episode_start is not None:
             self.autopilot.reset(np.asarray(episode_start, dtype=bool))
-        a = self.autopilot(obs[:, 9] * math.pi, obs[:, 10] * math.pi, obs[:, 8] * self.r_max,
-                           obs[:, 7] * self.q_max)  # fmt: skip
+        a = self.autopilot(
+            obs[:, 9] * math.pi,
+            obs[:, 10] * math.pi,
+            obs[:, 8] * self.r_max,
+            obs[:, 7] * self.q_max,
+        )
         a = a.astype(np.float32)
         return (a[0] if single else a), None
 
@@ -159,18 +163,29 @@ def evaluate(policy, scenario: str | Path, episodes: int = 100, seed: int = 1000
             T = end_step[i] + 1
             sc = core.scenarios[i]
             keep = sonar_step < T
-            rollouts.append(Rollout(
-                scenario=core.scenario_name, waypoints=sc.path.waypoints.copy(),
-                t=np.arange(T) * h,
-                **{k: stack[k][:T, i].astype(np.float64) for k in
-                   ("x", "fins", "action", "thrust", "v_c_n", "track", "reward")},
-                reward_terms=stack["terms"][:T, i].astype(np.float64),
-                sonar=sonar[keep, i], sonar_t=sonar_step[keep] * h,
-                obstacle_centers=sc.obstacle_centers.copy(),
-                obstacle_radii=sc.obstacle_radii.copy(),
-                meta={"episode": i, "seed": seed + i, "success": summaries[i]["success"],
-                      "end_reason": summaries[i]["end_reason"], "h": h},
-            ))  # fmt: skip
+            rollouts.append(
+                Rollout(
+                    scenario=core.scenario_name,
+                    waypoints=sc.path.waypoints.copy(),
+                    t=np.arange(T) * h,
+                    **{
+                        k: stack[k][:T, i].astype(np.float64)
+                        for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward")
+                    },
+                    reward_terms=stack["terms"][:T, i].astype(np.float64),
+                    sonar=sonar[keep, i],
+                    sonar_t=sonar_step[keep] * h,
+                    obstacle_centers=sc.obstacle_centers.copy(),
+                    obstacle_radii=sc.obstacle_radii.copy(),
+                    meta={
+                        "episode": i,
+                        "seed": seed + i,
+                        "success": summaries[i]["success"],
+                        "end_reason": summaries[i]["end_reason"],
+                        "h": h,
+                    },
+                )
+            )
     return metrics, rollouts
 
 
@@ -243,6 +258,8 @@ def write_tables(results: dict[str, dict], out: str | Path) -> None:
         w = csv.writer(f)
         w.writerow([c[0] for c in _COLUMNS] + ["end_reasons"])
         for m in results.values():
-            w.writerow([json.dumps(m[c[0]]) if isinstance(m[c[0]], list) else m[c[0]]
-                        for c in _COLUMNS] + [json.dumps(m["end_reasons"])])  # fmt: skip
+            w.writerow(
+                [json.dumps(m[c[0]]) if isinstance(m[c[0]], list) else m[c[0]] for c in _COLUMNS]
+                + [json.dumps(m["end_reasons"])]
+            )
     (out / "metrics.md").write_text(markdown_table(results))
