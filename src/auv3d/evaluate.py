@@ -95,8 +95,14 @@ class _Recorder:
     sonar_step: list
 
 
-def evaluate(policy, scenario: str | Path, episodes: int = 100, seed: int = 1000,
-             config: EnvConfig | None = None, record: bool = True) -> tuple[dict, list]:  # fmt: skip
+def evaluate(
+    policy,
+    scenario: str | Path,
+    episodes: int = 100,
+    seed: int = 1000,
+    config: EnvConfig | None = None,
+    record: bool = True,
+) -> tuple[dict, list]:
     """Run `episodes` episodes of `scenario` at once; returns (metrics, rollouts).
 
     `metrics` has at least episodes, success_rate, collision_rate, success_ci95,
@@ -154,8 +160,10 @@ def evaluate(policy, scenario: str | Path, episodes: int = 100, seed: int = 1000
     metrics = summarise(summaries, core.scenario_name)
     rollouts = []
     if record:
-        stack = {k: np.stack(getattr(rec, k)) for k in
-                 ("x", "fins", "action", "thrust", "v_c_n", "track", "reward", "terms")}  # fmt: skip
+        stack = {
+            k: np.stack(getattr(rec, k))
+            for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward", "terms")
+        }
         sonar = np.stack(rec.sonar)
         sonar_step = np.asarray(rec.sonar_step)
         h = core.config.h
