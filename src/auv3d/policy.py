@@ -18,6 +18,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -168,7 +170,7 @@ def load_policy(path: str | Path) -> Policy:
         log_std = data["log_std"]
         if meta["activation"] not in _ACTIVATIONS:
             raise KeyError(f"activation {meta['activation']}")
-    except (KeyError, ValueError, OSError) as exc:
+    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise PolicyFormatError(f"{npz}: not a readable policy file ({exc})") from None
     prev = int(meta["obs_dim"])
     for k, (W, b) in enumerate(weights):

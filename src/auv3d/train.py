@@ -221,7 +221,20 @@ def resolve_config(preset: str = "default", config_file: str | Path | None = Non
         data["env"]["reward"]["lambda_r"] = lambda_r
     data.update({k: v for k, v in fields.items() if v is not None})
     data["preset"] = preset
-    return from_dict(TrainConfig, data)
+    cfg = from_dict(TrainConfig, data)
+    check_stages(cfg)
+    return cfg
+
+
+def check_stages(cfg: TrainConfig) -> None:
+    """Every stage names a scenario that exists (checked before any training starts)."""
+    from auv3d.scenarios import ScenarioSource
+
+    for i, name in enumerate(cfg.curriculum.stages):
+        try:
+            ScenarioSource(name, cfg.env.scenario)
+        except (ValueError, FileNotFoundError) as exc:
+            raise ConfigError(f"curriculum.stages[{i}]: {exc}") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -427,6 +440,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
     from auv3d.envs.vec_env import AUVVecEnv
     from auv3d.policy import export_policy
 
+    check_stages(cfg)
     out = Path(out)
     run = TrainRun(cfg, out, echo)
     run.model = None
@@ -453,9 +467,14 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
              f"{model.num_timesteps:,} steps done")  # fmt: skip
     run.last_checkpoint = model.num_timesteps if model is not None else 0
     t0 = time.perf_counter()
+    run.stage = start_stage
     try:
         for k in range(start_stage, len(cur.stages)):
             name = cur.stages[k]
+            # Stage bookkeeping first: an interrupt from here on checkpoints this stage
+            run.stage = k
+            if k != start_stage:
+                stage_start = model.num_timesteps
             env_seed = cfg.seed * 1_000_003 + k * 10_007 + (model.num_timesteps if model else 0)
             env = AUVVecEnv(cfg.num_envs, name, config=cfg.env, seed=env_seed)
             if model is None:
@@ -463,10 +482,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
             else:
                 model.set_env(env)
             run.model = model
-            if k != start_stage:
-                stage_start = model.num_timesteps
             remaining = budgets[k] - (model.num_timesteps - stage_start)
-            run.stage = k
             run.steps_at_start = model.num_timesteps
             run.t_start = time.perf_counter()
             callback = _RunCallback.make(run, k, budgets[k], stage_start)

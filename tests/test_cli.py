@@ -1,0 +1,397 @@
+"""`auv3d train` end to end: a run folder's files, kill -9 and --resume, Ctrl-C, bad configs.
+
+Runs are subprocesses of the real command (`python -m auv3d.cli`) with tiny budgets: 8
+environments, rollouts of 64 steps (512 env-steps per PPO update), 100-step episodes so that
+episodes finish. Each pays a few seconds of numba/torch start-up.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import auv3d
+from auv3d.cli import main
+from auv3d.config import load_toml
+from auv3d.observation import OBS_NAMES
+from auv3d.policy import load_policy
+
+TINY = [
+    "--set", "num_envs=8", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=256",
+    "--set", "env.episode.max_steps=100", "--set", 'curriculum.stages=["beginner","intermediate"]',
+]  # fmt: skip
+ROLLOUT = 8 * 64
+TWO_STAGES = [*TINY, "--set", "curriculum.steps=[2048,2048]"]
+
+
+def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "auv3d.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout)  # fmt: skip
+
+
+def start(*args: str, cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "auv3d.cli", *args], cwd=cwd,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+
+
+def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 90) -> None:
+    t0 = time.monotonic()
+    while not path.exists():
+        if proc.poll() is not None:
+            out, err = proc.communicate()
+            pytest.fail(
+                f"run ended (rc {proc.returncode}) before {path.name} appeared:\n{out}{err}"
+            )
+        if time.monotonic() - t0 > timeout:
+            proc.kill()
+            pytest.fail(f"{path} did not appear within {timeout} s")
+        time.sleep(0.02)
+
+
+def zip_timesteps(path: Path) -> int:
+    """num_timesteps of an SB3 checkpoint, read from its JSON member (no torch, no pickle)."""
+    with zipfile.ZipFile(path) as z:
+        return int(json.loads(z.read("data"))["num_timesteps"])
+
+
+def state_of(run: Path) -> dict:
+    return json.loads((run / "state.json").read_text())
+
+
+def real_observations(n: int = 200) -> np.ndarray:
+    from auv3d.envs.vec_env import AUVVecEnv
+
+    env = AUVVecEnv(8, "intermediate", seed=5)
+    rng = np.random.default_rng(5)
+    obs = [env.reset()]
+    while sum(len(o) for o in obs) < n:
+        obs.append(env.step(rng.uniform(-1, 1, (8, 2)))[0])
+    return np.concatenate(obs)[:n]
+
+
+def assert_policy_acts(policy_dir: Path) -> None:
+    policy = load_policy(policy_dir)
+    obs = np.concatenate([real_observations(), np.random.default_rng(0).uniform(-1, 1, (200, 78))])
+    actions, _ = policy.predict(obs, deterministic=True)
+    assert actions.shape == (400, 2)
+    assert np.isfinite(actions).all()
+    assert actions.min() >= -1.0 and actions.max() <= 1.0
+    single, _ = policy.predict(obs[0])
+    assert single.shape == (2,)
+
+
+# --------------------------------------------------------------------------------------------
+# A tiny end-to-end run: two stages of 2048 steps
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def e2e(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("e2e")
+    out = cwd / "run"
+    proc = cli("train", "--seed", "7", "--lambda-r", "0.3", "--no-progress", "--out", str(out),
+               *TWO_STAGES, cwd=cwd)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out, proc
+
+
+def test_e2e_config_reloads_to_the_resolved_config(e2e):
+    from auv3d.train import TrainConfig, resolve_config
+
+    out, _ = e2e
+    sets = [a for a in TWO_STAGES if a != "--set"]
+    expected = resolve_config("default", None, sets, seed=7, lambda_r=0.3)
+    assert load_toml(TrainConfig, out / "config.toml") == expected
+    assert expected.env.reward.lambda_r == 0.3 and expected.seed == 7
+
+
+def test_e2e_meta(e2e):
+    out, _ = e2e
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["seed"] == 7
+    assert meta["auv3d_version"] == auv3d.__version__
+    assert re.fullmatch(r"[0-9a-f]{40}|unknown", meta["git_revision"])
+    assert "train" in meta["command"] and "--lambda-r" in meta["command"]
+
+
+def test_e2e_state_and_stage_switches(e2e):
+    out, proc = e2e
+    state = state_of(out)
+    assert state["finished"] is True
+    stages = state["summary"]["stages"]
+    assert [(s["stage"], s["scenario"]) for s in stages] == [(0, "beginner"), (1, "intermediate")]
+    assert [s["steps"] for s in stages] == [2048, 2048]
+    assert all(s["end"] == "budget" for s in stages)
+    assert state["summary"]["total_steps"] == 4096
+    assert state["summary"]["seed"] == 7 and state["summary"]["lambda_r"] == 0.3
+    assert state["stage"] == 2
+    assert "stage 1/2 beginner" in proc.stdout and "stage 2/2 intermediate" in proc.stdout
+
+
+def test_e2e_checkpoints(e2e):
+    out, _ = e2e
+    ckpt = out / "checkpoints"
+    assert sorted(p.name for p in ckpt.iterdir()) == [
+        "last.zip", "stage0_beginner.zip", "stage1_intermediate.zip",
+    ]  # fmt: skip
+    assert zip_timesteps(ckpt / "stage0_beginner.zip") == 2048
+    assert zip_timesteps(ckpt / "stage1_intermediate.zip") == 4096
+    assert zip_timesteps(ckpt / "last.zip") == 4096
+
+
+def test_e2e_episodes_csv(e2e):
+    import csv
+
+    out, _ = e2e
+    with (out / "episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    # 2048 steps = 256 per env per stage: two 100-step episodes (or more, if they end earlier)
+    assert len(rows) >= 2 * 8 * 2
+    assert {r["stage"] for r in rows} == {"0", "1"}
+    assert {r["scenario"] for r in rows} == {"beginner", "intermediate"}
+    assert all(1 <= int(r["steps"]) <= 100 for r in rows)
+    assert all(math.isfinite(float(r["return"])) for r in rows)
+    timesteps = [int(r["timesteps"]) for r in rows]
+    assert timesteps == sorted(timesteps) and timesteps[-1] <= 4096
+
+
+def test_e2e_tensorboard_has_finite_losses(e2e):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out, _ = e2e
+    events = list((out / "tb").rglob("events.out.tfevents.*"))
+    assert events
+    scalars: dict[str, list] = {}
+    for d in {e.parent for e in events}:
+        acc = EventAccumulator(str(d))
+        acc.Reload()
+        for tag in acc.Tags()["scalars"]:
+            scalars.setdefault(tag, []).extend(acc.Scalars(tag))
+    for tag in ("train/loss", "train/value_loss", "train/policy_gradient_loss"):
+        values = [e.value for e in scalars[tag]]
+        assert len(values) >= 2, tag
+        assert all(math.isfinite(v) for v in values), (tag, values)
+    stage = {(e.step, e.value) for e in scalars["curriculum/stage"]}
+    assert {v for _, v in stage} == {0.0, 1.0}
+    assert all(v == (0.0 if step <= 2048 else 1.0) for step, v in stage)
+    assert "episode/success_rate" in scalars and "episode/mean_tracking_error_m" in scalars
+
+
+def test_e2e_policy(e2e):
+    out, _ = e2e
+    assert sorted(p.name for p in (out / "policy").iterdir()) == ["policy.json", "policy.npz"]
+    policy = load_policy(out / "policy")
+    assert policy.meta["training"]["total_steps"] == 4096
+    assert policy.meta["obs_names"] == list(OBS_NAMES)
+    assert_policy_acts(out / "policy")
+
+
+def test_e2e_policy_matches_final_checkpoint(e2e):
+    from stable_baselines3 import PPO
+
+    out, _ = e2e
+    model = PPO.load(out / "checkpoints" / "last.zip", device="cpu")
+    obs = real_observations(300)
+    expected, _ = model.predict(obs, deterministic=True)
+    got, _ = load_policy(out / "policy").predict(obs)
+    np.testing.assert_allclose(got, expected, atol=1e-5, rtol=0)
+
+
+def test_existing_run_is_refused(e2e, capsys):
+    out, _ = e2e
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    rc = main(["train", "--seed", "7", "--no-progress", "--out", str(out), *TWO_STAGES])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "already holds a run" in err and "--resume" in err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_resume_refuses_new_settings(e2e, capsys):
+    out, _ = e2e
+    rc = main(["train", "--resume", str(out), "--set", "ppo.learning_rate=1e-3"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "drop --set" in err
+    rc = main(["train", "--resume", str(out), "--lambda-r", "0.9"])
+    assert rc == 2 and "drop --lambda-r" in capsys.readouterr().err
+
+
+def test_resume_of_a_finished_run_does_nothing(e2e):
+    out, _ = e2e
+    before = (out / "policy" / "policy.npz").read_bytes()
+    proc = cli("train", "--resume", str(out), "--no-progress", cwd=out.parent)
+    assert proc.returncode == 0
+    assert "already finished" in proc.stdout
+    assert (out / "policy" / "policy.npz").read_bytes() == before
+
+
+# --------------------------------------------------------------------------------------------
+# kill -9, Ctrl-C, --resume
+# --------------------------------------------------------------------------------------------
+
+LONG = [*TINY, "--set", "curriculum.steps=[8192,8192]"]
+
+
+def test_resume_after_sigkill_reaches_the_same_total(tmp_path):
+    """Killed right after its first periodic checkpoint (1024 steps), the resumed run ends
+    where an uninterrupted one does: every stage's budget, a whole number of rollouts."""
+    out = tmp_path / "run"
+    proc = start("train", "--no-progress", "--out", str(out), *LONG,
+                 "--set", "checkpoint_every=1024", cwd=tmp_path)  # fmt: skip
+    wait_for(out / "checkpoints" / "last.zip", proc)
+    assert proc.poll() is None, "the run finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    done = zip_timesteps(out / "checkpoints" / "last.zip")
+    assert 0 < done < 16384 and done % ROLLOUT == 0
+    assert not (out / "policy").exists()
+    assert not state_of(out).get("finished") if (out / "state.json").exists() else True
+
+    resumed = cli("train", "--resume", str(out), "--no-progress", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert "resuming" in resumed.stdout
+    state = state_of(out)
+    assert state["finished"] is True
+    # an uninterrupted run: ceil(budget / rollout) rollouts per stage = 2 x 8192
+    assert [s["steps"] for s in state["summary"]["stages"]] == [8192, 8192]
+    assert state["summary"]["total_steps"] == 16384
+    assert zip_timesteps(out / "checkpoints" / "stage0_beginner.zip") == 8192
+    assert_policy_acts(out / "policy")
+
+
+def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
+    """SIGINT once episodes are being logged (no periodic checkpoint yet): the run saves
+    last.zip, says how to resume and exits non-zero; --resume finishes it."""
+    out = tmp_path / "run"
+    proc = start("train", "--no-progress", "--out", str(out), *LONG,
+                 "--set", "checkpoint_every=1000000", cwd=tmp_path)  # fmt: skip
+    wait_for(out / "episodes.csv", proc)
+    assert proc.poll() is None
+    assert not (out / "checkpoints" / "last.zip").exists()
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert "checkpoint saved" in stdout and f"--resume {out}" in stdout
+    state = state_of(out)
+    assert not state["finished"]
+    assert state["stage"] == 0
+    assert state["num_timesteps"] > 0
+    assert zip_timesteps(out / "checkpoints" / "last.zip") == state["num_timesteps"]
+    interrupted_at = state["num_timesteps"]
+
+    resumed = cli("train", "--resume", str(out), "--no-progress", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert f"{interrupted_at:,} steps done" in resumed.stdout
+    state = state_of(out)
+    assert state["finished"] is True
+    steps = [s["steps"] for s in state["summary"]["stages"]]
+    # the interrupted stage resumes mid-rollout: within one rollout past its budget
+    assert all(8192 <= s < 8192 + ROLLOUT for s in steps)
+    assert state["summary"]["total_steps"] == sum(steps) >= 16384
+    assert_policy_acts(out / "policy")
+
+
+# --------------------------------------------------------------------------------------------
+# Bad configurations: exit code 2, one line naming the problem, nothing created
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "args, pattern",
+    [
+        (["--set", "ppo.bogus=1"], "unknown key ppo.bogus"),
+        (["--set", "curriculum.steps=[-5, 10]"], "curriculum.steps"),
+        (
+            [
+                "--set",
+                'curriculum.stages=["beginner","expert"]',
+                "--set",
+                "curriculum.steps=[-5, 10]",
+            ],
+            "curriculum.steps must be positive",
+        ),
+        (
+            ["--set", 'curriculum.stages=["beginner","expert"]', "--set", "curriculum.steps=[10]"],
+            "curriculum.steps has 1 budgets for 2 stages",
+        ),
+        (["--lambda-r", "1.5"], r"lambda_r must be in \[0, 1\], got 1.5"),
+        (["--preset", "fast"], "unknown preset 'fast'"),
+        (["--seed", "-3"], "seed must be >= 0"),
+        (["--total-steps", "-1"], "total_steps must be >= 0"),
+        (["--set", "ppo.n_steps"], "--set expects KEY=VALUE"),
+        (["--config", "missing.toml"], "missing.toml: file not found"),
+    ],
+)
+def test_bad_config_exits_2_with_one_line(tmp_path, capsys, args, pattern):
+    out = tmp_path / "run"
+    t0 = time.perf_counter()
+    rc = main(["train", "--no-progress", "--out", str(out), *args])
+    assert time.perf_counter() - t0 < 5.0
+    captured = capsys.readouterr()
+    assert rc == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("auv3d train: error: ")
+    assert re.search(pattern, lines[0]), lines[0]
+    assert not out.exists()
+
+
+def test_bad_config_file_exits_2(tmp_path, capsys):
+    cfg = tmp_path / "train.toml"
+    cfg.write_text("[ppo]\nlearning_rate = 1e-4\nbogus = 3\n")
+    rc = main(["train", "--config", str(cfg), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert f"{cfg}: unknown key ppo.bogus" in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_unknown_stage_scenario_fails_before_training(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["train", "--no-progress", "--out", str(out), *TINY,
+               "--set", "curriculum.steps=[512,512]",
+               "--set", 'curriculum.stages=["beginner","bogus"]'])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and "bogus" in err
+    assert not (out / "checkpoints").exists(), "stage 1 trained before the bad stage 2 was seen"
+
+
+def test_bad_config_via_entry_point_no_traceback(tmp_path):
+    """The installed command: exit code 2, one stderr line, no traceback, quickly."""
+    exe = Path(sys.executable).parent / "auv3d"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "auv3d.cli"]
+    t0 = time.perf_counter()
+    proc = subprocess.run([*cmd, "train", "--out", str(tmp_path / "run"), "--set", "ppo.bogus=1"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert time.perf_counter() - t0 < 30
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert "unknown key ppo.bogus" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "run").exists()
+    assert not (tmp_path / "runs").exists()
+
+
+def test_resume_of_a_non_run_folder(tmp_path, capsys):
+    rc = main(["train", "--resume", str(tmp_path)])
+    assert rc == 2 and "not a run folder" in capsys.readouterr().err
+
+
+def test_train_help():
+    proc = subprocess.run([sys.executable, "-m", "auv3d.cli", "train", "--help"],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 0
+    for flag in ("--lambda-r", "--seed", "--preset", "--config", "--set", "--total-steps",
+                 "--threads", "--out", "--resume", "--no-progress"):  # fmt: skip
+        assert flag in proc.stdout
