@@ -194,17 +194,17 @@ def test_impossible_config_in_an_env():
     np.testing.assert_array_equal(obs[14:], 0.0)
 
 
-def _uniform_calls(level: str, cfg: ScenarioConfig) -> tuple[int, object]:
+def _candidate_draws(level: str, cfg: ScenarioConfig) -> tuple[int, object]:
     rng = np.random.default_rng(0)
     calls = []
 
-    class Counting:  # a generator that counts its uniform draws
+    class Counting:  # a generator that counts the draws of obstacle candidates
         def __getattr__(self, name):
             return getattr(rng, name)
 
-        def uniform(self, *args, **kwargs):
+        def random(self, *args, **kwargs):  # one call of 5 uniforms per candidate
             calls.append(args)
-            return rng.uniform(*args, **kwargs)
+            return rng.random(*args, **kwargs)
 
     sc = random_scenario(level, Counting(), cfg)
     return len(calls), sc
@@ -213,10 +213,9 @@ def _uniform_calls(level: str, cfg: ScenarioConfig) -> tuple[int, object]:
 def test_max_tries_bounds_the_candidates_drawn():
     for tries in (1, 10):
         cfg = ScenarioConfig(end_clearance=1e6, max_tries=tries)
-        n, sc = _uniform_calls("advanced", cfg)
+        n, sc = _candidate_draws("advanced", cfg)
         assert sc.dropped_obstacles == 8
-        # 3 draws for path and start; per candidate at most radius, arc position and offset
-        assert 8 * tries <= n - 3 <= 3 * 8 * tries
+        assert n == 8 * tries  # every obstacle tried exactly max_tries candidates
 
 
 def test_unknown_level_raises():

@@ -34,12 +34,18 @@ def guidance_kernel(P, D, p, v_n, lookahead):
     """Errors and LOS commands from the closest path point P (3-tuple), the path tangent D,
     the vehicle position p and NED velocity v_n. Returns
     (e, h, chi_p, upsilon_p, chi_d, upsilon_d, chi_err, upsilon_err)."""
+    hxy = math.hypot(D[0], D[1])
     chi_p = math.atan2(D[1], D[0])
-    ups_p = math.atan2(-D[2], math.hypot(D[0], D[1]))
+    ups_p = math.atan2(-D[2], hxy)
     dx, dy, dz = p[0] - P[0], p[1] - P[1], p[2] - P[2]
-    # Rows 2 and 3 of R_zyx(0, upsilon_p, chi_p)^T: the SF frame's y and z axes in {n}
-    cc, sc = math.cos(chi_p), math.sin(chi_p)
-    cu, su = math.cos(ups_p), math.sin(ups_p)
+    # Rows 2 and 3 of R_zyx(0, upsilon_p, chi_p)^T: the SF frame's y and z axes in {n}. The
+    # cosines and sines come from the tangent itself (|D| > 0 on a path of distinct points).
+    norm = math.sqrt(hxy * hxy + D[2] * D[2])
+    cu, su = hxy / norm, -D[2] / norm
+    if hxy > 0.0:
+        cc, sc = D[0] / hxy, D[1] / hxy
+    else:  # vertical tangent: azimuth atan2(0, 0) = 0
+        cc, sc = 1.0, 0.0
     e = -sc * dx + cc * dy
     h = cc * su * dx + sc * su * dy + cu * dz
     chi_d = chi_p + math.atan(-e / lookahead)

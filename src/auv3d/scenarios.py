@@ -148,7 +148,7 @@ def _obstacle_fits(c, r, centers, radii, m, end, clearance, end_clearance, knots
         if d - radii[k] - r < clearance:
             return False
     for lo, hi in ((knots[0], free_lo), (free_hi, knots[n - 1])):
-        u = closest_kernel(knots, qc, qb, qa, n, c[0], c[1], c[2], lo, hi, 1.0)
+        u = closest_kernel(knots, qc, qb, qa, n, c[0], c[1], c[2], lo, hi, 2.0)
         (x, y, z), _, _ = path_eval(knots, qc, qb, qa, n, u)
         if math.sqrt((c[0] - x) ** 2 + (c[1] - y) ** 2 + (c[2] - z) ** 2) <= r:
             return False
@@ -199,22 +199,26 @@ def random_scenario(level: str, rng: np.random.Generator, cfg: ScenarioConfig | 
     x0 = start_state(path, start)
     L, k = path.length, LEVELS.index(level)
     placer = _Placer(path, cfg, 1 + cfg.n_on_path_extra + cfg.n_off_path)
-    radius = lambda: rng.uniform(cfg.radius_min, cfg.radius_max)  # noqa: E731
-    middle = lambda: rng.uniform(L / 3, 2 * L / 3)  # noqa: E731
+    f, r_lo, r_span = cfg.free_fraction, cfg.radius_min, cfg.radius_max - cfg.radius_min
+
+    def candidate(u_fixed: float | None = None, off_path: bool = False):
+        # One draw of 5 uniforms per candidate: radius, path position, offset per axis
+        d = rng.random(5)
+        r = r_lo + r_span * d[0]
+        u = (f + (1 - 2 * f) * d[1]) * L if u_fixed is None else u_fixed
+        c = path.position(u)
+        if off_path:
+            c = c + (r + cfg.offpath_margin) * (2 * d[2:] - 1)
+        return c, r
+
     if k >= 1:
-        placer.place(lambda: (path.position(L / 2), radius()))
+        placer.place(lambda: candidate(L / 2))
     if k >= 2:
         for _ in range(cfg.n_on_path_extra):
-            placer.place(lambda: (path.position(middle()), radius()))
+            placer.place(candidate)
     if k >= 3:
-
-        def off_path():
-            r = radius()
-            m = r + cfg.offpath_margin
-            return path.position(middle()) + rng.uniform(-m, m, 3), r
-
         for _ in range(cfg.n_off_path):
-            placer.place(off_path)
+            placer.place(lambda: candidate(off_path=True))
     current, cp = (0.0, 0.0, 0.0), None
     if level == "expert":
         cp = current_params or CurrentParams()
