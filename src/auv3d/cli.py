@@ -104,6 +104,15 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from auv3d.reproduce import reproduce
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be positive, got {args.episodes}")
+    reproduce(args.agents, args.out, args.episodes, args.seed, progress=not args.no_progress)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv3d", description="AUV 3D path following and collision avoidance."
@@ -168,6 +177,19 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("rollout", nargs="+", help="rollout .npz files (same scenario for one 3D view)")
     pl.add_argument("--out", default="figures", help="output folder (default: figures)")
     pl.set_defaults(func=_plot)
+
+    rp = sub.add_parser(
+        "reproduce",
+        help="the paper's whole evaluation into a Markdown report",
+        description="Quantitative table (agents x levels x episodes), pure path following, "
+        "qualitative tests and all figures, with the paper's numbers beside ours.",
+    )
+    rp.add_argument("--agents", default="agents", help="folder of policy folders (default: agents)")
+    rp.add_argument("--out", default="report", help="output folder (default: report)")
+    rp.add_argument("--episodes", type=int, default=100)
+    rp.add_argument("--seed", type=int, default=1000)
+    rp.add_argument("--no-progress", action="store_true")
+    rp.set_defaults(func=_reproduce)
 
     from auv3d.bench import BATCH_SIZES, BENCH_SCENARIOS
 

@@ -19,7 +19,14 @@ from auv3d import guidance as gd  # noqa: E402
 from auv3d.path import QPMIPath  # noqa: E402
 from auv3d.rollout import Rollout  # noqa: E402
 
-__all__ = ["plot_timeseries", "plot_trajectory_3d"]
+__all__ = [
+    "plot_lambda_fits",
+    "plot_sector_weights",
+    "plot_sonar",
+    "plot_timeseries",
+    "plot_timeseries_compare",
+    "plot_trajectory_3d",
+]
 
 
 def _set_equal_3d(ax, pts: np.ndarray) -> None:
@@ -103,3 +110,112 @@ def plot_timeseries(ro: Rollout, out: str | Path) -> Path:
     fig.savefig(out, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def _save(fig, out: str | Path, dpi: int = 100) -> Path:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def plot_timeseries_compare(rollouts: Sequence[Rollout], out: str | Path) -> Path:
+    """Tracking error, roll and fin angles of several rollouts (same scenario) over time."""
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for ro in rollouts:
+        label = ro.meta.get("label", ro.scenario)
+        axes[0].plot(ro.t, ro.tracking_error, label=label)
+        axes[1].plot(ro.t, np.degrees(ro.fins[:, 0]), label=f"{label} rudder")
+        axes[2].plot(ro.t, np.degrees(ro.fins[:, 1]), label=f"{label} elevator")
+    axes[0].set_ylabel("tracking error [m]")
+    axes[1].set_ylabel("rudder [deg]")
+    axes[2].set_ylabel("elevator [deg]")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[0].set_title(rollouts[0].scenario)
+    return _save(fig, out)
+
+
+def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
+               range_m: float = 25.0) -> Path:  # fmt: skip
+    """One sonar scan: the closeness image (as seen from behind) and the rays in 3D."""
+    from auv3d.rotations import Rzyx
+    from auv3d.sonar import ray_directions
+
+    if len(ro.sonar) == 0:
+        raise ValueError("the rollout holds no sonar scans")
+    if scan is None:  # the scan that sees most
+        scan = int(np.argmin(ro.sonar.reshape(len(ro.sonar), -1).mean(axis=1)))
+    dist = ro.sonar[scan]
+    k = int(round(ro.sonar_t[scan] / (ro.t[1] - ro.t[0]))) if len(ro.t) > 1 else 0
+    x = ro.x[min(k, len(ro.x) - 1)]
+    fig = plt.figure(figsize=(12, 5))
+    ax = fig.add_subplot(1, 2, 1)
+    im = ax.imshow(np.clip(1 - dist / range_m, 0, 1), cmap="magma", vmin=0, vmax=1,
+                   extent=(-75, 75, -75, 75))  # fmt: skip
+    ax.set_xlabel("azimuth [deg] (port < 0 < starboard)")
+    ax.set_ylabel("elevation [deg]")
+    ax.set_title(f"closeness at t = {ro.sonar_t[scan]:.0f} s")
+    fig.colorbar(im, ax=ax, fraction=0.046)
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    d_n = ray_directions() @ Rzyx(x[3], x[4], x[5]).T
+    p = x[:3]
+    hit = dist < range_m
+    for j in range(dist.shape[0]):
+        for i in range(dist.shape[1]):
+            end = p + dist[j, i] * d_n[j, i]
+            ax3.plot(*np.stack([p, end]).T, color="tab:red" if hit[j, i] else "tab:gray",
+                     lw=0.6 if hit[j, i] else 0.3, alpha=0.9 if hit[j, i] else 0.3)  # fmt: skip
+    uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 12), np.linspace(0, np.pi, 7))
+    sphere = np.stack([np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv)])
+    near = np.linalg.norm(ro.obstacle_centers - p, axis=1) < range_m + ro.obstacle_radii + 5
+    for c, r in zip(ro.obstacle_centers[near], ro.obstacle_radii[near], strict=True):
+        ax3.plot_surface(*(c[:, None, None] + r * sphere), color="tab:blue", alpha=0.15, lw=0)
+    _set_equal_3d(ax3, np.vstack([p - range_m, p + range_m]))
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z [m]")
+    ax3.set_title("rays (red: hit)")
+    return _save(fig, out)
+
+
+def plot_sector_weights(out: str | Path, apex_deg: float = 140.0, eps_oa: float = 0.05) -> Path:
+    """beta_oa(theta, psi) = (1 - |theta|/70)(1 - |psi|/70) + eps_oa on a fine grid (spec §5)."""
+    half = apex_deg / 2
+    a = np.linspace(-half, half, 141)
+    beta = (1 - np.abs(a)[:, None] / half) * (1 - np.abs(a)[None, :] / half) + eps_oa
+    fig, ax = plt.subplots(figsize=(6, 5))
+    im = ax.imshow(beta, extent=(-half, half, -half, half), cmap="viridis", origin="lower")
+    fig.colorbar(im, ax=ax, label="β_oa")
+    ax.set_xlabel("azimuth ψ [deg]")
+    ax.set_ylabel("elevation θ [deg]")
+    ax.set_title("obstacle-reward sector weight")
+    return _save(fig, out)
+
+
+def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Path,
+                     paper: dict | None = None) -> Path:  # fmt: skip
+    """Success, collision rate and tracking error against lambda_r with the fitted curves."""
+    xs = np.linspace(0, 1, 200)
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    data = (("success", success, "success rate"), ("collision", collision, "collision rate"),
+            ("error", error, "tracking error [m]"))  # fmt: skip
+    for ax, (name, ys, ylabel) in zip(axes, data, strict=True):
+        ax.plot(lams, ys, "o", color="tab:blue", label="auv3d")
+        p = fits[name]["params"]
+        if p is not None:
+            curve = np.polyval(p, xs) if name == "success" else p[0] * np.exp(p[1] * xs) + p[2]
+            ax.plot(xs, curve, "-", color="tab:blue", alpha=0.6, label=fits[name]["model"])
+        if paper:
+            pl = sorted(paper)
+            scale = 1.0 if name == "error" else 0.01
+            ax.plot(pl, [np.mean(paper[lam][name]) * scale for lam in pl], "s", color="tab:orange",
+                    label="paper")  # fmt: skip
+        ax.set_xlabel("λ_r")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _save(fig, out)

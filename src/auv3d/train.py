@@ -53,8 +53,8 @@ class PPOConfig:
     learning_rate: float = 3e-4
     n_steps: int = 256
     """Rollout length per environment."""
-    batch_size: int = 4096
-    n_epochs: int = 4
+    batch_size: int = 1024
+    n_epochs: int = 10
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
