@@ -118,3 +118,17 @@ def test_cli_clear_errors(tmp_path, capsys):
     assert "not found" in capsys.readouterr().err
     assert main(["evaluate", "autopilot", "--episodes", "0"]) == 2
     assert "episodes" in capsys.readouterr().err
+
+
+def test_cli_render_writes_an_animation(tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "ep.gif"
+    assert main(["render", "autopilot", "--scenario", "horizontal", "--out", str(out),
+                 "--every", "40"]) == 0  # fmt: skip
+    with Image.open(out) as im:
+        assert im.n_frames >= 5 and im.size == (480, 480)
+        frame = np.asarray(im.convert("RGB"))
+        assert frame.std() > 5  # not a blank image
+    assert Rollout.load(out.with_suffix(".npz")).meta["end_reason"] == "collision"
+    assert main(["render", "autopilot", "--out", str(tmp_path / "x.mp4")]) == 2

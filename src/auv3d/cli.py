@@ -113,6 +113,25 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _render(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from auv3d.evaluate import evaluate, load_controller
+    from auv3d.render import render_rollout
+    from auv3d.rollout import Rollout
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".gif":
+        raise ValueError(f"{out}: only .gif output is supported")
+    policy = load_controller(args.policy)
+    _, rollouts = evaluate(policy, args.scenario, 1, args.seed, record=True)
+    saved = rollouts[0].save(out.with_suffix(".npz"))
+    ro = Rollout.load(saved)  # animate from the saved file, like every figure
+    render_rollout(ro, out, fps=args.fps, every=args.every)
+    print(f"wrote {out} ({ro.meta['end_reason']}, {ro.t[-1]:.0f} s) and {saved}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv3d", description="AUV 3D path following and collision avoidance."
@@ -190,6 +209,20 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--seed", type=int, default=1000)
     rp.add_argument("--no-progress", action="store_true")
     rp.set_defaults(func=_reproduce)
+
+    rd = sub.add_parser(
+        "render",
+        help="animate one episode (3D view with the sonar cone) to a GIF",
+        description="Fly one episode deterministically, save its rollout next to OUT and "
+        "animate it.",
+    )
+    rd.add_argument("policy", help="policy folder or file, or 'autopilot'")
+    rd.add_argument("--scenario", default="deadend")
+    rd.add_argument("--seed", type=int, default=1000)
+    rd.add_argument("--out", default="episode.gif", help="output .gif (default: episode.gif)")
+    rd.add_argument("--every", type=int, default=10, help="steps per frame (default: 10)")
+    rd.add_argument("--fps", type=int, default=10)
+    rd.set_defaults(func=_render)
 
     from auv3d.bench import BATCH_SIZES, BENCH_SCENARIOS
 

@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 from auv3d.rotations import Rzyx  # noqa: E402
 from auv3d.scenarios import Scenario  # noqa: E402
 
-__all__ = ["render_frame"]
+__all__ = ["render_frame", "render_rollout"]
 
 
 def render_frame(scenario: Scenario, trail: np.ndarray, x: np.ndarray, size=(480, 480),
@@ -49,3 +49,31 @@ def render_frame(scenario: Scenario, trail: np.ndarray, x: np.ndarray, size=(480
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
     return frame
+
+
+def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(480, 480)):
+    """Animate a saved `Rollout` (one frame every `every` steps) to a GIF with Pillow.
+
+    The sonar cone is drawn at each frame's attitude; obstacles and path come from the file."""
+    from pathlib import Path
+
+    from PIL import Image
+
+    from auv3d.path import QPMIPath
+
+    out = Path(out)
+    if out.suffix.lower() != ".gif":
+        raise ValueError(f"{out}: only .gif output is supported (Pillow writes it)")
+    if every < 1 or fps < 1:
+        raise ValueError("every and fps must be positive")
+    scenario = Scenario(ro.scenario, QPMIPath(ro.waypoints), ro.x[0], ro.obstacle_centers,
+                        ro.obstacle_radii)  # fmt: skip
+    idx = list(range(0, len(ro.x), every))
+    if idx[-1] != len(ro.x) - 1:
+        idx.append(len(ro.x) - 1)
+    frames = [
+        Image.fromarray(render_frame(scenario, ro.x[: k + 1, :3], ro.x[k], size)) for k in idx
+    ]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    frames[0].save(out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+    return out
