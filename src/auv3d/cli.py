@@ -132,6 +132,14 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from auv3d.export import export_onnx
+
+    out = export_onnx(args.policy, args.onnx)
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv3d", description="AUV 3D path following and collision avoidance."
@@ -224,6 +232,11 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--fps", type=int, default=10)
     rd.set_defaults(func=_render)
 
+    ex = sub.add_parser("export", help="export a policy's deterministic actor to ONNX")
+    ex.add_argument("policy", help="policy folder or file")
+    ex.add_argument("--onnx", required=True, help="output .onnx file")
+    ex.set_defaults(func=_export)
+
     from auv3d.bench import BATCH_SIZES, BENCH_SCENARIOS
 
     bench = sub.add_parser(
@@ -272,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, OSError) as exc:
+    except (ValueError, FileNotFoundError, OSError, ImportError) as exc:
         print(f"auv3d {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
