@@ -140,6 +140,15 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from auv3d.sweep import run_sweep
+
+    rows = run_sweep(args.lambda_r, args.seeds, args.preset, args.set, args.address,
+                     args.cpus_per_trial, args.num_envs, args.total_steps or 0, args.storage,
+                     args.name, args.episodes)  # fmt: skip
+    return 0 if all(r["status"] == "finished" for r in rows) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv3d", description="AUV 3D path following and collision avoidance."
@@ -231,6 +240,26 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--every", type=int, default=10, help="steps per frame (default: 10)")
     rd.add_argument("--fps", type=int, default=10)
     rd.set_defaults(func=_render)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="train lambda_r x seeds on Ray Tune (local or a cluster), evaluate, tabulate",
+        description="Each trial is one `auv3d train` run with Ray checkpoints, evaluated at the "
+        "end; running the same command again resumes unfinished trials. Needs auv3d[cluster].",
+    )
+    sw.add_argument("--lambda-r", type=float, nargs="+", default=[0.9, 0.5, 0.1])
+    sw.add_argument("--seeds", type=int, nargs="+", default=[0])
+    sw.add_argument("--preset", default="default")
+    sw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a TrainConfig key in every trial")  # fmt: skip
+    sw.add_argument("--total-steps", type=int, help="scale every trial's stage budgets")
+    sw.add_argument("--address", help="Ray cluster address (auto or HOST:PORT); none: local Ray")
+    sw.add_argument("--cpus-per-trial", type=int, default=2)
+    sw.add_argument("--num-envs", type=int, default=64, help="environments per trial")
+    sw.add_argument("--episodes", type=int, default=100, help="evaluation episodes per level")
+    sw.add_argument("--storage", default="sweeps", help="where Ray keeps the experiment")
+    sw.add_argument("--name", help="experiment name (default: <preset>_sweep)")
+    sw.set_defaults(func=_sweep)
 
     ex = sub.add_parser("export", help="export a policy's deterministic actor to ONNX")
     ex.add_argument("policy", help="policy folder or file")

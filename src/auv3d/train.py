@@ -332,6 +332,7 @@ class TrainRun:
         self.t_start = time.perf_counter()
         self.steps_at_start = 0
         self.budgets = cfg.stage_budgets()
+        self.on_checkpoint = None
 
     # -- files -------------------------------------------------------------------------------
     def init_folder(self, command: list[str]) -> None:
@@ -366,6 +367,8 @@ class TrainRun:
         state.update(stage=stage, stage_start=stage_start, num_timesteps=int(model.num_timesteps))
         self.write_state(state)
         self.last_checkpoint = model.num_timesteps
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(state, self.out)
 
     def log_episode(self, stage: int, timesteps: int, s: dict) -> None:
         path = self.out / "episodes.csv"
@@ -432,8 +435,12 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
 
 
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
-          command: list[str] | None = None, progress: bool = True) -> dict:  # fmt: skip
-    """Run (or resume) the curriculum; returns a summary dict (also in state.json)."""
+          command: list[str] | None = None, progress: bool = True,
+          on_checkpoint=None) -> dict:  # fmt: skip
+    """Run (or resume) the curriculum; returns a summary dict (also in state.json).
+
+    `on_checkpoint(state: dict, run_dir: Path)`, if given, is called after every checkpoint
+    (periodic, stage end, Ctrl-C) with the new state; `auv3d sweep` reports to Ray Tune there."""
     from stable_baselines3 import PPO
     from tqdm import tqdm
 
@@ -444,6 +451,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
     out = Path(out)
     run = TrainRun(cfg, out, echo)
     run.model = None
+    run.on_checkpoint = on_checkpoint
     if not resume:
         if (out / "state.json").exists():
             raise ValueError(f"{out} already holds a run; use --resume {out} or another --out")

@@ -1,0 +1,80 @@
+"""sweep.py: a two-trial Ray Tune sweep on a local Ray, and its restore."""
+
+from __future__ import annotations
+
+import csv
+import time
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+TINY = [
+    'curriculum.stages=["beginner", "intermediate"]',
+    "curriculum.steps=[1024, 1024]",
+    "ppo.n_steps=64",
+    "ppo.batch_size=256",
+    "checkpoint_every=512",
+    "env.episode.max_steps=200",
+]
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    from auv3d.sweep import run_sweep
+
+    storage = tmp_path_factory.mktemp("sweeps")
+    kwargs = dict(lambdas=[0.9, 0.1], seeds=[0], overrides=TINY, cpus_per_trial=1, num_envs=8,
+                  storage=storage, name="tiny", episodes=2, echo=lambda *a: None)  # fmt: skip
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    rows = run_sweep(**kwargs)
+    yield storage / "tiny", rows, kwargs
+    ray.shutdown()
+
+
+def test_two_trial_sweep_writes_table_checkpoints_and_best_policies(sweep):
+    exp, rows, _ = sweep
+    assert [(r["lambda_r"], r["status"]) for r in rows] == [(0.9, "finished"), (0.1, "finished")]
+    for r in rows:
+        assert r["num_timesteps"] == 2 * 1024
+        assert 0.0 <= r["success_rate"] <= 1.0 and r["tracking_error_m"] > 0
+    with (exp / "results.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == 2 and table[0]["status"] == "finished"
+    assert "Best policy per λ_r" in (exp / "results.md").read_text()
+    trials = sorted(p for p in exp.iterdir() if p.is_dir() and p.name.startswith("_trial"))
+    assert len(trials) == 2
+    for trial in trials:  # Ray checkpoints of each trial: training state, and the final policy
+        ckpts = sorted(trial.glob("checkpoint_*"))
+        assert ckpts, trial
+        assert (ckpts[-1] / "policy" / "policy.npz").is_file()
+        assert (ckpts[0] / "checkpoints" / "last.zip").is_file() or len(ckpts) == 1
+    from auv3d.policy import load_policy
+
+    for lam in ("0.9", "0.1"):
+        policy = load_policy(exp / "best" / f"lambda{lam}")
+        assert policy.meta["training"]["lambda_r"] == float(lam)
+
+
+def test_restored_sweep_keeps_finished_trials(sweep):
+    from auv3d.sweep import run_sweep
+
+    exp, rows, kwargs = sweep
+    before = {p: p.stat().st_mtime for p in exp.glob("_trial*/checkpoint_*/policy/policy.npz")}
+    t0 = time.perf_counter()
+    again = run_sweep(**kwargs)
+    assert [r["status"] for r in again] == ["finished", "finished"]
+    assert [r["success_rate"] for r in again] == [r["success_rate"] for r in rows]
+    after = {p: p.stat().st_mtime for p in exp.glob("_trial*/checkpoint_*/policy/policy.npz")}
+    assert after == before  # nothing was trained again
+    assert time.perf_counter() - t0 < 60
+
+
+def test_bad_sweep_arguments_fail_before_ray_work(tmp_path):
+    from auv3d.config import ConfigError
+    from auv3d.sweep import run_sweep
+
+    with pytest.raises(ValueError, match="at least one"):
+        run_sweep([], [0], storage=tmp_path)
+    with pytest.raises(ConfigError, match="lambda_r"):
+        run_sweep([1.5], [0], storage=tmp_path)
