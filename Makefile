@@ -20,6 +20,7 @@ $(STAMP): pyproject.toml
 
 demo: venv
 	$(BIN)/auv3d demo --out results
+	$(BIN)/auv3d reproduce --agents agents --out report
 
 test: venv
 	$(BIN)/python -m pytest -q
@@ -32,4 +33,5 @@ bench: venv
 	$(BIN)/python benchmarks/bench_core.py
 
 clean:
-	rm -rf $(VENV) results .pytest_cache .hypothesis
+	rm -rf $(VENV) results report .pytest_cache .hypothesis
+	find src -name '*.nbi' -o -name '*.nbc' | xargs rm -f  # numba caches (stale across edits)
