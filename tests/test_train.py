@@ -74,7 +74,8 @@ def test_paper_preset_has_the_papers_numbers():
 def test_default_preset():
     cfg = resolve_config()
     assert cfg.preset == "default"
-    assert (cfg.num_envs, cfg.ppo.n_steps, cfg.ppo.batch_size) == (64, 256, 4096)
+    assert (cfg.num_envs, cfg.ppo.n_steps, cfg.ppo.batch_size) == (64, 256, 1024)
+    assert cfg.ppo.n_epochs == 10  # the measured choice documented in default.toml
     assert sum(cfg.stage_budgets()) == 3_000_000
 
 

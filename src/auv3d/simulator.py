@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -30,47 +31,38 @@ from auv3d.vehicle import VehicleParams
 __all__ = ["Simulator"]
 
 
+class VehicleConsts(NamedTuple):
+    """Scalar constants of `vehicle_step` (any NamedTuple with these fields will do)."""
+
+    h: float  # step [s]
+    a_fin: float  # fin low-pass gain h / (T_f + h)
+    fin_max: float  # fin limit [rad]
+    thrust_max: float  # [N]
+    u_d: float  # cruise speed [m/s]
+    K_p: float  # speed PI gains
+    K_i: float
+    e_scale: float  # speed-error normalisation [m/s]
+
+
 @njit(cache=True)
-def vehicle_step(
-    n,
-    x,
-    fins,
-    integral,
-    fin_cmd,
-    V_c,
-    current,
-    xi_n,
-    v_c_n,
-    tau,
-    v_n,
-    finite,
-    h,
-    a_fin,
-    fin_max,
-    thrust_max,
-    u_d,
-    K_p,
-    K_i,
-    e_scale,
-    k,
-    M_inv,
-    work,
-):
-    """Steps 1-4 of the module docstring for vehicle n of the batch arrays (in place);
-    xi_n is its standard-normal draw for the current speed."""
+def vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi_n, v_c_n, tau, v_n, finite,
+                 c, k, M_inv, work):  # fmt: skip
+    """Steps 1-4 of the module docstring for vehicle n of the batch arrays (in place).
+
+    xi_n is its standard-normal draw for the current speed; c holds the `VehicleConsts`."""
     # 1-2: actuators (fins first-order, thrust from the PI speed loop)
-    fins[n, 0] = fin_lowpass(fins[n, 0], fin_cmd[n, 0], a_fin, fin_max)
-    fins[n, 1] = fin_lowpass(fins[n, 1], fin_cmd[n, 1], a_fin, fin_max)
-    frac, integral[n] = speed_pi(x[n, 6], integral[n], u_d, K_p, K_i, e_scale, h)
-    tau[n, 0] = frac * thrust_max
+    fins[n, 0] = fin_lowpass(fins[n, 0], fin_cmd[n, 0], c.a_fin, c.fin_max)
+    fins[n, 1] = fin_lowpass(fins[n, 1], fin_cmd[n, 1], c.a_fin, c.fin_max)
+    frac, integral[n] = speed_pi(x[n, 6], integral[n], c.u_d, c.K_p, c.K_i, c.e_scale, c.h)
+    tau[n, 0] = frac * c.thrust_max
     tau[n, 1] = fins[n, 0]
     tau[n, 2] = fins[n, 1]
     # 3: dynamics
-    finite[n] = rk4_kernel(x[n], tau[n], v_c_n[n], h, k, M_inv, work[n], x[n])
+    finite[n] = rk4_kernel(x[n], tau[n], v_c_n[n], c.h, k, M_inv, work[n], x[n])
     # 4: current speed for the next step; current = [mu, sigma, V_min, V_max, alpha, beta]
-    c = current[n]
-    V_c[n] = gauss_markov_step(V_c[n], xi_n, c[0], c[1], h, c[2], c[3])
-    ca, sa, cb, sb = math.cos(c[4]), math.sin(c[4]), math.cos(c[5]), math.sin(c[5])
+    cur = current[n]
+    V_c[n] = gauss_markov_step(V_c[n], xi_n, cur[0], cur[1], c.h, cur[2], cur[3])
+    ca, sa, cb, sb = math.cos(cur[4]), math.sin(cur[4]), math.cos(cur[5]), math.sin(cur[5])
     v_c_n[n, 0] = V_c[n] * ca * cb
     v_c_n[n, 1] = V_c[n] * sb
     v_c_n[n, 2] = V_c[n] * sa * cb
@@ -79,56 +71,11 @@ def vehicle_step(
 
 
 @njit(cache=True, parallel=True)
-def _step_kernel(
-    x,
-    fins,
-    integral,
-    fin_cmd,
-    V_c,
-    current,
-    xi,
-    v_c_n,
-    tau,
-    v_n,
-    finite,
-    h,
-    a_fin,
-    fin_max,
-    thrust_max,
-    u_d,
-    K_p,
-    K_i,
-    e_scale,
-    k,
-    M_inv,
-    work,
-):
+def _step_kernel(x, fins, integral, fin_cmd, V_c, current, xi, v_c_n, tau, v_n, finite, c, k,
+                 M_inv, work):  # fmt: skip
     for n in prange(x.shape[0]):
-        vehicle_step(
-            n,
-            x,
-            fins,
-            integral,
-            fin_cmd,
-            V_c,
-            current,
-            xi[n],
-            v_c_n,
-            tau,
-            v_n,
-            finite,
-            h,
-            a_fin,
-            fin_max,
-            thrust_max,
-            u_d,
-            K_p,
-            K_i,
-            e_scale,
-            k,
-            M_inv,
-            work,
-        )
+        vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi[n], v_c_n, tau, v_n, finite,
+                     c, k, M_inv, work)  # fmt: skip
 
 
 class Simulator:
@@ -159,6 +106,9 @@ class Simulator:
         self.paths = PathBatch(paths)
         N = self.num = len(paths)
         self.a_fin = fin_filter_gain(self.h, self.model.params.T_f)
+        p, sp = self.model.params, self.speed
+        self.consts = VehicleConsts(self.h, self.a_fin, p.fin_max, p.thrust_max, sp.u_d, sp.K_p,
+                                    sp.K_i, sp.error_scale)  # fmt: skip
         self.x = np.zeros((N, STATE_DIM))
         self.fins = np.zeros((N, 2))
         self.integral = np.zeros(N)
@@ -240,13 +190,11 @@ class Simulator:
     def step(self, fin_cmd: np.ndarray, xi: np.ndarray | None = None) -> None:
         """Advance every vehicle by h. fin_cmd (N, 2): commanded rudder and elevator [rad]
         (clipped to the fin limit); xi (N,): standard-normal draws for the current speed."""
-        p, s = self.model.params, self.speed
-        _step_kernel(
-            self.x, self.fins, self.integral, np.ascontiguousarray(fin_cmd, dtype=np.float64),
-            self.V_c, self.current, self._zeros if xi is None else xi, self.v_c_n, self.tau,
-            self.v_n, self.finite, self.h, self.a_fin, p.fin_max, p.thrust_max, s.u_d, s.K_p,
-            s.K_i, s.error_scale, self.model.coef, self.model.M_inv, self._work,
-        )  # fmt: skip
+        cmd = np.ascontiguousarray(fin_cmd, dtype=np.float64)
+        _step_kernel(self.x, self.fins, self.integral, cmd, self.V_c, self.current,
+                     self._zeros if xi is None else xi, self.v_c_n, self.tau, self.v_n,
+                     self.finite, self.consts, self.model.coef, self.model.M_inv,
+                     self._work)  # fmt: skip
         self._track()
 
     def tracking(self, i: int) -> gd.Guidance:

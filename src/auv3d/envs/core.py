@@ -106,8 +106,7 @@ def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, 
     for n in prange(x.shape[0]):
         xi_n = xi[n, min(steps[n], xi.shape[1] - 1)]
         vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi_n, v_c_n, tau, v_n, finite,
-                     c.h, c.a_fin, c.fin_max, c.thrust_max, c.u_d, c.K_p, c.K_i, c.e_scale, k,
-                     M_inv, work)  # fmt: skip
+                     c, k, M_inv, work)  # fmt: skip
         steps[n] += 1
         if not finite[n]:  # diverged: no NaN leaves the kernel, the episode ends with a penalty
             for j in range(terms.shape[1]):
