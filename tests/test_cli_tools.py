@@ -1,0 +1,53 @@
+"""End-to-end runs of `auv3d demo` and `auv3d bench` on tiny budgets."""
+
+from __future__ import annotations
+
+import json
+
+from auv3d.cli import main
+
+
+def test_demo_writes_summary_and_figures(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "test_path" in out and "test_path_current" in out
+    demo = json.loads((tmp_path / "demo.json").read_text())
+    for name, limit in (("test_path", 1.0), ("test_path_current", 1.5)):
+        s = demo[name]
+        assert s["success"] is True
+        assert 0 < s["mean_tracking_error_m"] <= limit
+        assert s["max_tracking_error_m"] >= s["mean_tracking_error_m"]
+        assert 50 < s["time_s"] < 400
+    for png in (
+        "trajectory_3d.png",
+        "test_path_timeseries.png",
+        "test_path_current_timeseries.png",
+    ):
+        assert (tmp_path / png).stat().st_size > 20_000
+
+
+def test_env_bench_json_records(tmp_path):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--scenario", "beginner", "deadend", "--num-envs", "4", "--seconds",
+                 "0.2", "--json", str(path)]) == 0  # fmt: skip
+    records = json.loads(path.read_text())
+    assert [(r["scenario"], r["mode"], r["num_envs"]) for r in records] == [
+        ("beginner", "single", 1), ("beginner", "batched", 4),
+        ("deadend", "single", 1), ("deadend", "batched", 4),
+    ]  # fmt: skip
+    for r in records:
+        assert r["steps_per_s"] > 100 and r["threads"] >= 1
+
+
+def test_train_bench_json_record(tmp_path):
+    path = tmp_path / "train.json"
+    assert main(["bench", "--train", "--preset", "default", "--train-steps", "2048", "--json",
+                 str(path)]) == 0  # fmt: skip
+    (rec,) = json.loads(path.read_text())
+    assert rec["preset"] == "default" and rec["num_envs"] == 64
+    assert rec["env_steps_per_s"] > 100 and rec["steps"] >= 2048
+
+
+def test_bench_bad_arguments(capsys):
+    assert main(["bench", "--seconds", "0"]) == 2
+    assert "--seconds" in capsys.readouterr().err
