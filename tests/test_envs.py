@@ -663,7 +663,6 @@ def test_core_without_gymnasium_interface():
     np.testing.assert_array_equal(obs[0], obs[1])
 
 
-@pytest.mark.slow
 def test_ppo_learns_a_few_steps_on_the_vec_env():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor

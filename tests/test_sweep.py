@@ -78,3 +78,34 @@ def test_bad_sweep_arguments_fail_before_ray_work(tmp_path):
         run_sweep([], [0], storage=tmp_path)
     with pytest.raises(ConfigError, match="lambda_r"):
         run_sweep([1.5], [0], storage=tmp_path)
+
+
+@pytest.mark.slow
+def test_interrupted_sweep_resumes_unfinished_trials(tmp_path):
+    """SIGINT the sweep once its first trial has finished; the rerun keeps that trial and
+    completes the other (slow: two Ray start-ups; run with -m slow)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "auv3d.cli", "sweep", "--lambda-r", "0.9", "0.1", "--seeds", "0",
+           "--cpus-per-trial", "2", "--num-envs", "8", "--episodes", "2", "--storage",
+           str(tmp_path), "--name", "intr"] + [a for o in TINY for a in ("--set", o)]  # fmt: skip
+    env = {**os.environ, "RAY_DEDUP_LOGS": "0"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 600
+    finished = []
+    while time.time() < deadline and not finished:
+        finished = list(tmp_path.glob("intr/_trial*/checkpoint_*/policy/policy.npz"))
+        time.sleep(1)
+    assert finished, "the first trial did not finish in time"
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=300)
+    first = {p: p.stat().st_mtime for p in finished}
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    with (tmp_path / "intr" / "results.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["status"] for r in rows] == ["finished", "finished"]
+    assert all(p.stat().st_mtime == m for p, m in first.items())  # the finished trial was kept
