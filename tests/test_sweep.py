@@ -80,10 +80,9 @@ def test_bad_sweep_arguments_fail_before_ray_work(tmp_path):
         run_sweep([1.5], [0], storage=tmp_path)
 
 
-@pytest.mark.slow
 def test_interrupted_sweep_resumes_unfinished_trials(tmp_path):
     """SIGINT the sweep once its first trial has finished; the rerun keeps that trial and
-    completes the other (slow: two Ray start-ups; run with -m slow)."""
+    completes the other (about 40 s: two Ray start-ups)."""
     import os
     import signal
     import subprocess
