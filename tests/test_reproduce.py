@@ -66,6 +66,11 @@ def test_reproduce_end_to_end(tmp_path):
         png = out / "figures" / f"{name}.png"
         assert png.stat().st_size > 10_000, name
     assert len(list((out / "rollouts").glob("*.npz"))) == 4 * 5
+    page = (out / "report.html").read_text()
+    assert (
+        page.count("<table>") == 3 and '<img alt="sonar" src="figures/sonar_deadend.png">' in page
+    )
+    assert "<td>paper λ_r=0.5</td><td>success</td><td>100</td>" in page
 
 
 def test_paper_table_is_the_published_one():

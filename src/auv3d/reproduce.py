@@ -19,8 +19,10 @@ Everything is written to ``--out``: report.md, metrics.json, figures/*.png, roll
 
 from __future__ import annotations
 
+import html
 import json
 import math
+import re
 import time
 import warnings
 from pathlib import Path
@@ -159,8 +161,10 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
     results["trends"] = trends
     results["wall_time_s"] = time.perf_counter() - t0
     (out / "metrics.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
-    (out / "report.md").write_text(_report(results, episodes, seed))
-    echo(f"wrote {out}/report.md, metrics.json, figures/ and rollouts/ in "
+    md = _report(results, episodes, seed)
+    (out / "report.md").write_text(md)
+    (out / "report.html").write_text(markdown_to_html(md, "auv3d reproduction report"))
+    echo(f"wrote {out}/report.md, report.html, metrics.json, figures/ and rollouts/ in "
          f"{results['wall_time_s']:.0f} s")  # fmt: skip
     return results
 
@@ -255,3 +259,52 @@ def _report(r: dict, episodes: int, seed: int) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _inline(text: str) -> str:
+    text = html.escape(text, quote=False)
+    text = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2">', text)
+    text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
+
+
+def markdown_to_html(md: str, title: str) -> str:
+    """The small Markdown subset the report uses (headings, tables, lists, images, paragraphs)
+    as one self-contained HTML page; the figures stay beside it in figures/."""
+    body, table, items = [], [], []
+
+    def flush():
+        if table:
+            rows = [r for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
+            cells = [[c.strip() for c in r.strip().strip("|").split("|")] for r in rows]
+            head = "".join(f"<th>{_inline(c)}</th>" for c in cells[0])
+            rest = "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>"
+                           for r in cells[1:])  # fmt: skip
+            body.append(f"<table><tr>{head}</tr>{rest}</table>")
+            table.clear()
+        if items:
+            body.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in items) + "</ul>")
+            items.clear()
+
+    for line in md.splitlines():
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        if line.startswith("* "):
+            items.append(line[2:])
+            continue
+        flush()
+        if line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
+        elif line.strip():
+            body.append(f"<p>{_inline(line)}</p>")
+    flush()
+    style = (
+        "body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
+        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;"
+        "padding:3px 8px;text-align:right}img{max-width:100%;display:block;margin:1em 0}"
+    )
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{style}</style></head><body>\n" + "\n".join(body)
+            + "\n</body></html>\n")  # fmt: skip
