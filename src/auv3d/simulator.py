@@ -120,6 +120,11 @@ class Simulator:
         self.track = np.zeros((N, len(gd.TRACK_FIELDS)))
         self.finite = np.ones(N, dtype=np.bool_)
         self._work = np.zeros((N, 5, STATE_DIM))
+        # The guidance kernels' arguments: arrays updated in place, so built once
+        pb = self.paths
+        self._track_args = (pb.knots, pb.qc, pb.qb, pb.qa, pb.n, pb.end, self.x, self.v_n,
+                            SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING, self.lookahead,
+                            self.track)  # fmt: skip
         self._zeros = np.zeros(N)
 
     # ----------------------------------------------------------------------------------------
@@ -151,41 +156,10 @@ class Simulator:
         self.finite[i] = True
         # Global search at a reset (the start may lie anywhere); warm-started from then on
         self.track[i, gd.U] = self.paths.paths[i].closest(x0[:3])
-        pb = self.paths
-        gd.track_one(
-            i,
-            pb.knots,
-            pb.qc,
-            pb.qb,
-            pb.qa,
-            pb.n,
-            pb.end,
-            self.x,
-            self.v_n,
-            SEARCH_BACK,
-            SEARCH_AHEAD,
-            SEARCH_SPACING,
-            self.lookahead,
-            self.track,
-        )
+        gd.track_one(i, *self._track_args)
 
     def _track(self) -> None:
-        pb = self.paths
-        gd.track_batch(
-            pb.knots,
-            pb.qc,
-            pb.qb,
-            pb.qa,
-            pb.n,
-            pb.end,
-            self.x,
-            self.v_n,
-            SEARCH_BACK,
-            SEARCH_AHEAD,
-            SEARCH_SPACING,
-            self.lookahead,
-            self.track,
-        )
+        gd.track_batch(*self._track_args)
 
     def step(self, fin_cmd: np.ndarray, xi: np.ndarray | None = None) -> None:
         """Advance every vehicle by h. fin_cmd (N, 2): commanded rudder and elevator [rad]
