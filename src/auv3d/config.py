@@ -30,7 +30,16 @@ from auv3d.scenarios import ScenarioConfig
 from auv3d.sonar import SonarConfig
 from auv3d.vehicle import VehicleParams
 
-__all__ = ["ConfigError", "EnvConfig", "EpisodeConfig", "from_dict", "load_toml"]
+__all__ = [
+    "ConfigError",
+    "EnvConfig",
+    "EpisodeConfig",
+    "dump_toml",
+    "from_dict",
+    "load_toml",
+    "merge_dicts",
+    "read_toml",
+]
 
 
 class ConfigError(ValueError):
@@ -107,14 +116,15 @@ class EnvConfig:
 
     def replace(self, **changes: Any) -> EnvConfig:
         """A copy with some fields replaced; nested sections may be given as dicts."""
-        return from_dict(type(self), _merge(dataclasses.asdict(self), changes))
+        return from_dict(type(self), merge_dicts(dataclasses.asdict(self), changes))
 
 
-def _merge(base: dict, changes: dict) -> dict:
+def merge_dicts(base: dict, changes: dict) -> dict:
+    """A new dict: `base` with `changes` applied, nested tables merged key by key."""
     out = dict(base)
     for key, value in changes.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
+            out[key] = merge_dicts(out[key], value)
         elif dataclasses.is_dataclass(value):
             out[key] = dataclasses.asdict(value)
         else:
@@ -189,15 +199,20 @@ def from_dict(cls, data: dict, where: str = ""):
         raise ConfigError(f"{where or cls.__name__}: {exc}") from None
 
 
-def load_toml(cls, path: str | Path):
-    """Read a TOML file into dataclass `cls`; errors name the file."""
+def read_toml(path: str | Path) -> dict:
+    """The tables of a TOML file; a missing or malformed file is a `ConfigError` naming it."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+
+
+def load_toml(cls, path: str | Path):
+    """Read a TOML file into dataclass `cls`; errors name the file."""
+    data = read_toml(path)
     try:
         return from_dict(cls, data)
     except ConfigError as exc:

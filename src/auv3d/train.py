@@ -37,7 +37,15 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from auv3d import __version__
-from auv3d.config import ConfigError, EnvConfig, dump_toml, from_dict, load_toml
+from auv3d.config import (
+    ConfigError,
+    EnvConfig,
+    dump_toml,
+    from_dict,
+    load_toml,
+    merge_dicts,
+    read_toml,
+)
 from auv3d.scenarios import LEVELS
 
 __all__ = ["CurriculumConfig", "PPOConfig", "TrainConfig", "resolve_config", "train"]
@@ -188,31 +196,12 @@ def resolve_config(preset: str = "default", config_file: str | Path | None = Non
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
     data = dataclasses.asdict(load_toml(TrainConfig, PRESET_DIR / f"{preset}.toml"))
-
-    def merge(base: dict, new: dict) -> None:
-        for k, v in new.items():
-            if isinstance(v, dict) and isinstance(base.get(k), dict):
-                merge(base[k], v)
-            else:
-                base[k] = v
-
     if config_file is not None:
-        path = Path(config_file)
+        data = merge_dicts(data, read_toml(config_file))
         try:
-            file_data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: invalid TOML: {exc}") from None
-        try:
-            from_dict(TrainConfig, {**data, **{k: v for k, v in file_data.items()
-                                               if not isinstance(v, dict)}})  # fmt: skip
-            merged = json.loads(json.dumps(data))
-            merge(merged, file_data)
-            from_dict(TrainConfig, merged)
+            from_dict(TrainConfig, data)  # errors in the file name the file
         except ConfigError as exc:
-            raise ConfigError(f"{path}: {exc}") from None
-        data = merged
+            raise ConfigError(f"{config_file}: {exc}") from None
     for item in overrides or []:
         keys, value = _parse_override(item)
         _set_nested(data, keys, value, item)
@@ -272,50 +261,47 @@ def _set_threads(threads: int) -> None:
     torch.set_num_threads(n)
 
 
-class _RunCallback:
-    """Builds the SB3 callback (imported lazily so that `auv3d` imports without torch)."""
+def _make_callback(run: TrainRun, stage: int, budget: int, stage_start: int):
+    """The SB3 callback of one stage (built here so that `auv3d` imports without torch)."""
+    from stable_baselines3.common.callbacks import BaseCallback
 
-    @staticmethod
-    def make(run: TrainRun, stage: int, budget: int, stage_start: int):
-        from stable_baselines3.common.callbacks import BaseCallback
+    class RunCallback(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.promoted = False
+            self.window = deque(maxlen=run.cfg.curriculum.window)
+            self.recent = deque(maxlen=100)
 
-        class RunCallback(BaseCallback):
-            def __init__(self) -> None:
-                super().__init__()
-                self.promoted = False
-                self.window = deque(maxlen=run.cfg.curriculum.window)
-                self.recent = deque(maxlen=100)
+        def _on_rollout_start(self) -> None:
+            # Here the model has been updated on every rollout counted so far: a clean point
+            if self.num_timesteps - run.last_checkpoint >= run.cfg.checkpoint_every:
+                run.checkpoint(self.model, stage, stage_start)
 
-            def _on_rollout_start(self) -> None:
-                # Here the model has been updated on every rollout counted so far: a clean point
-                if self.num_timesteps - run.last_checkpoint >= run.cfg.checkpoint_every:
-                    run.checkpoint(self.model, stage, stage_start)
+        def _on_step(self) -> bool:
+            for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+                if done and "episode_summary" in info:
+                    s = info["episode_summary"]
+                    run.log_episode(stage, self.num_timesteps, s)
+                    self.window.append(s["success"])
+                    self.recent.append(s)
+            if (
+                run.cfg.curriculum.rule == "adaptive"
+                and len(self.window) == self.window.maxlen
+                and sum(self.window) / len(self.window) >= run.cfg.curriculum.threshold
+            ):
+                self.promoted = True  # fmt: skip
+                return False
+            return True
 
-            def _on_step(self) -> bool:
-                for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
-                    if done and "episode_summary" in info:
-                        s = info["episode_summary"]
-                        run.log_episode(stage, self.num_timesteps, s)
-                        self.window.append(s["success"])
-                        self.recent.append(s)
-                if (
-                    run.cfg.curriculum.rule == "adaptive"
-                    and len(self.window) == self.window.maxlen
-                    and sum(self.window) / len(self.window) >= run.cfg.curriculum.threshold
-                ):
-                    self.promoted = True  # fmt: skip
-                    return False
-                return True
+        def _on_rollout_end(self) -> None:
+            done_steps = self.num_timesteps - stage_start
+            stats = run.recent_stats(self.recent)
+            for k, v in stats.items():
+                self.logger.record(f"episode/{k}", v)
+            self.logger.record("curriculum/stage", stage)
+            run.progress(done_steps, budget, stats)
 
-            def _on_rollout_end(self) -> None:
-                done_steps = self.num_timesteps - stage_start
-                stats = run.recent_stats(self.recent)
-                for k, v in stats.items():
-                    self.logger.record(f"episode/{k}", v)
-                self.logger.record("curriculum/stage", stage)
-                run.progress(done_steps, budget, stats)
-
-        return RunCallback()
+    return RunCallback()
 
 
 class TrainRun:
@@ -493,7 +479,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
             remaining = budgets[k] - (model.num_timesteps - stage_start)
             run.steps_at_start = model.num_timesteps
             run.t_start = time.perf_counter()
-            callback = _RunCallback.make(run, k, budgets[k], stage_start)
+            callback = _make_callback(run, k, budgets[k], stage_start)
             run.bar = tqdm(total=budgets[k], initial=model.num_timesteps - stage_start,
                            desc=f"stage {k + 1}/{len(cur.stages)} {Path(name).stem}",
                            unit="step", disable=not progress, dynamic_ncols=True,

@@ -9,7 +9,6 @@ import numpy as np
 
 from auv3d.config import EnvConfig
 from auv3d.envs.core import AUVBatch
-from auv3d.reward import REWARD_TERMS
 
 __all__ = ["PathColav3dEnv"]
 
@@ -126,10 +125,6 @@ class PathColav3dEnv(gym.Env):
 
         sc = self.core.scenarios[0]
         return render_frame(sc, np.array(self._trail), self.core.sim.x[0])
-
-    @property
-    def reward_terms(self) -> tuple[str, ...]:
-        return REWARD_TERMS
 
 
 def _as_config(config) -> EnvConfig | None:
