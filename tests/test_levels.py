@@ -241,19 +241,47 @@ def test_horizontal_and_vertical_geometry():
 
 
 def test_deadend_geometry():
+    """Spec §8 (updated): 11 x 11 grid over [-90, 90] deg, poles once: 101 spheres of
+    radius R * 18 deg / sqrt(2) on a half-shell of radius 25 m around (30, 0, 0)."""
     sc = deadend()
     R = 25.0
-    ang = np.radians(np.linspace(-90.0, 90.0, 10))
-    expected = np.array([(30 + R * math.cos(a) * math.cos(b), R * math.cos(a) * math.sin(b),
-                          -R * math.sin(a)) for a in ang for b in ang])  # fmt: skip
-    assert sc.obstacle_centers.shape == (100, 3)
-    np.testing.assert_allclose(sc.obstacle_centers, expected, atol=1e-12)
-    np.testing.assert_allclose(sc.obstacle_radii, R * math.radians(20.0) / 2, rtol=1e-15)
-    assert sc.obstacle_radii[0] == pytest.approx(4.363, abs=1e-3)
+    ang = np.radians(np.linspace(-90.0, 90.0, 11))
+    grid = np.array([(30 + R * math.cos(a) * math.cos(b), R * math.cos(a) * math.sin(b),
+                      -R * math.sin(a)) for a in ang for b in ang])  # fmt: skip
+    expected = np.unique(np.round(grid, 9), axis=0)
+    assert sc.obstacle_centers.shape == (101, 3) and len(expected) == 101
+    got = np.unique(np.round(sc.obstacle_centers, 9), axis=0)
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+    np.testing.assert_allclose(sc.obstacle_radii, R * math.radians(18.0) / math.sqrt(2), rtol=1e-15)
+    assert sc.obstacle_radii[0] == pytest.approx(5.554, abs=1e-3)
     np.testing.assert_array_equal(sc.path.waypoints, [(0, 0, 0), (50, 0, 0), (100, 0, 0)])
-    # every centre is 25 m from (30, 0, 0), on the side away from the start
-    np.testing.assert_allclose(np.linalg.norm(expected - [30, 0, 0], axis=1), R)
+    # every centre is 25 m from (30, 0, 0), on the side away from the start; one on the path
+    np.testing.assert_allclose(np.linalg.norm(sc.obstacle_centers - [30, 0, 0], axis=1), R)
     assert sc.obstacle_centers[:, 0].min() >= 30.0 - 1e-9
+    assert np.min(np.linalg.norm(sc.obstacle_centers - [55, 0, 0], axis=1)) < 1e-9
+
+
+def test_deadend_shell_is_closed():
+    """No point of the half-shell surface is more than 1 m from an obstacle surface; in fact
+    every point lies inside a sphere (a dense sample, 0.5 deg apart)."""
+    sc = deadend()
+    ang = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.5))
+    A, B = np.meshgrid(ang, ang, indexing="ij")
+    pts = np.stack([30 + 25 * np.cos(A) * np.cos(B), 25 * np.cos(A) * np.sin(B),
+                    -25 * np.sin(A)], -1).reshape(-1, 3)  # fmt: skip
+    d = np.linalg.norm(pts[:, None, :] - sc.obstacle_centers[None], axis=2) - sc.obstacle_radii
+    worst = d.min(axis=1).max()
+    assert worst < 1.0
+    assert worst < 0.0  # inside: the old 10 x 10 grid of R delta / 2 spheres left 1.76 m gaps
+
+
+def test_autopilot_collides_in_the_closed_deadend():
+    """The autopilot ignores the sonar: in the closed dead end it must collide."""
+    from auv3d.evaluate import AutopilotPolicy, evaluate
+
+    m, _ = evaluate(AutopilotPolicy(), "deadend", 1, 0, record=False)
+    assert m["collision_rate"] == 1.0 and m["success_rate"] == 0.0
+    assert m["end_reasons"] == {"collision": 1}
 
 
 def test_test_path_current_current():
@@ -275,7 +303,7 @@ def test_fixed_scenarios_are_the_same_every_episode():
     o1, _ = env.reset(seed=0)
     o2, _ = env.reset(seed=1)
     np.testing.assert_array_equal(o1, o2)
-    assert env.core.n_obs[0] == 100
+    assert env.core.n_obs[0] == 101
 
 
 # --------------------------------------------------------------------------------------------

@@ -61,12 +61,11 @@ def reference_scan(p, att, centers, radii, range_m=RANGE):
 
 
 def deadend_shell() -> tuple[np.ndarray, np.ndarray]:
-    """Spec §8 dead end: 100 spheres on a half-shell of radius 25 m around (30, 0, 0)."""
-    a = np.radians(np.linspace(-90.0, 90.0, 10))
-    A, B = np.meshgrid(a, a, indexing="ij")
-    R = 25.0
-    c = np.stack([30 + R * np.cos(A) * np.cos(B), R * np.cos(A) * np.sin(B), -R * np.sin(A)], -1)
-    return c.reshape(-1, 3), np.full(100, R * math.radians(20.0) / 2)
+    """Spec §8 dead end: 101 spheres on a closed half-shell of radius 25 m around (30, 0, 0)."""
+    from auv3d.scenarios import deadend
+
+    sc = deadend()
+    return sc.obstacle_centers, sc.obstacle_radii
 
 
 # --------------------------------------------------------------------------------------------
@@ -316,12 +315,10 @@ def test_deadend_culling_matches_brute_force(p, att):
     img = scan(p, att, centers, radii)
     np.testing.assert_allclose(img, reference_scan(p, att, centers, radii), atol=1e-9)
     if p[0] == 30.0 and att[2] == 0.0:
-        # From the centre the nearest surface is 25 - 4.36 m away, and the shell is not closed:
-        # spheres on a (10 deg, 10 deg) grid of a, b leave holes on the diagonals, so the rays
-        # at even angles (0, +-20, ... deg; odd rows and columns) see through: 49 of 225.
+        # From the centre the nearest surface is 25 - 5.55 m away, and the shell is closed
+        # (spec §8, updated): every one of the 225 rays within +-70 deg hits a sphere.
         assert img.min() == pytest.approx(25.0 - radii[0], abs=1e-9)
-        assert np.sum(img < RANGE) == 176
-        assert np.all(img[1::2, 1::2] == RANGE)
+        assert np.sum(img < RANGE) == 225
 
 
 # --------------------------------------------------------------------------------------------

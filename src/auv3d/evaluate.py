@@ -105,11 +105,15 @@ def evaluate(
 ) -> tuple[dict, list]:
     """Run `episodes` episodes of `scenario` at once; returns (metrics, rollouts).
 
+    Without `config`, a policy that carries its training environment (`Policy.env_config`)
+    is evaluated in it, anything else under the defaults.
     `metrics` has at least episodes, success_rate, collision_rate, success_ci95,
     collision_ci95, mean_tracking_error_m; `rollouts` is a list of `Rollout` (empty unless
     `record`)."""
     from auv3d.envs.core import AUVBatch
 
+    if config is None:  # a policy flies in the environment it was trained in
+        config = getattr(policy, "env_config", None)
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     core = AUVBatch(episodes, scenario, config=config)
@@ -223,6 +227,7 @@ def summarise(summaries: list[dict], scenario: str) -> dict:
         "control_effort": mean("control_effort"),
         "episode_time_s": mean("time_s"),
         "progress_fraction": mean("progress_fraction"),
+        "median_final_distance_m": float(np.median([s["final_distance_m"] for s in summaries])),
         "end_reasons": dict(Counter(s["end_reason"] for s in summaries)),
     }
 

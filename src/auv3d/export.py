@@ -3,7 +3,8 @@
     auv3d export POLICY --onnx policy.onnx          (needs the extra: pip install auv3d[export])
 
 The graph is built directly from the no-pickle policy files (`auv3d.policy`) with
-``onnx.helper``: Gemm + activation per hidden layer, Gemm to the action mean, Clip to the
+``onnx.helper``: the observation normalisation when the policy has one (Sub, Div, Clip),
+Gemm + activation per hidden layer, Gemm to the action mean, Clip to the
 action bounds — the deterministic actor, exactly what `Policy.predict(obs, deterministic=True)`
 computes. Input ``observation`` (float32, [N, 78]), output ``action`` (float32, [N, 2]); the
 metadata carries the observation layout (names in order), action names and bounds, spec
@@ -48,6 +49,16 @@ def export_onnx(policy: Policy | str | Path, out: str | Path) -> Path:
     meta = policy.meta
     nodes, inits = [], []
     x = "observation"
+    if policy.obs_mean is not None:  # VecNormalize statistics: (obs - mean) / std, clipped
+        inits += [numpy_helper.from_array(policy.obs_mean, "obs_mean"),
+                  numpy_helper.from_array(policy.obs_std, "obs_std"),
+                  numpy_helper.from_array(np.float32(-policy.obs_clip), "obs_clip_lo"),
+                  numpy_helper.from_array(np.float32(policy.obs_clip), "obs_clip_hi")]  # fmt: skip
+        nodes += [helper.make_node("Sub", [x, "obs_mean"], ["obs_centred"]),
+                  helper.make_node("Div", ["obs_centred", "obs_std"], ["obs_scaled"]),
+                  helper.make_node("Clip", ["obs_scaled", "obs_clip_lo", "obs_clip_hi"],
+                                   ["obs_normalized"])]  # fmt: skip
+        x = "obs_normalized"
     for k, (W, b) in enumerate(policy.weights):
         inits += [numpy_helper.from_array(W.astype(np.float32), f"W{k}"),
                   numpy_helper.from_array(b.astype(np.float32), f"b{k}")]  # fmt: skip
@@ -79,6 +90,8 @@ def export_onnx(policy: Policy | str | Path, out: str | Path) -> Path:
         "action_low": json.dumps(meta["action_low"]),
         "action_high": json.dumps(meta["action_high"]),
         "spec": meta.get("spec", ""),
+        "env_id": meta.get("env_id", ""),
+        "env_config": json.dumps(meta.get("env_config")),
         "training": json.dumps(meta.get("training", {})),
         "action_semantics": "rudder, elevator as fractions of the fin limit (30 deg)",
     }.items():

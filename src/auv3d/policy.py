@@ -5,8 +5,14 @@ A policy is two files side by side:
 * ``policy.npz``: the actor's weights as plain float32 arrays (`numpy.load(...,
   allow_pickle=False)` reads them; nothing is unpickled);
 * ``policy.json``: format and version, architecture (hidden sizes, activation), the observation
-  layout it was trained on (names and size), action bounds, spec version, training summary and
-  the SHA-256 of the weights file.
+  layout it was trained on (names and size), action bounds, spec version, training summary, the
+  resolved `EnvConfig` it was trained in (``env_config``, with ``env_id``) and the SHA-256 of
+  the weights file.
+
+A policy trained on normalised observations (SB3's `VecNormalize`) carries the running mean
+and variance in ``policy.npz`` (``obs_mean``, ``obs_var``) and the clip and epsilon in
+``policy.json`` (``obs_normalization``); the runtime applies them exactly as `VecNormalize`
+does, so the policy takes the environment's raw observation.
 
 `load_policy(path)` gives a `Policy` whose `predict(obs, deterministic=True)` matches the SB3
 policy it came from (Gaussian actor: the mean, clipped to the action bounds) for one (78,) or a
@@ -24,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from auv3d.envs import ENV_ID
 from auv3d.observation import OBS_NAMES
 
 __all__ = ["FORMAT", "Policy", "export_policy", "load_policy"]
@@ -46,10 +53,19 @@ class Policy:
     """An MLP actor: obs -> hidden layers (activation) -> action mean; log_std for sampling."""
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], log_std: np.ndarray,
-                 meta: dict) -> None:  # fmt: skip
+                 meta: dict, obs_mean: np.ndarray | None = None,
+                 obs_var: np.ndarray | None = None) -> None:  # fmt: skip
         self.weights = weights
         self.log_std = log_std
         self.meta = meta
+        norm = meta.get("obs_normalization")
+        self.obs_mean = self.obs_std = None
+        if norm is not None:
+            self.obs_mean = np.asarray(obs_mean, dtype=np.float32)
+            self.obs_std = np.sqrt(np.asarray(obs_var, np.float64) + norm["epsilon"]).astype(
+                np.float32
+            )
+            self.obs_clip = float(norm["clip"])
         self.activation = _ACTIVATIONS[meta["activation"]]
         self.obs_dim = int(meta["obs_dim"])
         self.action_low = np.asarray(meta["action_low"], dtype=np.float32)
@@ -59,8 +75,25 @@ class Policy:
         return (f"Policy(hidden={self.meta['hidden_sizes']}, activation={self.meta['activation']}, "
                 f"obs_dim={self.obs_dim})")  # fmt: skip
 
-    def action_mean(self, obs) -> np.ndarray:
+    @property
+    def env_config(self):
+        """The `EnvConfig` the policy was trained in (None for policies saved without it)."""
+        data = self.meta.get("env_config")
+        if data is None:
+            return None
+        from auv3d.config import EnvConfig, from_dict
+
+        return from_dict(EnvConfig, data)
+
+    def normalize(self, obs) -> np.ndarray:
+        """The network's input: obs normalised as in training (unchanged without statistics)."""
         z = np.asarray(obs, dtype=np.float32)
+        if self.obs_mean is None:
+            return z
+        return np.clip((z - self.obs_mean) / self.obs_std, -self.obs_clip, self.obs_clip)
+
+    def action_mean(self, obs) -> np.ndarray:
+        z = self.normalize(obs)
         for W, b in self.weights[:-1]:
             z = self.activation(z @ W.T + b)
         W, b = self.weights[-1]
@@ -86,8 +119,15 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def export_policy(model, out_dir: str | Path, summary: dict | None = None) -> Path:
-    """Write `model`'s actor (an SB3 PPO with an MLP policy) to out_dir/policy.{npz,json}."""
+def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_config=None,
+                  vec_normalize=None) -> Path:  # fmt: skip
+    """Write `model`'s actor (an SB3 PPO with an MLP policy) to out_dir/policy.{npz,json}.
+
+    `env_config` (an `EnvConfig`) is stored so that evaluation rebuilds the training
+    environment; `vec_normalize` (SB3 `VecNormalize` with `norm_obs`) adds its observation
+    statistics."""
+    import dataclasses
+
     import torch
 
     policy = model.policy
@@ -102,6 +142,12 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None) -> Pa
         arrays[f"W{k}"] = lin.weight.detach().cpu().numpy().astype(np.float32)
         arrays[f"b{k}"] = lin.bias.detach().cpu().numpy().astype(np.float32)
     arrays["log_std"] = policy.log_std.detach().cpu().numpy().astype(np.float32)
+    normalization = None
+    if vec_normalize is not None and vec_normalize.norm_obs:
+        arrays["obs_mean"] = np.asarray(vec_normalize.obs_rms.mean, dtype=np.float64)
+        arrays["obs_var"] = np.asarray(vec_normalize.obs_rms.var, dtype=np.float64)
+        normalization = {"clip": float(vec_normalize.clip_obs),
+                         "epsilon": float(vec_normalize.epsilon)}  # fmt: skip
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     npz = out_dir / "policy.npz"
@@ -119,6 +165,7 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None) -> Pa
         "obs_dim": int(layers[0].in_features),
         "act_dim": int(layers[-1].out_features),
         "obs_names": list(OBS_NAMES),
+        "obs_normalization": normalization,
         "action_names": ["rudder", "elevator"],
         "action_low": np.asarray(space.low, dtype=float).tolist(),
         "action_high": np.asarray(space.high, dtype=float).tolist(),
@@ -126,6 +173,9 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None) -> Pa
         "weights_sha256": _sha256(npz),
         "training": summary or {},
     }
+    if env_config is not None:
+        meta["env_id"] = ENV_ID
+        meta["env_config"] = dataclasses.asdict(env_config)
     js = out_dir / "policy.json"
     tmp_js = out_dir / "policy.tmp.json"
     tmp_js.write_text(json.dumps(meta, indent=2) + "\n")
@@ -170,6 +220,15 @@ def load_policy(path: str | Path) -> Policy:
         log_std = data["log_std"]
         if meta["activation"] not in _ACTIVATIONS:
             raise KeyError(f"activation {meta['activation']}")
+        norm = meta.get("obs_normalization")
+        obs_mean = obs_var = None
+        if norm is not None:
+            obs_mean, obs_var = data["obs_mean"], data["obs_var"]
+            d = int(meta["obs_dim"])
+            if obs_mean.shape != (d,) or obs_var.shape != (d,) or not (obs_var >= 0).all():
+                raise ValueError("observation statistics do not match obs_dim")
+            if not (float(norm["clip"]) > 0 and float(norm["epsilon"]) > 0):
+                raise ValueError("obs_normalization needs clip > 0 and epsilon > 0")
     except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise PolicyFormatError(f"{npz}: not a readable policy file ({exc})") from None
     prev = int(meta["obs_dim"])
@@ -183,4 +242,4 @@ def load_policy(path: str | Path) -> Policy:
         prev = W.shape[0]
     if prev != int(meta["act_dim"]) or not all(math.isfinite(v) for v in log_std.tolist()):
         raise PolicyFormatError(f"{npz}: output layer does not match act_dim {meta['act_dim']}")
-    return Policy(weights, log_std, meta)
+    return Policy(weights, log_std, meta, obs_mean, obs_var)

@@ -249,8 +249,10 @@ def _report(r: dict, episodes: int, seed: int) -> str:
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", *(f"![{s}](figures/{s}_3d.png)" for s in QUALITATIVE), ""]
     lines.append(
-        "The dead end as spec §8 builds it leaves gaps on the diagonals of its 20° grid: the "
-        "straight path keeps 1.73 m from every surface (more than the 1 m safety radius)."
+        "The dead end is the closed shell of the updated spec §8 (101 spheres of radius "
+        "R·Δ/√2 on an 18° grid): no 1 m safety sphere fits through it, so a controller that "
+        "holds the path collides and only one that turns back out of the opening escapes. "
+        "(The original's 20° grid of R·Δ/2 spheres left 1.76 m gaps on its diagonals.)"
     )
     lines += [
         "",

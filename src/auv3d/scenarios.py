@@ -271,16 +271,31 @@ def vertical() -> Scenario:
     return _straight("vertical", [(50.0, 0.0, -30.0 + 10 * i) for i in range(7)])
 
 
+DEADEND_RADIUS = 25.0  # [m] radius R of the half-shell (spec §8)
+DEADEND_GRID = 11  # grid values of a and b, -90 ... 90 deg (18 deg apart)
+
+
+def deadend_shell(R: float = DEADEND_RADIUS, n: int = DEADEND_GRID):
+    """Centres and radii of the closed dead end (spec §8): spheres at (30 + R cos a cos b,
+    R cos a sin b, -R sin a) for a, b on an n x n grid over [-90, 90] deg, the repeated poles
+    dropped (101 spheres for n = 11), each of radius R delta / sqrt(2) (delta the grid step in
+    rad) so that every point of the shell surface lies inside a sphere: the diagonal of a grid
+    cell, R delta sqrt(2), is covered from its two ends."""
+    ang = np.radians(np.linspace(-90.0, 90.0, n))
+    centers = []
+    for a in ang:
+        for b in ang if abs(abs(a) - math.pi / 2) > 1e-12 else ang[:1]:  # a pole: one sphere
+            centers.append((30 + R * math.cos(a) * math.cos(b), R * math.cos(a) * math.sin(b),
+                            -R * math.sin(a)))  # fmt: skip
+    delta = math.radians(180.0 / (n - 1))
+    return np.array(centers), np.full(len(centers), R * delta / math.sqrt(2.0))
+
+
 def deadend() -> Scenario:
-    """A half-shell of 100 spheres, radius 25 m around (30, 0, 0), open towards the start."""
-    R = 25.0
-    ang = np.radians(np.linspace(-90.0, 90.0, 10))
-    a, b = (g.ravel() for g in np.meshgrid(ang, ang, indexing="ij"))
-    centers = np.stack(
-        [30 + R * np.cos(a) * np.cos(b), R * np.cos(a) * np.sin(b), -R * np.sin(a)], 1
-    )
+    """A closed half-shell of 101 spheres, radius 25 m around (30, 0, 0), open towards the
+    start; no 1 m safety sphere fits through it, so the vehicle has to turn back."""
+    centers, radii = deadend_shell()
     path = QPMIPath(STRAIGHT_WAYPOINTS)
-    radii = np.full(len(centers), R * math.radians(20.0) / 2)
     return Scenario("deadend", path, start_state(path), centers, radii)
 
 

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -48,7 +50,14 @@ from auv3d.config import (
 )
 from auv3d.scenarios import LEVELS
 
-__all__ = ["CurriculumConfig", "PPOConfig", "TrainConfig", "resolve_config", "train"]
+__all__ = [
+    "CurriculumConfig",
+    "NormalizeConfig",
+    "PPOConfig",
+    "TrainConfig",
+    "resolve_config",
+    "train",
+]
 
 PRESET_DIR = Path(__file__).parent / "presets"
 PRESETS = ("default", "paper")
@@ -73,6 +82,15 @@ class PPOConfig:
     """Hidden layers of the actor and of the critic (separate networks)."""
     activation: str = "tanh"
     log_std_init: float = 0.0
+    lr_schedule: str = "constant"
+    """'constant', or 'linear': from learning_rate down to learning_rate * lr_final_fraction
+    over the whole curriculum (not per stage)."""
+    lr_final_fraction: float = 0.0
+    """Linear schedule: the learning rate at the last step, as a fraction of the first."""
+    use_sde: bool = False
+    """Generalised state-dependent exploration (Raffin et al. 2022) instead of white noise."""
+    sde_sample_freq: int = -1
+    """gSDE: resample the exploration matrix every this many steps (-1: once per rollout)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
@@ -93,6 +111,37 @@ class PPOConfig:
             )
         if self.activation not in ("tanh", "relu", "elu"):
             raise ValueError(f"activation must be tanh, relu or elu, got {self.activation!r}")
+        if self.lr_schedule not in ("constant", "linear"):
+            raise ValueError(
+                f"lr_schedule must be 'constant' or 'linear', got {self.lr_schedule!r}"
+            )
+        if not 0.0 <= self.lr_final_fraction <= 1.0:
+            raise ValueError(f"lr_final_fraction must be in [0, 1], got {self.lr_final_fraction}")
+        if not math.isfinite(self.log_std_init):
+            raise ValueError(f"log_std_init must be finite, got {self.log_std_init}")
+
+
+@dataclass(frozen=True)
+class NormalizeConfig:
+    """Running normalisation of observations and rewards (SB3 `VecNormalize`).
+
+    The observation statistics are frozen into the exported policy, whose runtime applies
+    them; reward normalisation only rescales what the critic learns."""
+
+    obs: bool = False
+    reward: bool = False
+    clip_obs: float = 10.0
+    clip_reward: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("clip_obs", "clip_reward"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.obs or self.reward
 
 
 @dataclass(frozen=True)
@@ -139,6 +188,7 @@ class TrainConfig:
     checkpoint_every: int = 200_000
     """Steps between periodic checkpoints."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
 
@@ -252,6 +302,41 @@ def _save_model_atomic(model, path: Path) -> None:
     os.replace(tmp, path)
 
 
+_RMS_FIELDS = ("mean", "var", "count")
+
+
+def _save_normalize_atomic(vec_normalize, path: Path) -> None:
+    """VecNormalize's running statistics as plain arrays (no pickle)."""
+    arrays = {f"obs_{k}": np.asarray(getattr(vec_normalize.obs_rms, k)) for k in _RMS_FIELDS}
+    arrays |= {f"ret_{k}": np.asarray(getattr(vec_normalize.ret_rms, k)) for k in _RMS_FIELDS}
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def _load_normalize(vec_normalize, path: Path) -> None:
+    with np.load(path, allow_pickle=False) as f:
+        for prefix, rms in (("obs", vec_normalize.obs_rms), ("ret", vec_normalize.ret_rms)):
+            rms.mean = f[f"{prefix}_mean"].astype(np.float64)
+            rms.var = f[f"{prefix}_var"].astype(np.float64)
+            rms.count = float(f[f"{prefix}_count"])
+
+
+class LinearSchedule:
+    """Learning rate falling linearly over the whole curriculum.
+
+    SB3 passes each `learn()` call its own progress (1 -> 0 at the end of that call, which ends
+    at `stage_end` steps); this maps it back onto the run's `total` steps."""
+
+    def __init__(self, lr0: float, lr_end: float, stage_end: int, total: int) -> None:
+        self.lr0, self.lr_end = lr0, lr_end
+        self.ratio = stage_end / max(total, 1)
+
+    def __call__(self, progress_remaining: float) -> float:
+        done = min(max((1.0 - progress_remaining) * self.ratio, 0.0), 1.0)
+        return self.lr0 + (self.lr_end - self.lr0) * done
+
+
 def _set_threads(threads: int) -> None:
     import numba
     import torch
@@ -319,6 +404,7 @@ class TrainRun:
         self.steps_at_start = 0
         self.budgets = cfg.stage_budgets()
         self.on_checkpoint = None
+        self.vec_normalize = None
 
     # -- files -------------------------------------------------------------------------------
     def init_folder(self, command: list[str]) -> None:
@@ -346,6 +432,8 @@ class TrainRun:
         _write_atomic(self.state_path, json.dumps(state, indent=2) + "\n")
 
     def checkpoint(self, model, stage: int, stage_start: int, name: str = "last") -> None:
+        if self.vec_normalize is not None:  # the statistics first: a checkpoint needs both
+            _save_normalize_atomic(self.vec_normalize, self.ckpt_dir / "normalize.npz")
         _save_model_atomic(model, self.ckpt_dir / f"{name}.zip")
         if name != "last":
             _save_model_atomic(model, self.ckpt_dir / "last.zip")
@@ -413,11 +501,27 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
         "MlpPolicy", env, learning_rate=p.learning_rate, n_steps=p.n_steps,
         batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda,
         clip_range=p.clip_range, ent_coef=p.ent_coef, vf_coef=p.vf_coef,
-        max_grad_norm=p.max_grad_norm, seed=cfg.seed, device="cpu", verbose=0,
+        max_grad_norm=p.max_grad_norm, use_sde=p.use_sde, sde_sample_freq=p.sde_sample_freq,
+        seed=cfg.seed, device="cpu", verbose=0,
         tensorboard_log=str(tb_dir),
         policy_kwargs={"net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
                        "activation_fn": act, "log_std_init": p.log_std_init},
     )  # fmt: skip
+
+
+def _wrap_normalize(cfg: TrainConfig, env, previous, ckpt_dir: Path):
+    """VecNormalize around a stage's env, carrying the statistics of the previous stage (or,
+    on resume, of the last checkpoint)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    n = cfg.normalize
+    wrapped = VecNormalize(env, norm_obs=n.obs, norm_reward=n.reward, clip_obs=n.clip_obs,
+                           clip_reward=n.clip_reward, gamma=cfg.ppo.gamma)  # fmt: skip
+    if previous is not None:
+        wrapped.obs_rms, wrapped.ret_rms = previous.obs_rms, previous.ret_rms
+    elif (ckpt_dir / "normalize.npz").exists():
+        _load_normalize(wrapped, ckpt_dir / "normalize.npz")
+    return wrapped
 
 
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
@@ -471,6 +575,9 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
                 stage_start = model.num_timesteps
             env_seed = cfg.seed * 1_000_003 + k * 10_007 + (model.num_timesteps if model else 0)
             env = AUVVecEnv(cfg.num_envs, name, config=cfg.env, seed=env_seed)
+            if cfg.normalize.enabled:
+                env = _wrap_normalize(cfg, env, run.vec_normalize, out / "checkpoints")
+                run.vec_normalize = env
             if model is None:
                 model = _make_model(cfg, env, tb_dir)
             else:
@@ -480,6 +587,11 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
             run.steps_at_start = model.num_timesteps
             run.t_start = time.perf_counter()
             callback = _make_callback(run, k, budgets[k], stage_start)
+            if cfg.ppo.lr_schedule == "linear":
+                model.lr_schedule = LinearSchedule(
+                    cfg.ppo.learning_rate, cfg.ppo.learning_rate * cfg.ppo.lr_final_fraction,
+                    model.num_timesteps + max(remaining, 0), sum(budgets),
+                )  # fmt: skip
             run.bar = tqdm(total=budgets[k], initial=model.num_timesteps - stage_start,
                            desc=f"stage {k + 1}/{len(cur.stages)} {Path(name).stem}",
                            unit="step", disable=not progress, dynamic_ncols=True,
@@ -532,7 +644,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
         "seed": cfg.seed,
         "preset": cfg.preset,
     }
-    export_policy(model, out / "policy", summary)
+    export_policy(model, out / "policy", summary, env_config=cfg.env,
+                  vec_normalize=run.vec_normalize)  # fmt: skip
     state.update(finished=True, summary=summary)
     run.write_state(state)
     echo(f"done: {summary['total_steps']:,} steps in {summary['wall_time_s']:.0f} s; "

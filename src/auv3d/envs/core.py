@@ -341,6 +341,7 @@ class AUVBatch:
                 "min_clearance_m": float(self.stats[i, MIN_CLEARANCE]),
                 "control_effort": float(self.stats[i, EFFORT]),
                 "progress_fraction": float(tr[gd.U] / sim.paths.length[i]) if finite else 0.0,
+                "final_distance_m": float(tr[gd.DIST_END]) if finite else math.inf,
             }
         return info
 
