@@ -3,13 +3,14 @@
 Reproduces and extends Havenstrøm, Rasheed & San (2020), "Deep Reinforcement Learning Controller
 for 3D Path-following and Collision Avoidance by Autonomous Underwater Vehicles".
 
-``import auv3d`` registers the Gymnasium id ``auv3d/PathColav3d-v0``; the environment module and
+``import auv3d`` registers the Gymnasium ids ``auv3d/PathColav3d-v0`` (the paper's task) and
+``auv3d/PathColav3d-v1`` (auv3d's formulation); the environment module and
 Stable-Baselines3 are imported only when an environment is made.
 """
 
 from auv3d.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.config import EnvConfig
-from auv3d.envs import ENV_ID, make, make_vec
+from auv3d.envs import ENV_ID, ENV_IDS, make, make_vec
 from auv3d.path import QPMIPath
 from auv3d.policy import Policy, load_policy
 from auv3d.simulator import Simulator
@@ -23,14 +24,17 @@ def _register() -> None:
         import gymnasium
     except ImportError:  # pragma: no cover - gymnasium is a dependency
         return
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(ENV_ID, entry_point="auv3d.envs.gym_env:PathColav3dEnv")
+    for version, env_id in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point="auv3d.envs.gym_env:PathColav3dEnv",
+                               kwargs={"version": version})  # fmt: skip
 
 
 _register()
 
 __all__ = [
     "ENV_ID",
+    "ENV_IDS",
     "AutopilotGains",
     "EnvConfig",
     "LOSAutopilot",

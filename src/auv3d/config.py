@@ -22,6 +22,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from auv3d.action import ActionConfig
 from auv3d.actuators import SpeedController
 from auv3d.current import CurrentParams
 from auv3d.observation import ObservationConfig
@@ -34,6 +35,8 @@ __all__ = [
     "ConfigError",
     "EnvConfig",
     "EpisodeConfig",
+    "VERSIONS",
+    "default_env_config",
     "dump_toml",
     "from_dict",
     "load_toml",
@@ -87,10 +90,21 @@ class EpisodeConfig:
             )
 
 
+VERSIONS = ("v0", "v1")
+PRESET_DIR = Path(__file__).parent / "presets"
+
+
 @dataclass(frozen=True)
 class EnvConfig:
-    """Everything an environment needs; every number of the spec is a field somewhere below."""
+    """Everything an environment needs; every number of the spec is a field somewhere below.
 
+    `version` names the task: "v0" is the paper's (`PathColav3d-v0`), and requires every
+    v1-only option (cross-track and arrival rewards, lambda_r sampling, observation extras,
+    residual actions) to be off; "v1" (`PathColav3d-v1`) allows them, and its defaults are
+    `presets/env_v1.toml` (`default_env_config("v1")`)."""
+
+    version: str = "v0"
+    """Task version: "v0" (the paper's, spec MODEL.md) or "v1"."""
     h: float = 0.1
     """Integration and control step [s]."""
     lookahead: float = 3.0
@@ -103,12 +117,35 @@ class EnvConfig:
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
 
     def __post_init__(self) -> None:
+        if self.version not in VERSIONS:
+            raise ValueError(f"version must be one of {', '.join(VERSIONS)}, got {self.version!r}")
+        if self.version == "v0":
+            r = self.reward
+            v1_only = {
+                "reward.c_track": r.c_track != 0.0,
+                "reward.success_bonus": r.success_bonus != 0.0,
+                "reward.c_miss": r.c_miss != 0.0,
+                "reward.lambda_r_range": bool(r.lambda_r_range),
+                "observation (extras)": self.observation.any_extra,
+                "action.residual": self.action.residual,
+            }
+            used = [k for k, on in v1_only.items() if on]
+            if used:
+                raise ValueError(
+                    f"{', '.join(used)}: v1 options, not part of the paper's task; set "
+                    'version = "v1"'
+                )
         if not (math.isfinite(self.h) and 0 < self.h <= 1.0):
             raise ValueError(f"h must be in (0, 1] s, got {self.h}")
         if not (math.isfinite(self.lookahead) and self.lookahead > 0):
             raise ValueError(f"lookahead must be > 0, got {self.lookahead}")
+
+    @property
+    def env_id(self) -> str:
+        return f"auv3d/PathColav3d-{self.version}"
 
     @classmethod
     def from_toml(cls, path: str | Path) -> EnvConfig:
@@ -117,6 +154,15 @@ class EnvConfig:
     def replace(self, **changes: Any) -> EnvConfig:
         """A copy with some fields replaced; nested sections may be given as dicts."""
         return from_dict(type(self), merge_dicts(dataclasses.asdict(self), changes))
+
+
+def default_env_config(version: str = "v0") -> EnvConfig:
+    """The defaults of a task version: v0 the spec's, v1 those of presets/env_v1.toml."""
+    if version not in VERSIONS:
+        raise ConfigError(f"unknown task version {version!r}; choose from {', '.join(VERSIONS)}")
+    if version == "v0":
+        return EnvConfig()
+    return load_toml(EnvConfig, PRESET_DIR / "env_v1.toml")
 
 
 def merge_dicts(base: dict, changes: dict) -> dict:

@@ -117,6 +117,13 @@ def evaluate(
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     core = AUVBatch(episodes, scenario, config=config)
+    names = getattr(policy, "meta", {}).get("obs_names")
+    if names is not None and list(names) != list(core.obs_names):
+        raise ValueError(
+            f"the policy observes {len(names)} values ({names[-1]} last) but this environment "
+            f"gives {len(core.obs_names)} ({core.obs_names[-1]} last): evaluate it in the "
+            "environment it was trained in (its policy.json env_config)"
+        )
     for i in range(episodes):
         core.seed_env(i, seed + i)
         core.reset_env(i)

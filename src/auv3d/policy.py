@@ -30,8 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auv3d.envs import ENV_ID
-from auv3d.observation import OBS_NAMES
+from auv3d.observation import OBS_NAMES, obs_names
 
 __all__ = ["FORMAT", "Policy", "export_policy", "load_policy"]
 
@@ -100,9 +99,21 @@ class Policy:
         return z @ W.T + b
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True,
-                rng: np.random.Generator | None = None):  # fmt: skip
-        """(actions, None) like SB3's `predict`: obs (78,) -> (2,), (N, 78) -> (N, 2)."""
+                rng: np.random.Generator | None = None,
+                lambda_r: float | None = None):  # fmt: skip
+        """(actions, None) like SB3's `predict`: obs (D,) -> (2,), (N, D) -> (N, 2).
+
+        `lambda_r` sets the trade-off of a lambda-conditioned policy (one that observes
+        ``lambda_r``): the observation's lambda_r entry is replaced by it."""
         obs = np.asarray(obs, dtype=np.float32)
+        if lambda_r is not None:
+            names = self.meta["obs_names"]
+            if "lambda_r" not in names:
+                raise ValueError("lambda_r given, but this policy does not observe lambda_r")
+            if not 0.0 <= float(lambda_r) <= 1.0:
+                raise ValueError(f"lambda_r must be in [0, 1], got {lambda_r}")
+            obs = obs.copy()
+            obs[..., names.index("lambda_r")] = float(lambda_r)
         if obs.shape[-1:] != (self.obs_dim,) or obs.ndim not in (1, 2):
             d = self.obs_dim
             raise ValueError(f"observation must have shape ({d},) or (N, {d}), got {obs.shape}")
@@ -164,7 +175,7 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_c
         "hidden_sizes": [int(lin.out_features) for lin in layers[:-1]],
         "obs_dim": int(layers[0].in_features),
         "act_dim": int(layers[-1].out_features),
-        "obs_names": list(OBS_NAMES),
+        "obs_names": list(obs_names(env_config)),
         "obs_normalization": normalization,
         "action_names": ["rudder", "elevator"],
         "action_low": np.asarray(space.low, dtype=float).tolist(),
@@ -174,8 +185,11 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_c
         "training": summary or {},
     }
     if env_config is not None:
-        meta["env_id"] = ENV_ID
+        meta["env_id"] = env_config.env_id
         meta["env_config"] = dataclasses.asdict(env_config)
+    if len(meta["obs_names"]) != meta["obs_dim"]:
+        raise ValueError(f"the model observes {meta['obs_dim']} values, but its environment "
+                         f"config gives {len(meta['obs_names'])} names")  # fmt: skip
     js = out_dir / "policy.json"
     tmp_js = out_dir / "policy.tmp.json"
     tmp_js.write_text(json.dumps(meta, indent=2) + "\n")
@@ -205,10 +219,18 @@ def load_policy(path: str | Path) -> Policy:
         raise PolicyFormatError(
             f"{js}: policy format version {version} is not supported (reads {FORMAT_VERSION})"
         )
-    if meta.get("obs_names") != list(OBS_NAMES):
+    expected = OBS_NAMES
+    if meta.get("env_config") is not None:
+        from auv3d.config import ConfigError, EnvConfig, from_dict
+
+        try:
+            expected = obs_names(from_dict(EnvConfig, meta["env_config"]))
+        except ConfigError as exc:
+            raise PolicyFormatError(f"{js}: env_config is not valid here ({exc})") from None
+    if meta.get("obs_names") != list(expected):
         raise PolicyFormatError(
-            f"{js}: trained for another observation layout ({meta.get('obs_dim')} values); this "
-            f"auv3d observes {len(OBS_NAMES)} values ({OBS_NAMES[0]} ... {OBS_NAMES[-1]})"
+            f"{js}: trained for another observation layout ({meta.get('obs_dim')} values); its "
+            f"environment observes {len(expected)} values ({expected[0]} ... {expected[-1]})"
         )
     if meta.get("weights_sha256") != _sha256(npz):
         raise PolicyFormatError(f"{npz}: weights do not match policy.json (corrupt or replaced)")

@@ -1,4 +1,9 @@
-"""Environments: the batched core, the Gymnasium env (N = 1) and the SB3 VecEnv."""
+"""Environments: the batched core, the Gymnasium env (N = 1) and the SB3 VecEnv.
+
+Two task versions share the core: ``auv3d/PathColav3d-v0`` (the paper's task, spec MODEL.md)
+and ``auv3d/PathColav3d-v1`` (auv3d's formulation; `PathColav3dEnv`'s card lists every
+difference). `make(..., version="v1")` and `make_vec(..., version="v1")` select it.
+"""
 
 from __future__ import annotations
 
@@ -6,23 +11,35 @@ from pathlib import Path
 
 from auv3d.config import EnvConfig
 
-__all__ = ["ENV_ID", "make", "make_vec"]
+__all__ = ["ENV_ID", "ENV_IDS", "make", "make_vec"]
 
 ENV_ID = "auv3d/PathColav3d-v0"
+ENV_IDS = {"v0": ENV_ID, "v1": "auv3d/PathColav3d-v1"}
 
 
 def make(scenario: str | Path = "beginner", lambda_r: float | None = None,
-         config: EnvConfig | dict | str | Path | None = None, **kwargs):  # fmt: skip
-    """A Gymnasium environment through `gymnasium.make` (with its checker wrappers)."""
+         config: EnvConfig | dict | str | Path | None = None, version: str = "v0",
+         **kwargs):  # fmt: skip
+    """A Gymnasium environment through `gymnasium.make` (with its checker wrappers).
+
+    Gymnasium warns that an id is "out of date" when a higher version of it is registered;
+    v0 is kept on purpose (the paper's task), so asking for it by `version` is not warned."""
+    import warnings
+
     import gymnasium as gym
 
-    return gym.make(ENV_ID, scenario=scenario, lambda_r=lambda_r, config=config, **kwargs)
+    if version not in ENV_IDS:
+        raise ValueError(f"unknown version {version!r}; choose from {', '.join(ENV_IDS)}")
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r".*is out of date", category=DeprecationWarning)
+        return gym.make(ENV_IDS[version], scenario=scenario, lambda_r=lambda_r, config=config,
+                        **kwargs)  # fmt: skip
 
 
 def make_vec(num_envs: int, scenario: str | Path = "beginner", lambda_r: float | None = None,
              seed: int | None = None, config: EnvConfig | dict | str | Path | None = None,
-             **kwargs):  # fmt: skip
-    """The batched Stable-Baselines3 VecEnv (`AUVVecEnv`)."""
+             version: str = "v0", **kwargs):  # fmt: skip
+    """The batched Stable-Baselines3 VecEnv (`AUVVecEnv`) of task `version`."""
     from auv3d.envs.vec_env import AUVVecEnv
 
-    return AUVVecEnv(num_envs, scenario, lambda_r, config, seed, **kwargs)
+    return AUVVecEnv(num_envs, scenario, lambda_r, config, seed, version=version, **kwargs)

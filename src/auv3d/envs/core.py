@@ -25,11 +25,21 @@ import numpy as np
 from numba import njit, prange
 
 from auv3d import guidance as gd
+from auv3d.action import residual_command
 from auv3d.config import EnvConfig
 from auv3d.guidance import track_one
-from auv3d.observation import STATE_NAMES, observe_one
-from auv3d.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, QPMIPath
-from auv3d.reward import REWARD_TERMS, obstacle_reward, reward_terms_one
+from auv3d.observation import STATE_NAMES, obs_names, observe_extras_one, observe_one
+from auv3d.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, QPMIPath, path_eval
+from auv3d.reward import (
+    ARRIVAL,
+    CROSS_TRACK,
+    REWARD_TERMS,
+    TERMINAL,
+    cross_track_reward,
+    obstacle_reward,
+    reward_terms_one,
+)
+from auv3d.rotations import ssa
 from auv3d.scenarios import Scenario, ScenarioSource
 from auv3d.simulator import Simulator, vehicle_step
 from auv3d.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
@@ -72,6 +82,15 @@ class EnvConsts(NamedTuple):
     max_steps: int
     collision_terminates: bool
     penalty: float
+    # PathColav3d-v1 (all off / zero in v0)
+    residual: bool  # actions are residuals on the LOS + PID autopilot
+    residual_scale: float
+    c_track: float  # cross-track term weight and length scale [m]
+    track_sigma: float
+    success_bonus: float
+    c_miss: float  # per metre of final miss distance
+    n_sonar: int  # pooled sonar values in the observation (they follow the 14 states)
+    n_extra: int  # v1 observation values after the sonar
 
 
 # Columns of AUVBatch.stats (episode accumulators) and AUVBatch.flags
@@ -99,11 +118,37 @@ def _clearance(n, x, centers, radii, n_obs):
     return best
 
 
-def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, v_n, finite,
-               work, knots, qc, qb, qa, n_wp, end, length, track, centers, radii, n_obs, rays,
-               beta, dist, pooled, r_oa, clearance, scales, terms, obs, reward, stats, flags, k,
-               M_inv, c):  # fmt: skip
+@njit(cache=True)
+def _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, length, lam,
+             ahead_d, ahead, obs_flags, obs_scales, obs, c):  # fmt: skip
+    """Observation of vehicle n: the paper's 14 + sonar values, then v1's extras."""
+    observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
+    if c.n_extra == 0:
+        return
+    for a in range(ahead_d.shape[0]):  # the path's turn ahead, relative to the closest point
+        u2 = min(track[n, gd.U] + ahead_d[a], length[n])
+        _, D, _ = path_eval(knots[n], qc[n], qb[n], qa[n], n_wp[n], u2)
+        ahead[n, a, 0] = ssa(math.atan2(D[1], D[0]) - track[n, gd.CHI_P])
+        ahead[n, a, 1] = ssa(math.atan2(-D[2], math.hypot(D[0], D[1])) - track[n, gd.UPS_P])
+    observe_extras_one(n, len(STATE_NAMES) + c.n_sonar, track[n, gd.E], track[n, gd.H],
+                       track[n, gd.DIST_END], fins, c.fin_max, ahead[n], lam[n], obs_flags,
+                       obs_scales, obs)  # fmt: skip
+
+
+def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, v_n,
+               finite, work, knots, qc, qb, qa, n_wp, end, length, track, centers, radii, n_obs,
+               rays, beta, dist, pooled, r_oa, clearance, scales, terms, obs, reward, stats,
+               flags, lam, ap_int, ap_gains, ahead_d, ahead, obs_flags, obs_scales, k, M_inv,
+               c):  # fmt: skip
     for n in prange(x.shape[0]):
+        if c.residual:  # v1: the action corrects the autopilot's command
+            cr, cs = residual_command(n, action, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR],
+                                      x[n, 11], x[n, 10], ap_int, ap_gains, c.residual_scale,
+                                      c.h)  # fmt: skip
+        else:
+            cr, cs = action[n, 0], action[n, 1]
+        fin_cmd[n, 0] = cr * c.fin_max
+        fin_cmd[n, 1] = cs * c.fin_max
         xi_n = xi[n, min(steps[n], xi.shape[1] - 1)]
         vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi_n, v_c_n, tau, v_n, finite,
                      c, k, M_inv, work)  # fmt: skip
@@ -111,7 +156,7 @@ def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, 
         if not finite[n]:  # diverged: no NaN leaves the kernel, the episode ends with a penalty
             for j in range(terms.shape[1]):
                 terms[n, j] = 0.0
-            terms[n, terms.shape[1] - 1] = c.penalty
+            terms[n, TERMINAL] = c.penalty
             for j in range(obs.shape[1]):
                 obs[n, j] = 0.0
             reward[n] = c.penalty
@@ -125,28 +170,37 @@ def _step_body(fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, 
         clearance[n] = _clearance(n, x, centers, radii, n_obs)
         if steps[n] % c.period == 0:
             _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa)
-        reward_terms_one(n, c.lambda_r, c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
+        e, hv = track[n, gd.E], track[n, gd.H]
+        reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
                          fins[n, 0] / c.fin_max, fins[n, 1] / c.fin_max, terms)  # fmt: skip
-        observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
+        terms[n, CROSS_TRACK] = cross_track_reward(lam[n], c.c_track, c.track_sigma, e, hv)
+        _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, length,
+                 lam, ahead_d, ahead, obs_flags, obs_scales, obs, c)  # fmt: skip
         # Episode rules (spec §7)
         collision = clearance[n] < c.safety_radius
-        terms[n, terms.shape[1] - 1] = c.penalty if collision and not flags[n, COLLIDED] else 0.0
+        terms[n, TERMINAL] = c.penalty if collision and not flags[n, COLLIDED] else 0.0
         flags[n, COLLIDED] |= collision
+        success = track[n, gd.DIST_END] < c.success_radius and not flags[n, COLLIDED]
+        end_of_path = track[n, gd.U] >= length[n] - c.end_margin
+        if success:  # v1's arrival term (zero in v0)
+            terms[n, ARRIVAL] = c.success_bonus
+        elif end_of_path:
+            terms[n, ARRIVAL] = c.c_miss * track[n, gd.DIST_END]
+        else:
+            terms[n, ARRIVAL] = 0.0
         r = 0.0
         for j in range(terms.shape[1]):
             r += terms[n, j]
         reward[n] = r
         stats[n, RETURN] += r
-        stats[n, SHAPED] += r - terms[n, terms.shape[1] - 1]
-        e, hv = track[n, gd.E], track[n, gd.H]
+        stats[n, SHAPED] += r - terms[n, TERMINAL]
         stats[n, ERR_SUM] += math.sqrt(e * e + hv * hv)
         stats[n, IAE_E] += abs(e) * c.h
         stats[n, IAE_H] += abs(hv) * c.h
         stats[n, EFFORT] += (fins[n, 0] ** 2 + fins[n, 1] ** 2) / c.fin_max**2 * c.h
         stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], clearance[n])
-        success = track[n, gd.DIST_END] < c.success_radius and not flags[n, COLLIDED]
-        term = success or track[n, gd.U] >= length[n] - c.end_margin
+        term = success or end_of_path
         term = term or (collision and c.collision_terminates)
         flags[n, SUCCESS] = success
         flags[n, TERMINATED] = term
@@ -162,11 +216,13 @@ PARALLEL_MIN_ENVS = 16
 
 @njit(cache=True)
 def _refresh(n, x, track, v_c_n, centers, radii, n_obs, rays, beta, dist, pooled, r_oa,
-             clearance, scales, obs, c):  # fmt: skip
+             clearance, scales, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
+             obs_flags, obs_scales, obs, c):  # fmt: skip
     """Sensing and observation of vehicle n right after a reset (the first scan, spec §4)."""
     clearance[n] = _clearance(n, x, centers, radii, n_obs)
     _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa)
-    observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
+    _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, length, lam,
+             ahead_d, ahead, obs_flags, obs_scales, obs, c)  # fmt: skip
 
 
 def _placeholder_path(n_waypoints: int) -> QPMIPath:
@@ -203,22 +259,40 @@ class AUVBatch:
         self.rays = np.ascontiguousarray(ray_directions(s))
         self.beta = np.ascontiguousarray(sector_weights(s, r.eps_oa))
         p = self.sim.model.params
+        ob, act = cfg.observation, cfg.action
+        pr, pc = s.pooled_shape
+        self.obs_names = obs_names(cfg)
         self.consts = EnvConsts(
-            cfg.h, self.sim.a_fin, p.fin_max, p.thrust_max, cfg.speed.u_d, cfg.speed.K_p,
-            cfg.speed.K_i, cfg.speed.error_scale, SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING,
-            cfg.lookahead, s.range_m, s.pool, s.update_period_steps, r.gamma_c, r.eps_c,
-            float(self.beta.sum()), r.lambda_r, r.c_chi, r.c_upsilon, r.c_phi, r.c_p,
-            r.c_delta_r, r.c_delta_s, ep.success_radius, ep.end_of_path_margin, ep.safety_radius,
-            ep.reward_floor, ep.max_steps, ep.collision_terminates, ep.collision_penalty,
+            h=cfg.h, a_fin=self.sim.a_fin, fin_max=p.fin_max, thrust_max=p.thrust_max,
+            u_d=cfg.speed.u_d, K_p=cfg.speed.K_p, K_i=cfg.speed.K_i,
+            e_scale=cfg.speed.error_scale, back=SEARCH_BACK, ahead=SEARCH_AHEAD,
+            spacing=SEARCH_SPACING, lookahead=cfg.lookahead, range_m=s.range_m, pool=s.pool,
+            period=s.update_period_steps, gamma_c=r.gamma_c, eps_c=r.eps_c,
+            beta_sum=float(self.beta.sum()), lambda_r=r.lambda_r, c_chi=r.c_chi,
+            c_ups=r.c_upsilon, c_phi=r.c_phi, c_p=r.c_p, c_dr=r.c_delta_r, c_ds=r.c_delta_s,
+            success_radius=ep.success_radius, end_margin=ep.end_of_path_margin,
+            safety_radius=ep.safety_radius, reward_floor=ep.reward_floor,
+            max_steps=ep.max_steps, collision_terminates=ep.collision_terminates,
+            penalty=ep.collision_penalty, residual=act.residual,
+            residual_scale=act.residual_scale, c_track=r.c_track, track_sigma=r.track_sigma,
+            success_bonus=r.success_bonus, c_miss=r.c_miss, n_sonar=pr * pc,
+            n_extra=len(ob.extra_names()),
         )  # fmt: skip
+        self.lam = np.full(N, r.lambda_r)
+        self.ap_int = np.zeros((N, 2))
+        self.ap_gains = act.gain_array()
+        self.ahead_d = np.asarray(ob.path_ahead, dtype=np.float64)
+        self.ahead = np.zeros((N, len(ob.path_ahead), 2))
+        self.obs_flags = np.array([ob.track_errors, ob.distance_to_end, ob.fins, ob.lambda_r],
+                                  dtype=np.int64)  # fmt: skip
+        self.obs_scales = np.array([ob.track_error_scale, ob.distance_scale])
         M = max(1, self.source.max_obstacles)
         self.centers = np.zeros((N, M, 3))
         self.radii = np.zeros((N, M))
         self.n_obs = np.zeros(N, dtype=np.int64)
         self.dist = np.full((N, s.n_rows, s.n_cols), s.range_m)
-        pr, pc = -(-s.n_rows // s.pool), -(-s.n_cols // s.pool)
         self.pooled = np.zeros((N, pr, pc))
-        self.obs_dim = len(STATE_NAMES) + pr * pc
+        self.obs_dim = len(self.obs_names)
         self.obs = np.zeros((N, self.obs_dim), dtype=np.float32)
         self.scales = cfg.observation.scales()
         self.r_oa = np.zeros(N)
@@ -236,6 +310,7 @@ class AUVBatch:
         self.rngs: list[np.random.Generator | None] = [None] * N
         self._parallel = N >= PARALLEL_MIN_ENVS
         self._cmd = np.zeros((N, 2))
+        self._fin_cmd = np.zeros((N, 2))
 
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
@@ -260,15 +335,22 @@ class AUVBatch:
         self.n_obs[i] = m
         if sc.current_params is not None and sc.current_params.sigma > 0:
             self.xi[i] = rng.standard_normal(self.xi.shape[1])
+        lr = self.config.reward.lambda_r_range
+        if lr:  # v1: a lambda-conditioned policy sees a new trade-off every episode
+            self.lam[i] = rng.uniform(lr[0], lr[1])
+        self.ap_int[i] = 0.0
         self.steps[i] = 0
         self.terms[i] = 0.0
         self.stats[i] = 0.0
         self.flags[i] = False
         self.t_start[i] = time.perf_counter()
         sim = self.sim
+        pb = sim.paths
         _refresh(i, sim.x, sim.track, sim.v_c_n, self.centers, self.radii, self.n_obs, self.rays,
                  self.beta, self.dist, self.pooled, self.r_oa, self.clearance, self.scales,
-                 self.obs, self.consts)  # fmt: skip
+                 sim.fins, pb.knots, pb.qc, pb.qb, pb.qa, pb.n, pb.length, self.lam,
+                 self.ahead_d, self.ahead, self.obs_flags, self.obs_scales, self.obs,
+                 self.consts)  # fmt: skip
         self.stats[i, MIN_CLEARANCE] = self.clearance[i]
 
     # ----------------------------------------------------------------------------------------
@@ -283,16 +365,17 @@ class AUVBatch:
 
     def step(self, actions):
         a = self.check_actions(actions)
-        a *= self.consts.fin_max
         sim = self.sim
         pb = sim.paths
         kernel = _step_parallel if self._parallel else _step_serial
-        kernel(a, self.steps, self.xi, sim.x, sim.fins, sim.integral, sim.V_c, sim.current,
-               sim.v_c_n, sim.tau, sim.v_n, sim.finite, sim._work, pb.knots, pb.qc, pb.qb, pb.qa,
-               pb.n, pb.end, pb.length, sim.track, self.centers, self.radii, self.n_obs,
-               self.rays, self.beta, self.dist, self.pooled, self.r_oa, self.clearance,
-               self.scales, self.terms, self.obs, self.reward, self.stats, self.flags,
-               sim.model.coef, sim.model.M_inv, self.consts)  # fmt: skip
+        kernel(a, self._fin_cmd, self.steps, self.xi, sim.x, sim.fins, sim.integral, sim.V_c,
+               sim.current, sim.v_c_n, sim.tau, sim.v_n, sim.finite, sim._work, pb.knots, pb.qc,
+               pb.qb, pb.qa, pb.n, pb.end, pb.length, sim.track, self.centers, self.radii,
+               self.n_obs, self.rays, self.beta, self.dist, self.pooled, self.r_oa,
+               self.clearance, self.scales, self.terms, self.obs, self.reward, self.stats,
+               self.flags, self.lam, self.ap_int, self.ap_gains, self.ahead_d, self.ahead,
+               self.obs_flags, self.obs_scales, sim.model.coef, sim.model.M_inv,
+               self.consts)  # fmt: skip
         return self.obs, self.reward, self.flags[:, TERMINATED], self.flags[:, TRUNCATED]
 
     # ----------------------------------------------------------------------------------------
@@ -316,6 +399,7 @@ class AUVBatch:
             "state": np.nan_to_num(sim.x[i].copy()),
             "current_ned": sim.v_c_n[i].copy(),
             "reward_terms": dict(zip(REWARD_TERMS, self.terms[i].tolist(), strict=True)),
+            "lambda_r": float(self.lam[i]),
             "step": int(self.steps[i]),
         }
         if done:
@@ -329,6 +413,7 @@ class AUVBatch:
             }
             info["episode_summary"] = {
                 "scenario": self.scenario_name,
+                "lambda_r": float(self.lam[i]),
                 "success": success,
                 "collision": collided,
                 "end_reason": info["end_reason"],

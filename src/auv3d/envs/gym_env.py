@@ -10,7 +10,7 @@ import numpy as np
 from auv3d.config import EnvConfig
 from auv3d.envs.core import AUVBatch
 
-__all__ = ["PathColav3dEnv"]
+__all__ = ["PathColav3dEnv", "as_config"]
 
 
 class PathColav3dEnv(gym.Env):
@@ -90,11 +90,12 @@ class PathColav3dEnv(gym.Env):
         lambda_r: float | None = None,
         config: EnvConfig | dict | str | Path | None = None,
         render_mode: str | None = None,
+        version: str = "v0",
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.core = AUVBatch(1, scenario, lambda_r, _as_config(config))
+        self.core = AUVBatch(1, scenario, lambda_r, as_config(config, version))
         self.config = self.core.config
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (self.core.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -127,11 +128,27 @@ class PathColav3dEnv(gym.Env):
         return render_frame(sc, np.array(self._trail), self.core.sim.x[0])
 
 
-def _as_config(config) -> EnvConfig | None:
-    if config is None or isinstance(config, EnvConfig):
-        return config
-    from auv3d.config import from_dict
+def as_config(config, version: str = "v0") -> EnvConfig:
+    """An `EnvConfig` of task `version` from None (its defaults), an `EnvConfig` (which must
+    be of that version), or a dict / TOML file of changes to the version's defaults."""
+    import dataclasses
 
-    if isinstance(config, dict):
-        return from_dict(EnvConfig, config)
-    return EnvConfig.from_toml(config)
+    from auv3d.config import ConfigError, default_env_config, from_dict, merge_dicts, read_toml
+
+    if isinstance(config, EnvConfig):
+        if config.version != version:
+            raise ConfigError(f"config is a {config.version} EnvConfig, but version {version!r} "
+                              "was asked for")  # fmt: skip
+        return config
+    base = default_env_config(version)
+    if config is None:
+        return base
+    data = config if isinstance(config, dict) else read_toml(config)
+    if data.get("version", version) != version:
+        raise ConfigError(f"config has version {data['version']!r}, but version {version!r} "
+                          "was asked for")  # fmt: skip
+    try:
+        return from_dict(EnvConfig, merge_dicts(dataclasses.asdict(base), data))
+    except ConfigError as exc:
+        where = "" if isinstance(config, dict) else f"{config}: "
+        raise ConfigError(f"{where}{exc}") from None

@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from auv3d.config import EnvConfig
 from auv3d.envs.core import AUVBatch
-from auv3d.envs.gym_env import _as_config
+from auv3d.envs.gym_env import as_config
 
 __all__ = ["AUVVecEnv"]
 
@@ -40,8 +40,11 @@ class AUVVecEnv(VecEnv):
         config: EnvConfig | dict | str | Path | None = None,
         seed: int | None = None,
         info_every_step: bool = False,
+        version: str = "v0",
     ) -> None:
-        self.core = AUVBatch(num_envs, scenario, lambda_r, _as_config(config))
+        if isinstance(config, EnvConfig):  # a resolved config names its own version
+            version = config.version
+        self.core = AUVBatch(num_envs, scenario, lambda_r, as_config(config, version))
         self.config = self.core.config
         self.info_every_step = info_every_step
         self.render_mode = None

@@ -1,0 +1,72 @@
+"""Tables from experiments/log.jsonl: one row per (name, lambda_r), mean ± std over seeds.
+
+python experiments/summarize.py [--log experiments/log.jsonl] [--names a b ...] [--runs]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+LEVELS = ("intermediate", "proficient", "advanced", "expert")
+
+
+def load(log: str | Path) -> list[dict]:
+    rows = {}
+    for line in Path(log).read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            rows[(r["name"], r["lambda_r"], r["seed"])] = r  # a rerun replaces its row
+    return list(rows.values())
+
+
+def _ms(values, pct=True) -> str:
+    v = np.asarray(values, dtype=float) * (100 if pct else 1)
+    fmt = "{:.0f}" if pct else "{:.2f}"
+    if len(v) == 1:
+        return fmt.format(v[0])
+    return f"{fmt.format(v.mean())} ± {fmt.format(v.std(ddof=1))}"
+
+
+def table(rows: list[dict], names=None, per_run: bool = False) -> str:
+    groups = defaultdict(list)
+    for r in rows:
+        if names and r["name"] not in names:
+            continue
+        key = (r["name"], r["lambda_r"]) if not per_run else (r["name"], r["lambda_r"], r["seed"])
+        groups[key].append(r)
+    head = (
+        "| experiment | λ_r | seeds | success % (int/prof/adv/exp) | mean success % | "
+        "mean collision % | error [m] | median final distance [m] | train [s] |"
+    )
+    out = [head, "|---|---|---|---|---|---|---|---|---|"]
+    for key, rs in sorted(groups.items(), key=lambda kv: (kv[0][0], -kv[0][1])):
+        per_level = " / ".join(
+            _ms([r["validation"][s]["success_rate"] for r in rs]) for s in LEVELS
+        )
+        fd = [np.mean([r["validation"][s]["median_final_distance_m"] for s in LEVELS])
+              for r in rs]  # fmt: skip
+        out.append(
+            f"| {key[0]} | {key[1]:g} | {','.join(str(r['seed']) for r in rs)} | {per_level} | "
+            f"{_ms([r['mean_success'] for r in rs])} | {_ms([r['mean_collision'] for r in rs])} | "
+            f"{_ms([r['mean_error_m'] for r in rs], False)} | {_ms(fd, False)} | "
+            f"{np.mean([r['train_wall_s'] for r in rs]):.0f} |"
+        )
+    return "\n".join(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--log", default=str(Path(__file__).parent / "log.jsonl"))
+    ap.add_argument("--names", nargs="*")
+    ap.add_argument("--runs", action="store_true", help="one row per run")
+    a = ap.parse_args()
+    print(table(load(a.log), a.names, a.runs))
+
+
+if __name__ == "__main__":
+    main()
