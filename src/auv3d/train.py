@@ -42,6 +42,7 @@ from auv3d import __version__
 from auv3d.config import (
     ConfigError,
     EnvConfig,
+    default_env_config,
     dump_toml,
     from_dict,
     load_toml,
@@ -60,7 +61,7 @@ __all__ = [
 ]
 
 PRESET_DIR = Path(__file__).parent / "presets"
-PRESETS = ("default", "paper")
+PRESETS = ("default", "paper", "v1")
 
 
 @dataclass(frozen=True)
@@ -245,11 +246,13 @@ def resolve_config(preset: str = "default", config_file: str | Path | None = Non
     Every step validates: unknown keys and bad values raise `ConfigError` naming them."""
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
-    data = dataclasses.asdict(load_toml(TrainConfig, PRESET_DIR / f"{preset}.toml"))
+    # Tables are kept as changes until the end: the env table changes the defaults of its
+    # task version (v0: the spec's; v1: presets/env_v1.toml), whichever layer sets it.
+    data = read_toml(PRESET_DIR / f"{preset}.toml")
     if config_file is not None:
         data = merge_dicts(data, read_toml(config_file))
         try:
-            from_dict(TrainConfig, data)  # errors in the file name the file
+            from_dict(TrainConfig, _with_env_defaults(data))  # errors in the file name the file
         except ConfigError as exc:
             raise ConfigError(f"{config_file}: {exc}") from None
     for item in overrides or []:
@@ -257,12 +260,21 @@ def resolve_config(preset: str = "default", config_file: str | Path | None = Non
         _set_nested(data, keys, value, item)
     lambda_r = fields.pop("lambda_r", None)
     if lambda_r is not None:
-        data["env"]["reward"]["lambda_r"] = lambda_r
+        _set_nested(data, ["env", "reward", "lambda_r"], lambda_r, "lambda_r")
     data.update({k: v for k, v in fields.items() if v is not None})
     data["preset"] = preset
-    cfg = from_dict(TrainConfig, data)
+    cfg = from_dict(TrainConfig, _with_env_defaults(data))
     check_stages(cfg)
     return cfg
+
+
+def _with_env_defaults(data: dict) -> dict:
+    """`data` with its env table applied to the defaults of the env's task version."""
+    env = data.get("env", {})
+    if not isinstance(env, dict):
+        raise ConfigError("env must be a table")
+    base = dataclasses.asdict(default_env_config(env.get("version", "v0")))
+    return {**data, "env": merge_dicts(base, env)}
 
 
 def check_stages(cfg: TrainConfig) -> None:
