@@ -78,3 +78,27 @@ def test_cli_export_and_errors(tmp_path, capsys):
     assert ".onnx" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "nope"), "--onnx", str(tmp_path / "b.onnx")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_onnx_applies_the_observation_normalization(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from auv3d.envs.vec_env import AUVVecEnv
+    from auv3d.export import export_onnx
+    from auv3d.policy import export_policy
+
+    venv = VecNormalize(AUVVecEnv(8, "expert", seed=2), clip_obs=4.0)
+    model = PPO("MlpPolicy", venv, n_steps=8, batch_size=16, seed=1, device="cpu")
+    venv.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        venv.step(rng.uniform(-1, 1, (8, 2)))
+    export_policy(model, tmp_path / "pol", vec_normalize=venv)
+    sess = ort.InferenceSession(str(export_onnx(tmp_path / "pol", tmp_path / "pol.onnx")))
+    obs = _recorded_observations(500)
+    ours = sess.run(["action"], {"observation": obs})[0]
+    expected = model.predict(venv.normalize_obs(obs), deterministic=True)[0]
+    np.testing.assert_allclose(ours, expected, atol=1e-5, rtol=0)
+    unnormalized = model.predict(obs, deterministic=True)[0]
+    assert np.abs(unnormalized - expected).max() > 1e-4  # the normalisation matters here

@@ -373,3 +373,92 @@ def test_never_unpickles(exported, tmp_path):
     with pytest.raises(ValueError, match="policy.npz"):
         load_policy(p)
     assert not sentinel.exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Observation normalisation (VecNormalize) and the environment the policy carries
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def normalized(tmp_path_factory):
+    """A model behind VecNormalize whose running statistics have moved away from (0, 1)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = VecNormalize(AUVVecEnv(8, "intermediate", seed=5), clip_obs=3.0)
+    model = make_model(venv, (32, 32), "tanh", seed=3)
+    venv.reset()
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        venv.step(rng.uniform(-1, 1, (8, 2)))
+    out = tmp_path_factory.mktemp("normalized")
+    export_policy(model, out, vec_normalize=venv)
+    return model, venv, out
+
+
+def test_normalized_policy_takes_raw_observations(normalized, observations):
+    model, venv, out = normalized
+    policy = load_policy(out)
+    assert policy.meta["obs_normalization"] == {"clip": 3.0, "epsilon": venv.epsilon}
+    assert np.abs(venv.obs_rms.mean).max() > 0.05  # the statistics are not the identity
+    expected, _ = model.predict(venv.normalize_obs(observations), deterministic=True)
+    got, _ = policy.predict(observations)
+    np.testing.assert_allclose(got, expected, atol=1e-5, rtol=0)
+    # without the statistics the actions differ: the runtime really applies them
+    plain, _ = model.predict(observations, deterministic=True)
+    assert np.abs(plain - expected).max() > 1e-3
+    z = policy.normalize(observations)
+    assert z.min() >= -3.0 and z.max() <= 3.0 and np.mean(np.abs(z) == 3.0) > 0
+
+
+def test_normalization_statistics_are_checked(normalized, tmp_path):
+    _, _, out = normalized
+    bad = tmp_path / "bad"
+    shutil.copytree(out, bad)
+    with np.load(bad / "policy.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+    arrays["obs_var"] = -np.ones_like(arrays["obs_var"])
+    np.savez(bad / "policy.npz", **arrays)
+    meta = json.loads((bad / "policy.json").read_text())
+    meta["weights_sha256"] = hashlib.sha256((bad / "policy.npz").read_bytes()).hexdigest()
+    (bad / "policy.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="observation statistics"):
+        load_policy(bad)
+
+
+def test_policy_carries_its_env_config(tmp_path):
+    from auv3d.config import default_env_config
+    from auv3d.evaluate import evaluate
+    from auv3d.observation import obs_names
+
+    cfg = default_env_config("v1").replace(
+        reward={"lambda_r_range": [0.1, 0.9]}, observation={"lambda_r": True}
+    )
+    env = AUVVecEnv(4, "beginner", config=cfg, seed=0)
+    assert (
+        env.observation_space.shape == (len(obs_names(cfg)),) and obs_names(cfg)[-1] == "lambda_r"
+    )
+    export_policy(make_model(env), tmp_path, env_config=cfg)
+    policy = load_policy(tmp_path)
+    assert policy.meta["env_id"] == "auv3d/PathColav3d-v1"
+    assert policy.env_config == cfg
+    assert policy.meta["obs_names"] == list(obs_names(cfg))
+    # evaluate() rebuilds the policy's environment by default, and refuses another layout
+    m, _ = evaluate(policy, "beginner", 2, 0, record=False)
+    assert m["episodes"] == 2
+    with pytest.raises(ValueError, match="environment it was trained in"):
+        evaluate(policy, "beginner", 2, 0, config=default_env_config("v0"), record=False)
+    # predict(lambda_r=...) sets the observed trade-off
+    obs = env.reset()
+    a1, _ = policy.predict(obs, lambda_r=0.1)
+    a2, _ = policy.predict(obs, lambda_r=0.9)
+    obs[:, -1] = 0.9
+    np.testing.assert_array_equal(a2, policy.predict(obs)[0])
+    assert not np.array_equal(a1, a2)
+    with pytest.raises(ValueError, match="lambda_r must be in"):
+        policy.predict(obs, lambda_r=1.5)
+
+
+def test_lambda_r_refused_for_a_policy_that_does_not_observe_it(exported, observations):
+    with pytest.raises(ValueError, match="does not observe lambda_r"):
+        load_policy(exported).predict(observations[:2], lambda_r=0.5)
