@@ -45,7 +45,6 @@ from auv3d.config import (
     default_env_config,
     dump_toml,
     from_dict,
-    load_toml,
     merge_dicts,
     read_toml,
 )

@@ -71,10 +71,11 @@ class PathColav3dEnv(gym.Env):
     ## Arguments
 
     `gymnasium.make("auv3d/PathColav3d-v0", scenario="expert", lambda_r=0.5, config=None,
-    render_mode=None)` (`version` is set by the id: "v0" or "v1"): `scenario` is one of beginner, intermediate, proficient, advanced,
-    expert, test_path, test_path_current, horizontal, vertical, deadend, or a path to a TOML
-    scenario file; `lambda_r` overrides `config.reward.lambda_r`; `config` an `EnvConfig`, a
-    dict of its fields, or a path to a TOML file of them. `render_mode="rgb_array"` returns a
+    render_mode=None)` (the id sets `version`, "v0" or "v1"): `scenario` is one of beginner,
+    intermediate, proficient, advanced, expert, test_path, test_path_current, horizontal,
+    vertical, deadend, or a path to a TOML scenario file; `lambda_r` overrides
+    `config.reward.lambda_r`; `config` an `EnvConfig` of that version, or a dict or TOML file
+    of changes to the version's defaults. `render_mode="rgb_array"` returns a
     3D view of path, obstacles and the vehicle's trail.
 
     ## PathColav3d-v1
@@ -84,13 +85,19 @@ class PathColav3dEnv(gym.Env):
     metrics, so that every number compares one to one with v0. Its defaults are
     `presets/env_v1.toml`; every difference from v0, each a config field that is off in v0:
 
-    | what | v1 | why |
-    |---|---|---|
-    | action | residual on the LOS + PID autopilot: command = clip(autopilot + 2 a, -1, 1) (`action.residual`) | the autopilot holds the path to 0.05 m; the agent learns only when and how far to leave it |
-    | reward `cross_track` | lambda_r c_track (1 - exp(-sqrt(e^2 + h^2) / 1 m)), c_track = -1 | sharp at zero where (chi_err/pi)^2 is flat (the v0 agents' 1 m dead band), saturating far off the path so that avoidance stays affordable |
-    | reward `arrival` | +100 at success, -10 per metre of miss distance when the path ends without success | the objective itself, paid where it is decided |
-    | observation extras | e, h (/5 m), distance to the last waypoint (/50 m), actual fin angles (/30 deg), path azimuth and elevation change 10 m and 20 m ahead (/pi), appended after the sonar | the tracking errors themselves, where the path ends, the servo state (v0's observation is not Markov in the fins) and the turns to come |
-    | lambda_r | optionally drawn per episode (`reward.lambda_r_range`) and observed (`observation.lambda_r`) | one lambda-conditioned network for the whole trade-off front |
+    * **action**: a residual on the LOS + PID autopilot, command = clip(autopilot + 2 a, -1,
+      1) (`action.residual`). The autopilot holds the path to 0.05 m; the agent learns only
+      when and how far to leave it.
+    * **reward `cross_track`** = lambda_r c_track (1 - exp(-sqrt(e^2 + h^2) / 1 m)), c_track =
+      -1: sharp at zero, where (chi_err/pi)^2 is flat (the v0 agents' 1 m dead band), and
+      saturating far from the path, so that an avoidance manoeuvre stays affordable.
+    * **reward `arrival`**: +100 at success, -10 per metre of miss distance when the path ends
+      without success: the objective itself, paid where it is decided.
+    * **observation extras**, after the sonar: e and h (/5 m), the distance to the last
+      waypoint (/50 m), the actual fin angles (/30 deg; v0's observation is not Markov in the
+      servo state) and the change of path azimuth and elevation 10 m and 20 m ahead (/pi).
+    * **lambda_r** may be drawn per episode (`reward.lambda_r_range`) and observed
+      (`observation.lambda_r`): one lambda-conditioned network for the whole trade-off front.
 
     The measured effect of each is in the README's ablation table.
 
