@@ -34,11 +34,12 @@ def test_wilson_interval_bad_input():
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
-def _summary(success, collision, err, clearance=math.inf, reason="success"):
+def _summary(success, collision, err, clearance=math.inf, reason="success", final=0.5):
     return {"success": success, "collision": collision, "mean_tracking_error_m": err,
             "iae_cross_track_m_s": 2 * err, "iae_vertical_track_m_s": 3 * err,
             "min_clearance_m": clearance, "control_effort": 1.0, "time_s": 10.0,
-            "progress_fraction": 1.0, "end_reason": reason}  # fmt: skip
+            "progress_fraction": 1.0, "end_reason": reason,
+            "final_distance_m": final}  # fmt: skip
 
 
 def test_summarise_hand_made_episodes():
@@ -46,9 +47,10 @@ def test_summarise_hand_made_episodes():
         _summary(True, False, 1.0),
         _summary(False, True, 3.0, 0.5, "collision"),
         _summary(True, False, 2.0, 4.0),
-        _summary(False, False, 6.0, reason="time_limit"),
+        _summary(False, False, 6.0, reason="time_limit", final=40.0),
     ]
     m = summarise(s, "x")
+    assert m["median_final_distance_m"] == 0.5
     assert m["episodes"] == 4
     assert m["success_rate"] == 0.5 and m["collision_rate"] == 0.25
     assert m["success_ci95"] == list(wilson_interval(2, 4))

@@ -1,6 +1,10 @@
 """The action interface: what the agent's two numbers mean.
 
-v0 (the paper): the action is the commanded [rudder, elevator] as fractions of the fin limit.
+v0 (the paper): the action is the commanded [rudder, elevator] as fractions of the fin limit,
+one per step of h = 0.1 s.
+
+v1 may hold each action for `repeat` steps (action repeat; the rewards of those steps are
+summed), so that the agent decides less often and the discount reaches further in time.
 
 v1 may instead make the action a *residual* on the LOS + PID autopilot (`autopilot.py`):
 
@@ -34,10 +38,16 @@ class ActionConfig:
     """Action scale of the residual (command units per unit of action)."""
     gains: AutopilotGains = field(default_factory=AutopilotGains)
     """Gains of the autopilot under the residual."""
+    repeat: int = 1
+    """v1: each action is held for this many steps of h (rewards summed); 1 in v0."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_scale) and self.residual_scale > 0):
             raise ValueError(f"residual_scale must be > 0, got {self.residual_scale}")
+        if isinstance(self.repeat, bool) or not isinstance(self.repeat, int) or not (
+            1 <= self.repeat <= 100
+        ):
+            raise ValueError(f"repeat must be an integer in [1, 100], got {self.repeat!r}")
 
     def gain_array(self):
         import numpy as np

@@ -131,6 +131,7 @@ class EnvConfig:
                 "reward.lambda_r_range": bool(r.lambda_r_range),
                 "observation (extras)": self.observation.any_extra,
                 "action.residual": self.action.residual,
+                "action.repeat": self.action.repeat != 1,
             }
             used = [k for k, on in v1_only.items() if on]
             if used:

@@ -93,6 +93,7 @@ class _Recorder:
     terms: list
     sonar: list
     sonar_step: list
+    steps: list
 
 
 def evaluate(
@@ -131,7 +132,7 @@ def evaluate(
     running = np.ones(N, dtype=bool)
     summaries: list[dict | None] = [None] * N
     end_step = np.zeros(N, dtype=np.int64)
-    rec = _Recorder(*([] for _ in range(10)))
+    rec = _Recorder(*([] for _ in range(11)))
     period = core.config.sonar.update_period_steps
 
     def snapshot(action, reward):
@@ -144,6 +145,7 @@ def evaluate(
         rec.track.append(sim.track.astype(np.float32))
         rec.reward.append(np.asarray(reward, dtype=np.float32))
         rec.terms.append(core.terms.astype(np.float32))
+        rec.steps.append(core.steps.copy())
 
     obs = core.obs.copy()
     if record:
@@ -160,7 +162,8 @@ def evaluate(
         step += 1
         if record:
             snapshot(core.check_actions(action), reward)
-            if step % period == 0:
+            # a scan happened within this decision (several steps of h under action repeat)
+            if (step * core.repeat) // period > ((step - 1) * core.repeat) // period:
                 rec.sonar.append(core.dist.astype(np.float32))
                 rec.sonar_step.append(step)
         done = running & (terminated | truncated)
@@ -176,17 +179,18 @@ def evaluate(
             for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward", "terms")
         }
         sonar = np.stack(rec.sonar)
-        sonar_step = np.asarray(rec.sonar_step)
+        sonar_step = np.asarray(rec.sonar_step) * core.repeat
+        steps = np.stack(rec.steps)
         h = core.config.h
         for i in range(N):
             T = end_step[i] + 1
             sc = core.scenarios[i]
-            keep = sonar_step < T
+            keep = sonar_step <= steps[T - 1, i]
             rollouts.append(
                 Rollout(
                     scenario=core.scenario_name,
                     waypoints=sc.path.waypoints.copy(),
-                    t=np.arange(T) * h,
+                    t=steps[:T, i] * h,
                     **{
                         k: stack[k][:T, i].astype(np.float64)
                         for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward")

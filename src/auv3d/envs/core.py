@@ -138,9 +138,11 @@ def _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, 
 def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, v_n,
                finite, work, knots, qc, qb, qa, n_wp, end, length, track, centers, radii, n_obs,
                rays, beta, dist, pooled, r_oa, clearance, scales, terms, obs, reward, stats,
-               flags, lam, ap_int, ap_gains, ahead_d, ahead, obs_flags, obs_scales, k, M_inv,
-               c):  # fmt: skip
+               flags, lam, ap_int, ap_gains, ahead_d, ahead, obs_flags, obs_scales, active, k,
+               M_inv, c):  # fmt: skip
     for n in prange(x.shape[0]):
+        if not active[n]:  # finished earlier within a repeated action (v1)
+            continue
         if c.residual:  # v1: the action corrects the autopilot's command
             cr, cs = residual_command(n, action, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR],
                                       x[n, 11], x[n, 10], ap_int, ap_gains, c.residual_scale,
@@ -311,6 +313,8 @@ class AUVBatch:
         self._parallel = N >= PARALLEL_MIN_ENVS
         self._cmd = np.zeros((N, 2))
         self._fin_cmd = np.zeros((N, 2))
+        self._active = np.ones(N, dtype=np.bool_)
+        self.repeat = cfg.action.repeat
 
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
@@ -363,7 +367,7 @@ class AUVBatch:
             raise ValueError("actions contain NaN or inf")
         return np.clip(a, -1.0, 1.0, out=self._cmd)
 
-    def step(self, actions):
+    def _step_once(self, actions):
         a = self.check_actions(actions)
         sim = self.sim
         pb = sim.paths
@@ -374,8 +378,30 @@ class AUVBatch:
                self.n_obs, self.rays, self.beta, self.dist, self.pooled, self.r_oa,
                self.clearance, self.scales, self.terms, self.obs, self.reward, self.stats,
                self.flags, self.lam, self.ap_int, self.ap_gains, self.ahead_d, self.ahead,
-               self.obs_flags, self.obs_scales, sim.model.coef, sim.model.M_inv,
+               self.obs_flags, self.obs_scales, self._active, sim.model.coef, sim.model.M_inv,
                self.consts)  # fmt: skip
+        return self.obs, self.reward, self.flags[:, TERMINATED], self.flags[:, TRUNCATED]
+
+    def step(self, actions):
+        """One decision: the action held for `action.repeat` steps of h (v0: one step); the
+        reward and its terms are summed over them, and an env that finishes stops there."""
+        if self.repeat == 1:
+            return self._step_once(actions)
+        a = self.check_actions(actions).copy()
+        reward, terms = np.zeros(self.num_envs), np.zeros_like(self.terms)
+        self._active[:] = True
+        for _ in range(self.repeat):
+            self._step_once(a)
+            act = self._active
+            reward[act] += self.reward[act]
+            terms[act] += self.terms[act]
+            done = self.flags[:, TERMINATED] | self.flags[:, TRUNCATED]
+            act &= ~done
+            if not act.any():
+                break
+        self._active[:] = True
+        self.reward[:] = reward
+        self.terms[:] = terms
         return self.obs, self.reward, self.flags[:, TERMINATED], self.flags[:, TRUNCATED]
 
     # ----------------------------------------------------------------------------------------
