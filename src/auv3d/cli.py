@@ -109,7 +109,12 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
-    reproduce(args.agents, args.out, args.episodes, args.seed, progress=not args.no_progress)
+    if args.train_steps is not None and not args.train:
+        raise ValueError("--train-steps needs --train")
+    if args.train_steps is not None and args.train_steps < 1:
+        raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
+    reproduce(args.agents, args.out, args.episodes, args.seed, progress=not args.no_progress,
+              heldout=args.heldout, train=args.train, train_steps=args.train_steps)  # fmt: skip
     return 0
 
 
@@ -220,10 +225,21 @@ def build_parser() -> argparse.ArgumentParser:
         description="Quantitative table (agents x levels x episodes), pure path following, "
         "qualitative tests and all figures, with the paper's numbers beside ours.",
     )
-    rp.add_argument("--agents", default="agents", help="folder of policy folders (default: agents)")
+    rp.add_argument("--agents", default="agents",
+                    help="agents folder: <version>/<name>/ with seeds/ below, or the old flat "
+                    "<name>/ (default: agents)")  # fmt: skip
     rp.add_argument("--out", default="report", help="output folder (default: report)")
     rp.add_argument("--episodes", type=int, default=100)
     rp.add_argument("--seed", type=int, default=1000)
+    rp.add_argument("--heldout", default="scenarios/heldout",
+                    help="folder of held-out scenario files, one episode per controller each; "
+                    "skipped if absent (default: scenarios/heldout)")  # fmt: skip
+    rp.add_argument("--train", action="store_true",
+                    help="first retrain every seed from its train_config.toml into "
+                    "OUT/retrained/ and evaluate the retrained policies")  # fmt: skip
+    rp.add_argument("--train-steps", type=int, default=None, metavar="N",
+                    help="with --train: total_steps of each retraining run "
+                    "(default: as stored)")  # fmt: skip
     rp.add_argument("--no-progress", action="store_true")
     rp.set_defaults(func=_reproduce)
 

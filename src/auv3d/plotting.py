@@ -20,6 +20,7 @@ from auv3d.path import QPMIPath  # noqa: E402
 from auv3d.rollout import Rollout  # noqa: E402
 
 __all__ = [
+    "plot_front",
     "plot_lambda_fits",
     "plot_sector_weights",
     "plot_sonar",
@@ -218,4 +219,46 @@ def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Pat
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+    return _save(fig, out)
+
+
+def plot_front(curves: Sequence[dict], out: str | Path, points: Sequence[dict] = ()) -> Path:
+    """The trade-off front: success rate (left) and collision rate (right) against the mean
+    tracking error, one line per entry of `curves` (sorted by lambda_r), markers only for
+    `points`; every marker labelled with its lambda_r.
+
+    Each entry: ``label``, ``error`` [m], ``success`` and ``collision`` (fractions), lists of
+    equal length, ``lambda_r`` (a list, or None for no labels), optionally ``error_std``,
+    ``success_std`` and ``collision_std`` (error bars)."""
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
+    styles = [(c, True) for c in curves] + [(p, False) for p in points]
+    markers = "osD^v<>ph*"
+    panels = (("success", "success rate [%]"), ("collision", "collision rate [%]"))
+    for ax, (key, ylabel) in zip(axes, panels, strict=True):
+        for i, (s, line) in enumerate(styles):
+            lams = s.get("lambda_r")
+            order = np.argsort(lams) if lams is not None else np.arange(len(s["error"]))
+            x = np.asarray(s["error"], dtype=float)[order]
+            y = 100 * np.asarray(s[key], dtype=float)[order]
+
+            def err(name, scale, s=s, order=order):
+                v = s.get(name)
+                return None if v is None else np.nan_to_num(scale * np.asarray(v, float)[order])
+
+            fmt = markers[i % len(markers)] + ("-" if line else "")
+            art = ax.errorbar(x, y, xerr=err("error_std", 1.0), yerr=err(f"{key}_std", 100.0),
+                              fmt=fmt, ms=7, capsize=3, lw=1.5, label=s["label"],
+                              mfc="none" if not line else None)  # fmt: skip
+            colour = art[0].get_color()
+            if lams is not None:
+                for lam, xi, yi in zip(np.asarray(lams)[order], x, y, strict=True):
+                    ax.annotate(f"λ={lam:g}", (xi, yi), textcoords="offset points",
+                                xytext=(5, 4), fontsize=7, color=colour)  # fmt: skip
+        ax.set_xlabel("mean tracking error [m] (average over the four levels)")
+        ax.set_ylabel(ylabel)
+        ax.set_ylim(-5, 105)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="best")
+    axes[0].set_title("success against tracking error")
+    axes[1].set_title("collision against tracking error")
     return _save(fig, out)
