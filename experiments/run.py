@@ -25,14 +25,18 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def validate(policy_dir: Path, episodes: int, seed: int = VALIDATION_SEED,
-             scenarios=LEVELS) -> dict:  # fmt: skip
+             scenarios=LEVELS, lambda_r: float | None = None) -> dict:  # fmt: skip
+    """Validation metrics per level; a lambda-conditioned policy is validated at lambda_r."""
     from auv3d.evaluate import evaluate
     from auv3d.policy import load_policy
 
     policy = load_policy(policy_dir)
+    config = None
+    if "lambda_r" in policy.meta["obs_names"] and lambda_r is not None:
+        config = policy.env_config.replace(reward={"lambda_r": lambda_r, "lambda_r_range": []})
     out = {}
     for sc in scenarios:
-        m, _ = evaluate(policy, sc, episodes, seed, record=False)
+        m, _ = evaluate(policy, sc, episodes, seed, config=config, record=False)
         out[sc] = {k: m[k] for k in ("success_rate", "collision_rate", "mean_tracking_error_m",
                                      "median_final_distance_m", "end_reasons")}  # fmt: skip
     return out
@@ -73,7 +77,7 @@ def main(argv=None) -> int:
 
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     t1 = time.perf_counter()
-    val = validate(run_dir / "policy", args.episodes)
+    val = validate(run_dir / "policy", args.episodes, lambda_r=args.lambda_r)
     state = json.loads((run_dir / "state.json").read_text())
     row = {
         "name": args.name,

@@ -1,0 +1,78 @@
+"""Copy the trained seeds of one experiment into agents/, choosing the shipped seed on the
+validation episodes (seeds 5000 + i; never on the evaluation seeds 1000 + i).
+
+    python experiments/ship.py --name lrlin --version v0 [--lambdas 0.9 0.5 0.1]
+        [--label lambda{L}] [--log experiments/log.jsonl] [--root .] [--agents agents]
+
+For each lambda_r: every seed's policy goes to agents/<version>/<label>/seeds/seed<k>/ (with
+its run's config.toml as train_config.toml, which `auv3d reproduce --train` retrains from);
+the seed with the highest mean validation success over the four levels (ties: lower
+collision rate, then lower tracking error) is copied to agents/<version>/<label>/ as the
+shipped agent; agents/<version>/<label>/selection.json records the choice and every seed's
+validation numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+from summarize import load
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--name", required=True)
+    ap.add_argument("--version", required=True, choices=("v0", "v1"))
+    ap.add_argument("--lambdas", type=float, nargs="+", default=[0.9, 0.5, 0.1])
+    ap.add_argument("--label", default="lambda{L}")
+    ap.add_argument("--log", default=str(Path(__file__).parent / "log.jsonl"))
+    ap.add_argument("--root", default=".", help="folder the logged run_dir paths start from")
+    ap.add_argument("--agents", default="agents")
+    a = ap.parse_args()
+    rows = [r for r in load(a.log) if r["name"] == a.name]
+    for lam in a.lambdas:
+        runs = sorted((r for r in rows if r["lambda_r"] == lam), key=lambda r: r["seed"])
+        if not runs:
+            raise SystemExit(f"no runs of {a.name} with lambda_r {lam} in {a.log}")
+        dest = Path(a.agents) / a.version / a.label.format(L=f"{lam:g}")
+        if dest.exists():
+            shutil.rmtree(dest)
+        for r in runs:
+            run = Path(a.root) / r["run_dir"]
+            seed_dir = dest / "seeds" / f"seed{r['seed']}"
+            seed_dir.mkdir(parents=True)
+            for f in ("policy.json", "policy.npz"):
+                shutil.copy2(run / "policy" / f, seed_dir / f)
+            shutil.copy2(run / "config.toml", seed_dir / "train_config.toml")
+        best = max(runs, key=lambda r: (r["mean_success"], -r["mean_collision"],
+                                        -r["mean_error_m"]))  # fmt: skip
+        for f in ("policy.json", "policy.npz", "train_config.toml"):
+            shutil.copy2(dest / "seeds" / f"seed{best['seed']}" / f, dest / f)
+        selection = {
+            "experiment": a.name,
+            "lambda_r": lam,
+            "shipped_seed": best["seed"],
+            "rule": "highest mean validation success (levels intermediate..expert, 100 "
+            "episodes each, seeds 5000 + i); ties: lower collision, lower error",
+            "seeds": {
+                str(r["seed"]): {
+                    "mean_success": r["mean_success"],
+                    "mean_collision": r["mean_collision"],
+                    "mean_error_m": r["mean_error_m"],
+                    "command": r["command"],
+                    "train_wall_s": r["train_wall_s"],
+                }
+                for r in runs
+            },
+        }
+        (dest / "selection.json").write_text(json.dumps(selection, indent=2) + "\n")
+        print(f"{dest}: seeds {[r['seed'] for r in runs]}, shipped seed {best['seed']} "
+              f"(validation success {best['mean_success']:.2f})")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
