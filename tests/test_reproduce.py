@@ -344,3 +344,35 @@ def test_reproduce_retrains_every_seed(tmp_path):
 def test_paper_table_is_the_published_one():
     assert PAPER["quantitative"][0.9]["collision"] == (16, 28, 34, 38)
     assert PAPER["quantitative"][0.1]["error"] == (3.98, 6.15, 7.91, 7.33)
+
+
+def test_summary_table_and_readme_update(tmp_path):
+    from auv3d.reproduce import README_END, README_START, summary_table, update_readme
+
+    def level(s, c, e):
+        return {"success_rate": s, "collision_rate": c, "mean_tracking_error_m": e}
+
+    levels = ("intermediate", "proficient", "advanced", "expert")
+    q = {sc: level(0.9, 0.1, 2.0) for sc in levels}
+    q["seeds"] = {"seed0": {sc: level(0.8, 0.0, 1.0) for sc in levels},
+                  "seed1": {sc: level(0.6, 0.2, 3.0) for sc in levels}}  # fmt: skip
+    one = {"mean_tracking_error_m": 0.25, "end_reasons": {"success": 1}}
+    r = {
+        "quantitative": {"v1 λ_r=0.5": q},
+        "path_following": {"v1 λ_r=0.5": {"test_path": one, "test_path_current": one}},
+        "qualitative": {"v1 λ_r=0.5": {"deadend": {"end_reasons": {"collision": 1}}}},
+    }
+    table = summary_table(r)
+    row = next(ln for ln in table.splitlines() if ln.startswith("| v1"))
+    assert "90 / 90 / 90 / 90 (avg 70 ± 14 over 2 seeds)" in row
+    assert "| 10 (10 ± 14) | 2.00 (2.00 ± 1.41) | 0.25 / 0.25 | collision |" in row
+    assert "| paper λ_r=0.5 | 100 / 100 / 86 / 59 | 11 | 3.62 | 0.54 / 0.81 | escaped |" in table
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{README_START}\nold\n{README_END}\nrest\n")
+    update_readme(readme, table)
+    text = readme.read_text()
+    assert "old" not in text and row in text and text.startswith("intro\n")
+    assert text.endswith(f"{README_END}\nrest\n")
+    readme.write_text("no markers")
+    with pytest.raises(ValueError, match="no results markers"):
+        update_readme(readme, table)

@@ -76,7 +76,28 @@ def test_default_preset():
     assert cfg.preset == "default"
     assert (cfg.num_envs, cfg.ppo.n_steps, cfg.ppo.batch_size) == (64, 256, 1024)
     assert cfg.ppo.n_epochs == 10  # the measured choice documented in default.toml
+    assert (cfg.ppo.lr_schedule, cfg.ppo.lr_final_fraction) == ("linear", 0.0)  # likewise
     assert sum(cfg.stage_budgets()) == 3_000_000
+
+
+def test_v1_preset_trains_the_v1_task():
+    cfg = resolve_config("v1", lambda_r=0.3)
+    assert cfg.env.version == "v1" and cfg.env.env_id == "auv3d/PathColav3d-v1"
+    assert cfg.env.action.repeat == 5 and cfg.env.reward.c_track == -1.0
+    assert cfg.env.reward.lambda_r == 0.3 and cfg.ppo.log_std_init == -1.0
+    # an override changes one v1 default and keeps the others
+    cfg = resolve_config("v1", overrides=["env.action.repeat=1"])
+    assert cfg.env.action.repeat == 1 and cfg.env.observation.fins
+
+
+def test_linear_schedule_spans_the_whole_curriculum():
+    from auv3d.train import LinearSchedule
+
+    # stage ending at 1M of 3M steps: SB3's progress 1 -> 0 within the stage maps to 0 -> 1/3
+    s = LinearSchedule(3e-4, 0.0, 1_000_000, 3_000_000)
+    assert s(1.0) == pytest.approx(3e-4) and s(0.0) == pytest.approx(2e-4)
+    last = LinearSchedule(3e-4, 0.0, 3_000_000, 3_000_000)
+    assert last(0.0) == pytest.approx(0.0) and last(0.5) == pytest.approx(1.5e-4)
 
 
 def test_precedence_preset_file_set_fields(tmp_path):
@@ -206,7 +227,7 @@ def test_resolve_config_errors_name_the_key(overrides, fields, pattern):
 
 
 def test_unknown_preset():
-    with pytest.raises(ConfigError, match="unknown preset 'fast'; choose from default, paper"):
+    with pytest.raises(ConfigError, match="unknown preset 'fast'; choose from default, paper, v1"):
         resolve_config("fast")
 
 

@@ -44,8 +44,10 @@ class ActionConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.residual_scale) and self.residual_scale > 0):
             raise ValueError(f"residual_scale must be > 0, got {self.residual_scale}")
-        if isinstance(self.repeat, bool) or not isinstance(self.repeat, int) or not (
-            1 <= self.repeat <= 100
+        if (
+            isinstance(self.repeat, bool)
+            or not isinstance(self.repeat, int)
+            or not (1 <= self.repeat <= 100)
         ):
             raise ValueError(f"repeat must be an integer in [1, 100], got {self.repeat!r}")
 

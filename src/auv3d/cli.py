@@ -114,7 +114,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.train_steps is not None and args.train_steps < 1:
         raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
     reproduce(args.agents, args.out, args.episodes, args.seed, progress=not args.no_progress,
-              heldout=args.heldout, train=args.train, train_steps=args.train_steps)  # fmt: skip
+              heldout=args.heldout, train=args.train, train_steps=args.train_steps,
+              readme=args.readme)  # fmt: skip
     return 0
 
 
@@ -240,6 +241,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--train-steps", type=int, default=None, metavar="N",
                     help="with --train: total_steps of each retraining run "
                     "(default: as stored)")  # fmt: skip
+    rp.add_argument("--readme", default=None, metavar="FILE",
+                    help="also rewrite the results section of FILE (between its results "
+                    "markers) from this report, e.g. README.md")  # fmt: skip
     rp.add_argument("--no-progress", action="store_true")
     rp.set_defaults(func=_reproduce)
 

@@ -363,7 +363,7 @@ def _agent_info(a: Agent) -> dict:
 def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", episodes: int = 100,
               seed: int = 1000, echo=print, progress: bool = True,
               heldout: str | Path | None = Path("scenarios/heldout"), train: bool = False,
-              train_steps: int | None = None) -> dict:  # fmt: skip
+              train_steps: int | None = None, readme: str | Path | None = None) -> dict:  # fmt: skip
     """Evaluate every agent of `agents_dir` and the autopilot; write the report into `out`.
 
     `heldout`: a folder of scenario files flown once by every controller (skipped if it does
@@ -473,7 +473,10 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
     (out / "metrics.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
     md = _report(results, episodes, seed)
     (out / "report.md").write_text(md)
+    (out / "summary.md").write_text(summary_table(results))
     (out / "report.html").write_text(markdown_to_html(md, "auv3d reproduction report"))
+    if readme is not None:
+        update_readme(readme, summary_table(results))
     echo(f"wrote {out}/report.md, report.html, metrics.json, figures/ and rollouts/ in "
          f"{results['wall_time_s']:.0f} s")  # fmt: skip
     return results
@@ -828,3 +831,58 @@ def markdown_to_html(md: str, title: str) -> str:
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
             f"</title><style>{style}</style></head><body>\n" + "\n".join(body)
             + "\n</body></html>\n")  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------------
+# The README's results section, regenerated from the report
+# --------------------------------------------------------------------------------------------
+
+README_START = "<!-- results:start (written by `auv3d reproduce --readme README.md`) -->"
+README_END = "<!-- results:end -->"
+
+
+def summary_table(r: dict) -> str:
+    """The headline table (success / collision per level, tracking error, path following,
+    dead end) for every controller beside the paper, from a results dict (metrics.json)."""
+    head = ("| controller | success % (int / prof / adv / exp) | collision % (avg) | "
+            "tracking error [m] (avg) | test_path ideal / current [m] | dead end |")  # fmt: skip
+    lines = [head, "|---|---|---|---|---|---|"]
+    pf, ql = r["path_following"], r["qualitative"]
+    for label, res in r["quantitative"].items():
+        succ = " / ".join(_pct(res[s]["success_rate"]) for s in LEVEL_SCENARIOS)
+        coll = _pct(_avg(res, "collision_rate"))
+        err = f"{_avg(res, 'mean_tracking_error_m'):.2f}"
+        if res.get("seeds") and len(res["seeds"]) >= 2:
+            seeds = res["seeds"].values()
+            ps = [np.mean([lv[s]["success_rate"] for s in LEVEL_SCENARIOS]) for lv in seeds]
+            pc = [np.mean([lv[s]["collision_rate"] for s in LEVEL_SCENARIOS]) for lv in seeds]
+            pe = [np.mean([lv[s]["mean_tracking_error_m"] for s in LEVEL_SCENARIOS])
+                  for lv in seeds]  # fmt: skip
+            n = len(ps)
+            succ += f" (avg {_pct(np.mean(ps))} ± {_pct(np.std(ps, ddof=1))} over {n} seeds)"
+            coll += f" ({_pct(np.mean(pc))} ± {_pct(np.std(pc, ddof=1))})"
+            err += f" ({np.mean(pe):.2f} ± {np.std(pe, ddof=1):.2f})"
+        p = pf[label]
+        tp = (f"{p['test_path']['mean_tracking_error_m']:.2f} / "
+              f"{p['test_path_current']['mean_tracking_error_m']:.2f}")  # fmt: skip
+        de = ", ".join(ql[label]["deadend"]["end_reasons"])
+        lines.append(f"| {label} | {succ} | {coll} | {err} | {tp} | {de} |")
+    for lam, paper in PAPER["quantitative"].items():
+        pp = PAPER["path_following"][lam]
+        lines.append(
+            f"| paper λ_r={lam:g} | " + " / ".join(f"{v:.0f}" for v in paper["success"])
+            + f" | {np.mean(paper['collision']):.0f} | {np.mean(paper['error']):.2f} | "
+            f"{pp[0]:.2f} / {pp[1]:.2f} | escaped |"
+        )  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def update_readme(readme: str | Path, summary: str) -> None:
+    """Replace the text between the results markers of `readme` by `summary`."""
+    readme = Path(readme)
+    text = readme.read_text()
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{readme}: no results markers ({README_START} ... {README_END})")
+    head, rest = text.split(README_START, 1)
+    _, tail = rest.split(README_END, 1)
+    readme.write_text(f"{head}{README_START}\n{summary}{README_END}{tail}")
