@@ -363,7 +363,8 @@ def _agent_info(a: Agent) -> dict:
 def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", episodes: int = 100,
               seed: int = 1000, echo=print, progress: bool = True,
               heldout: str | Path | None = Path("scenarios/heldout"), train: bool = False,
-              train_steps: int | None = None, readme: str | Path | None = None) -> dict:  # fmt: skip
+              train_steps: int | None = None,
+              readme: str | Path | None = None) -> dict:  # fmt: skip
     """Evaluate every agent of `agents_dir` and the autopilot; write the report into `out`.
 
     `heldout`: a folder of scenario files flown once by every controller (skipped if it does
