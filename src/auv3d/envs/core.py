@@ -176,7 +176,8 @@ def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_
         reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
                          fins[n, 0] / c.fin_max, fins[n, 1] / c.fin_max, terms)  # fmt: skip
-        terms[n, CROSS_TRACK] = cross_track_reward(lam[n], c.c_track, c.track_sigma, e, hv)
+        terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma, e, hv)
+                                 if c.c_track != 0.0 else 0.0)  # fmt: skip
         _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, length,
                  lam, ahead_d, ahead, obs_flags, obs_scales, obs, c)  # fmt: skip
         # Episode rules (spec §7)
