@@ -59,13 +59,45 @@ def table(rows: list[dict], names=None, per_run: bool = False) -> str:
     return "\n".join(out)
 
 
+def ablation(rows: list[dict], names: list[str], lambda_r: float = 0.5,
+             levels=("intermediate", "expert")) -> str:  # fmt: skip
+    """Success / collision / tracking error at `levels`, mean ± std over seeds, per name."""
+    head = (
+        "| experiment | seeds | "
+        + " | ".join(f"{lv} success % | {lv} collision % | {lv} error [m]" for lv in levels)
+        + " |"
+    )
+    out = [head, "|---|---|" + "---|" * (3 * len(levels))]
+    for name in names:
+        rs = [r for r in rows if r["name"] == name and r["lambda_r"] == lambda_r]
+        if not rs:
+            continue
+        cells = []
+        for lv in levels:
+            cells += [
+                _ms([r["validation"][lv]["success_rate"] for r in rs]),
+                _ms([r["validation"][lv]["collision_rate"] for r in rs]),
+                _ms([r["validation"][lv]["mean_tracking_error_m"] for r in rs], False),
+            ]
+        out.append(f"| {name} | {len(rs)} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--log", default=str(Path(__file__).parent / "log.jsonl"))
     ap.add_argument("--names", nargs="*")
     ap.add_argument("--runs", action="store_true", help="one row per run")
+    ap.add_argument(
+        "--ablation",
+        action="store_true",
+        help="intermediate and expert columns for --names, in that order",
+    )
     a = ap.parse_args()
-    print(table(load(a.log), a.names, a.runs))
+    if a.ablation:
+        print(ablation(load(a.log), a.names or []))
+    else:
+        print(table(load(a.log), a.names, a.runs))
 
 
 if __name__ == "__main__":
