@@ -119,12 +119,10 @@ def _clearance(n, x, centers, radii, n_obs):
 
 
 @njit(cache=True)
-def _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, length, lam,
-             ahead_d, ahead, obs_flags, obs_scales, obs, c):  # fmt: skip
-    """Observation of vehicle n: the paper's 14 + sonar values, then v1's extras."""
-    observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
-    if c.n_extra == 0:
-        return
+def _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
+                    obs_flags, obs_scales, obs, c):  # fmt: skip
+    """v1's observation values after the sonar of vehicle n (called only when there are any:
+    a call per step that does nothing measured 1.7x slower for v0's whole step)."""
     for a in range(ahead_d.shape[0]):  # the path's turn ahead, relative to the closest point
         u2 = min(track[n, gd.U] + ahead_d[a], length[n])
         _, D, _ = path_eval(knots[n], qc[n], qb[n], qa[n], n_wp[n], u2)
@@ -178,8 +176,10 @@ def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_
                          fins[n, 0] / c.fin_max, fins[n, 1] / c.fin_max, terms)  # fmt: skip
         terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma, e, hv)
                                  if c.c_track != 0.0 else 0.0)  # fmt: skip
-        _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, length,
-                 lam, ahead_d, ahead, obs_flags, obs_scales, obs, c)  # fmt: skip
+        observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
+        if c.n_extra > 0:
+            _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
+                            obs_flags, obs_scales, obs, c)  # fmt: skip
         # Episode rules (spec §7)
         collision = clearance[n] < c.safety_radius
         terms[n, TERMINAL] = c.penalty if collision and not flags[n, COLLIDED] else 0.0
@@ -224,8 +224,10 @@ def _refresh(n, x, track, v_c_n, centers, radii, n_obs, rays, beta, dist, pooled
     """Sensing and observation of vehicle n right after a reset (the first scan, spec §4)."""
     clearance[n] = _clearance(n, x, centers, radii, n_obs)
     _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa)
-    _observe(n, x, track, v_c_n, pooled, scales, fins, knots, qc, qb, qa, n_wp, length, lam,
-             ahead_d, ahead, obs_flags, obs_scales, obs, c)  # fmt: skip
+    observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
+    if c.n_extra > 0:
+        _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
+                        obs_flags, obs_scales, obs, c)  # fmt: skip
 
 
 def _placeholder_path(n_waypoints: int) -> QPMIPath:
