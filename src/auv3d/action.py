@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 from numba import njit
 
-from auv3d.autopilot import AutopilotGains
+from auv3d.autopilot import AutopilotGains, pid_axis
 
 __all__ = ["ActionConfig", "residual_command"]
 
@@ -60,17 +60,11 @@ class ActionConfig:
 
 @njit(cache=True)
 def residual_command(n, action, chi_err, ups_err, r, q, integ, gains, scale, h):
-    """Fin command fractions (rudder, elevator) of vehicle n: the autopilot's PID on the
-    course / elevation errors [rad] and yaw / pitch rates [rad/s] plus scale * action[n];
-    integ[n] (2,) holds the integrators (updated in place)."""
-    ap_r = -(gains[0] * chi_err + gains[1] * integ[n, 0]) + gains[2] * r
-    ap_s = -(gains[3] * ups_err + gains[4] * integ[n, 1]) + gains[5] * q
-    if abs(ap_r) < 1.0:  # conditional integration (anti-windup)
-        integ[n, 0] += chi_err * h
-    if abs(ap_s) < 1.0:
-        integ[n, 1] += ups_err * h
-    ap_r = min(max(ap_r, -1.0), 1.0)
-    ap_s = min(max(ap_s, -1.0), 1.0)
+    """Fin command fractions (rudder, elevator) of vehicle n: the autopilot's PID
+    (`autopilot.pid_axis`) on the course / elevation errors [rad] and yaw / pitch rates
+    [rad/s] plus scale * action[n]; integ[n] (2,) holds the integrators (updated in place)."""
+    ap_r, integ[n, 0] = pid_axis(chi_err, integ[n, 0], r, gains[0], gains[1], gains[2], h)
+    ap_s, integ[n, 1] = pid_axis(ups_err, integ[n, 1], q, gains[3], gains[4], gains[5], h)
     cmd_r = min(max(ap_r + scale * action[n, 0], -1.0), 1.0)
     cmd_s = min(max(ap_s + scale * action[n, 1], -1.0), 1.0)
     return cmd_r, cmd_s

@@ -23,8 +23,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-__all__ = ["AutopilotGains", "LOSAutopilot"]
+__all__ = ["AutopilotGains", "LOSAutopilot", "pid_axis"]
 
 
 @dataclass(frozen=True)
@@ -66,9 +67,30 @@ class LOSAutopilot:
     def __call__(self, chi_err, ups_err, r, q) -> np.ndarray:
         """Normalised [rudder, elevator] commands in [-1, 1] for errors [rad], rates [rad/s]."""
         g = self.gains
-        rudder = -(g.K_p_chi * chi_err + g.K_i_chi * self.int_chi) + g.K_d_chi * r
-        elevator = -(g.K_p_ups * ups_err + g.K_i_ups * self.int_ups) + g.K_d_ups * q
-        # Conditional integration: integrate only while the command is not saturated
-        self.int_chi += np.where(np.abs(rudder) < 1.0, chi_err * self.h, 0.0)
-        self.int_ups += np.where(np.abs(elevator) < 1.0, ups_err * self.h, 0.0)
-        return np.clip(np.stack([rudder, elevator], axis=-1), -1.0, 1.0)
+        chi_err, ups_err, r, q = np.broadcast_arrays(
+            *(np.asarray(v, dtype=np.float64) for v in (chi_err, ups_err, r, q))
+        )
+        rudder, elevator = np.empty(chi_err.size), np.empty(chi_err.size)
+        _pid_batch(chi_err.ravel(), r.ravel(), self.int_chi, g.K_p_chi, g.K_i_chi, g.K_d_chi,
+                   self.h, rudder)  # fmt: skip
+        _pid_batch(ups_err.ravel(), q.ravel(), self.int_ups, g.K_p_ups, g.K_i_ups, g.K_d_ups,
+                   self.h, elevator)  # fmt: skip
+        return np.stack([rudder, elevator], axis=-1).reshape(*chi_err.shape, 2)
+
+
+@njit(cache=True)
+def pid_axis(err, integ, rate, K_p, K_i, K_d, h):
+    """One axis of the autopilot: (command clipped to [-1, 1], new integrator) for the error
+    [rad], its integral and the measured rate [rad/s] (derivative on the rate, no kick).
+    Conditional integration: the integrator moves only while the command is not saturated.
+    The env's residual actions (`action.residual_command`) use the same law."""
+    cmd = -(K_p * err + K_i * integ) + K_d * rate
+    if abs(cmd) < 1.0:
+        integ += err * h
+    return min(max(cmd, -1.0), 1.0), integ
+
+
+@njit(cache=True)
+def _pid_batch(err, rate, integ, K_p, K_i, K_d, h, out):
+    for i in range(err.shape[0]):
+        out[i], integ[i] = pid_axis(err[i], integ[i], rate[i], K_p, K_i, K_d, h)

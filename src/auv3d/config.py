@@ -37,6 +37,7 @@ __all__ = [
     "EpisodeConfig",
     "VERSIONS",
     "default_env_config",
+    "env_dict",
     "dump_toml",
     "from_dict",
     "load_toml",
@@ -100,8 +101,8 @@ class EnvConfig:
 
     `version` names the task: "v0" is the paper's (`PathColav3d-v0`), and requires every
     v1-only option (cross-track and arrival rewards, lambda_r sampling, observation extras,
-    residual actions) to be off; "v1" (`PathColav3d-v1`) allows them, and its defaults are
-    `presets/env_v1.toml` (`default_env_config("v1")`)."""
+    residual actions, action repeat) to be off; "v1" (`PathColav3d-v1`) allows them, and its
+    defaults are `presets/env_v1.toml` (`default_env_config("v1")`)."""
 
     version: str = "v0"
     """Task version: "v0" (the paper's, spec MODEL.md) or "v1"."""
@@ -164,6 +165,17 @@ def default_env_config(version: str = "v0") -> EnvConfig:
     if version == "v0":
         return EnvConfig()
     return load_toml(EnvConfig, PRESET_DIR / "env_v1.toml")
+
+
+def env_dict(changes: dict, version: str | None = None) -> dict:
+    """The full env table: `changes` applied to the defaults of the task version (`version`,
+    else the one `changes` names, else v0); a `version` in `changes` must agree with it."""
+    if not isinstance(changes, dict):
+        raise ConfigError("env must be a table")
+    named = changes.get("version", version or "v0")
+    if version is not None and named != version:
+        raise ConfigError(f"config has version {named!r}, but version {version!r} was asked for")
+    return merge_dicts(dataclasses.asdict(default_env_config(named)), changes)
 
 
 def merge_dicts(base: dict, changes: dict) -> dict:

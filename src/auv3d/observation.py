@@ -30,7 +30,13 @@ __all__ = ["OBS_NAMES", "ObservationConfig", "obs_names", "observe_extras_one", 
 
 STATE_NAMES = ("u_r", "v_r", "w_r", "phi", "theta", "psi", "p", "q", "r", "chi_err",
                "upsilon_err", "u_c", "v_c", "w_c")  # fmt: skip
-OBS_NAMES = STATE_NAMES + tuple(f"sonar_{i}_{j}" for i in range(8) for j in range(8))
+
+
+def _sonar_names(rows: int, cols: int) -> tuple[str, ...]:
+    return tuple(f"sonar_{i}_{j}" for i in range(rows) for j in range(cols))
+
+
+OBS_NAMES = STATE_NAMES + _sonar_names(8, 8)  # the paper's layout (default SonarConfig)
 
 
 @dataclass(frozen=True)
@@ -124,9 +130,7 @@ def obs_names(config=None) -> tuple[str, ...]:
     """Observation names in order for an `EnvConfig` (default: the paper's 78)."""
     if config is None:
         return OBS_NAMES
-    rows, cols = config.sonar.pooled_shape
-    sonar = tuple(f"sonar_{i}_{j}" for i in range(rows) for j in range(cols))
-    return STATE_NAMES + sonar + config.observation.extra_names()
+    return STATE_NAMES + _sonar_names(*config.sonar.pooled_shape) + config.observation.extra_names()
 
 
 @njit(cache=True)

@@ -42,8 +42,8 @@ from auv3d import __version__
 from auv3d.config import (
     ConfigError,
     EnvConfig,
-    default_env_config,
     dump_toml,
+    env_dict,
     from_dict,
     merge_dicts,
     read_toml,
@@ -269,11 +269,7 @@ def resolve_config(preset: str = "default", config_file: str | Path | None = Non
 
 def _with_env_defaults(data: dict) -> dict:
     """`data` with its env table applied to the defaults of the env's task version."""
-    env = data.get("env", {})
-    if not isinstance(env, dict):
-        raise ConfigError("env must be a table")
-    base = dataclasses.asdict(default_env_config(env.get("version", "v0")))
-    return {**data, "env": merge_dicts(base, env)}
+    return {**data, "env": env_dict(data.get("env", {}))}
 
 
 def check_stages(cfg: TrainConfig) -> None:

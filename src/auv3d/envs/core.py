@@ -318,6 +318,8 @@ class AUVBatch:
         self._fin_cmd = np.zeros((N, 2))
         self._active = np.ones(N, dtype=np.bool_)
         self.repeat = cfg.action.repeat
+        self._sum_reward = np.zeros(N)  # sums over a repeated action
+        self._sum_terms = np.zeros_like(self.terms)
 
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
@@ -391,7 +393,9 @@ class AUVBatch:
         if self.repeat == 1:
             return self._step_once(actions)
         a = self.check_actions(actions).copy()
-        reward, terms = np.zeros(self.num_envs), np.zeros_like(self.terms)
+        reward, terms = self._sum_reward, self._sum_terms
+        reward[:] = 0.0
+        terms[:] = 0.0
         self._active[:] = True
         for _ in range(self.repeat):
             self._step_once(a)

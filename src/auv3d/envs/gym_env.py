@@ -85,10 +85,7 @@ class PathColav3dEnv(gym.Env):
     metrics, so that every number compares one to one with v0. Its defaults are
     `presets/env_v1.toml`; every difference from v0, each a config field that is off in v0:
 
-    * **action**: a residual on the LOS + PID autopilot, command = clip(autopilot + 2 a, -1,
-      1) (`action.residual`). The autopilot holds the path to 0.05 m; the agent learns only
-      when and how far to leave it.
-    * **reward `cross_track`** = lambda_r c_track (1 - exp(-sqrt(e^2 + h^2) / 1 m)), c_track =
+    * **reward `cross_track`** = lambda_r c_track (1 - exp(-sqrt(e^2 + h^2) / 3 m)), c_track =
       -1: sharp at zero, where (chi_err/pi)^2 is flat (the v0 agents' 1 m dead band), and
       saturating far from the path, so that an avoidance manoeuvre stays affordable.
     * **reward `arrival`**: +100 at success, -10 per metre of miss distance when the path ends
@@ -96,8 +93,14 @@ class PathColav3dEnv(gym.Env):
     * **observation extras**, after the sonar: e and h (/5 m), the distance to the last
       waypoint (/50 m), the actual fin angles (/30 deg; v0's observation is not Markov in the
       servo state) and the change of path azimuth and elevation 10 m and 20 m ahead (/pi).
+    * **action repeat**: each action is held for 5 steps (0.5 s), the rewards summed, so that
+      gamma = 0.99 reaches 50 s ahead instead of 10 s.
+    * **reward floor and collision penalty** -2000 (v0: -1000): v1's per-step costs are
+      larger; the penalty stays equal to the floor, so a collision never pays better.
     * **lambda_r** may be drawn per episode (`reward.lambda_r_range`) and observed
       (`observation.lambda_r`): one lambda-conditioned network for the whole trade-off front.
+    * optional, off: **a residual on the LOS + PID autopilot** (`action.residual`), command =
+      clip(autopilot + 2 a, -1, 1); measured worse (the agents did not learn to leave the path).
 
     The measured effect of each is in the README's ablation table.
 
@@ -157,24 +160,18 @@ class PathColav3dEnv(gym.Env):
 def as_config(config, version: str = "v0") -> EnvConfig:
     """An `EnvConfig` of task `version` from None (its defaults), an `EnvConfig` (which must
     be of that version), or a dict / TOML file of changes to the version's defaults."""
-    import dataclasses
-
-    from auv3d.config import ConfigError, default_env_config, from_dict, merge_dicts, read_toml
+    from auv3d.config import ConfigError, default_env_config, env_dict, from_dict, read_toml
 
     if isinstance(config, EnvConfig):
         if config.version != version:
             raise ConfigError(f"config is a {config.version} EnvConfig, but version {version!r} "
                               "was asked for")  # fmt: skip
         return config
-    base = default_env_config(version)
     if config is None:
-        return base
-    data = config if isinstance(config, dict) else read_toml(config)
-    if data.get("version", version) != version:
-        raise ConfigError(f"config has version {data['version']!r}, but version {version!r} "
-                          "was asked for")  # fmt: skip
+        return default_env_config(version)
+    data = config if isinstance(config, dict) else read_toml(config)  # errors name the file
     try:
-        return from_dict(EnvConfig, merge_dicts(dataclasses.asdict(base), data))
+        return from_dict(EnvConfig, env_dict(data, version))
     except ConfigError as exc:
         where = "" if isinstance(config, dict) else f"{config}: "
         raise ConfigError(f"{where}{exc}") from None
