@@ -225,8 +225,9 @@ class QPMIPath:
 
     @property
     def arc_length(self) -> float:
-        """True arc length [m] by 8-point Gauss-Legendre quadrature on each knot span."""
-        x, wts = np.polynomial.legendre.leggauss(8)
+        """True arc length [m] by 16-point Gauss-Legendre quadrature on each knot span (8 points
+        left relative errors above 1e-6 on some drawn paths: |p'(u)| is not a polynomial)."""
+        x, wts = np.polynomial.legendre.leggauss(16)
         total = 0.0
         for u0, u1 in zip(self.knots[:-1], self.knots[1:], strict=True):
             us = 0.5 * (u1 - u0) * x + 0.5 * (u1 + u0)
