@@ -17,11 +17,11 @@ import time
 import numba
 import numpy as np
 
-from auv3d import dynamics as dyn
-from auv3d.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, PathBatch, QPMIPath
-from auv3d.scenarios import TEST_PATH_WAYPOINTS
-from auv3d.simulator import Simulator
-from auv3d.vehicle import VehicleParams
+from auv3d.sim.simulator import Simulator
+from auv3d.vehicle import dynamics as dyn
+from auv3d.vehicle.parameters import VehicleParams
+from auv3d.world.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, PathBatch, QPMIPath
+from auv3d.world.scenarios import TEST_PATH_WAYPOINTS
 
 
 def _timeit(fn, min_time=1.0):

@@ -20,8 +20,7 @@ import time
 import numba
 import numpy as np
 
-from auv3d.rotations import Rzyx
-from auv3d.sonar import (
+from auv3d.sensors.sonar import (
     SonarConfig,
     pad_obstacles,
     pool_closeness_batch,
@@ -30,6 +29,7 @@ from auv3d.sonar import (
     scan_batch,
     scan_kernel,
 )
+from auv3d.vehicle.rotations import Rzyx
 
 
 def _timeit(fn, min_time, repeats=5):

@@ -27,8 +27,8 @@ ROOT = Path(__file__).resolve().parent.parent
 def validate(policy_dir: Path, episodes: int, seed: int = VALIDATION_SEED,
              scenarios=LEVELS, lambda_r: float | None = None) -> dict:  # fmt: skip
     """Validation metrics per level; a lambda-conditioned policy is validated at lambda_r."""
-    from auv3d.evaluate import evaluate
-    from auv3d.policy import load_policy
+    from auv3d.analysis.evaluate import evaluate
+    from auv3d.policies.policy import load_policy
 
     policy = load_policy(policy_dir)
     config = None

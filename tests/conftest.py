@@ -9,9 +9,9 @@ from __future__ import annotations
 import pytest
 from hypothesis import HealthCheck, settings
 
-from auv3d.path import QPMIPath
-from auv3d.scenarios import TEST_PATH_WAYPOINTS
-from auv3d.vehicle import VehicleParams
+from auv3d.vehicle.parameters import VehicleParams
+from auv3d.world.path import QPMIPath
+from auv3d.world.scenarios import TEST_PATH_WAYPOINTS
 
 settings.register_profile(
     "auv3d",

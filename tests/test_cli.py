@@ -22,9 +22,9 @@ import pytest
 
 import auv3d
 from auv3d.cli import main
-from auv3d.config import load_toml
-from auv3d.observation import OBS_NAMES
-from auv3d.policy import load_policy
+from auv3d.envs.config import load_toml
+from auv3d.envs.observation import OBS_NAMES
+from auv3d.policies.policy import load_policy
 
 TINY = [
     "--set", "num_envs=8", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=256",
@@ -106,7 +106,7 @@ def e2e(tmp_path_factory):
 
 
 def test_e2e_config_reloads_to_the_resolved_config(e2e):
-    from auv3d.train import TrainConfig, resolve_config
+    from auv3d.training.train import TrainConfig, resolve_config
 
     out, _ = e2e
     sets = [a for a in TWO_STAGES if a != "--set"]

@@ -8,13 +8,13 @@ for 3D Path-following and Collision Avoidance by Autonomous Underwater Vehicles"
 Stable-Baselines3 are imported only when an environment is made.
 """
 
-from auv3d.autopilot import AutopilotGains, LOSAutopilot
-from auv3d.config import EnvConfig
+from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.envs import ENV_ID, ENV_IDS, make, make_vec
-from auv3d.path import QPMIPath
-from auv3d.policy import Policy, load_policy
-from auv3d.simulator import Simulator
-from auv3d.vehicle import VehicleParams
+from auv3d.envs.config import EnvConfig
+from auv3d.policies.policy import Policy, load_policy
+from auv3d.sim.simulator import Simulator
+from auv3d.vehicle.parameters import VehicleParams
+from auv3d.world.path import QPMIPath
 
 __version__ = "0.1.0"
 

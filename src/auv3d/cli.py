@@ -9,14 +9,14 @@ from auv3d import __version__
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from auv3d.demo import run_demo
+    from auv3d.studies.demo import run_demo
 
     results = run_demo(args.out)
     return 0 if all(r["success"] for r in results.values()) else 1
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from auv3d.bench import run_env_bench
+    from auv3d.studies.bench import run_env_bench
 
     if args.seconds <= 0:
         raise ValueError(f"--seconds must be > 0, got {args.seconds}")
@@ -24,7 +24,7 @@ def _bench(args: argparse.Namespace) -> int:
     if any(n < 1 for n in sizes):
         raise ValueError(f"--num-envs must be positive, got {sizes}")
     if args.train:
-        from auv3d.bench import run_train_bench
+        from auv3d.studies.bench import run_train_bench
 
         if args.train_steps < 1:
             raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
@@ -37,8 +37,8 @@ def _bench(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from auv3d.config import load_toml
-    from auv3d.train import TrainConfig, resolve_config, train
+    from auv3d.envs.config import load_toml
+    from auv3d.training.train import TrainConfig, resolve_config, train
 
     if args.resume:
         out = Path(args.resume)
@@ -71,7 +71,7 @@ def _train(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from auv3d.evaluate import evaluate, load_controller, markdown_table, write_tables
+    from auv3d.analysis.evaluate import evaluate, load_controller, markdown_table, write_tables
 
     policy = load_controller(args.policy)
     results = {}
@@ -92,8 +92,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from auv3d.plotting import plot_timeseries, plot_trajectory_3d
-    from auv3d.rollout import Rollout
+    from auv3d.analysis.plotting import plot_timeseries, plot_trajectory_3d
+    from auv3d.analysis.rollout import Rollout
 
     rollouts = [Rollout.load(p) for p in args.rollout]
     out = Path(args.out)
@@ -105,7 +105,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from auv3d.reproduce import reproduce
+    from auv3d.studies.reproduce import reproduce
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
@@ -122,9 +122,9 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from auv3d.evaluate import evaluate, load_controller
-    from auv3d.render import render_rollout
-    from auv3d.rollout import Rollout
+    from auv3d.analysis.evaluate import evaluate, load_controller
+    from auv3d.analysis.rollout import Rollout
+    from auv3d.envs.render import render_rollout
 
     out = Path(args.out)
     if out.suffix.lower() != ".gif":
@@ -139,7 +139,7 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from auv3d.export import export_onnx
+    from auv3d.policies.export import export_onnx
 
     out = export_onnx(args.policy, args.onnx)
     print(f"wrote {out}")
@@ -147,7 +147,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from auv3d.sweep import run_sweep
+    from auv3d.training.sweep import run_sweep
 
     rows = run_sweep(args.lambda_r, args.seeds, args.preset, args.set, args.address,
                      args.cpus_per_trial, args.num_envs, args.total_steps or 0, args.storage,
@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--onnx", required=True, help="output .onnx file")
     ex.set_defaults(func=_export)
 
-    from auv3d.bench import BATCH_SIZES, BENCH_SCENARIOS
+    from auv3d.studies.bench import BATCH_SIZES, BENCH_SCENARIOS
 
     bench = sub.add_parser(
         "bench",

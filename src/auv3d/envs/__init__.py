@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from auv3d.config import EnvConfig
+from auv3d.envs.config import EnvConfig
 
 __all__ = ["ENV_ID", "ENV_IDS", "make", "make_vec"]
 

@@ -24,13 +24,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from auv3d import guidance as gd
-from auv3d.action import residual_command
-from auv3d.config import EnvConfig
-from auv3d.guidance import track_one
-from auv3d.observation import STATE_NAMES, obs_names, observe_extras_one, observe_one
-from auv3d.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, QPMIPath, path_eval
-from auv3d.reward import (
+from auv3d.envs.action import residual_command
+from auv3d.envs.config import EnvConfig
+from auv3d.envs.observation import STATE_NAMES, obs_names, observe_extras_one, observe_one
+from auv3d.envs.reward import (
     ARRIVAL,
     CROSS_TRACK,
     REWARD_TERMS,
@@ -39,10 +36,13 @@ from auv3d.reward import (
     obstacle_reward,
     reward_terms_one,
 )
-from auv3d.rotations import ssa
-from auv3d.scenarios import Scenario, ScenarioSource
-from auv3d.simulator import Simulator, vehicle_step
-from auv3d.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
+from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
+from auv3d.sim import guidance as gd
+from auv3d.sim.guidance import track_one
+from auv3d.sim.simulator import Simulator, vehicle_step
+from auv3d.vehicle.rotations import ssa
+from auv3d.world.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, QPMIPath, path_eval
+from auv3d.world.scenarios import Scenario, ScenarioSource
 
 __all__ = ["AUVBatch", "EnvConsts"]
 

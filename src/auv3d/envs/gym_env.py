@@ -7,7 +7,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from auv3d.config import EnvConfig
+from auv3d.envs.config import EnvConfig
 from auv3d.envs.core import AUVBatch
 
 __all__ = ["PathColav3dEnv", "as_config"]
@@ -151,7 +151,7 @@ class PathColav3dEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from auv3d.render import render_frame
+        from auv3d.envs.render import render_frame
 
         sc = self.core.scenarios[0]
         return render_frame(sc, np.array(self._trail), self.core.sim.x[0])
@@ -160,7 +160,7 @@ class PathColav3dEnv(gym.Env):
 def as_config(config, version: str = "v0") -> EnvConfig:
     """An `EnvConfig` of task `version` from None (its defaults), an `EnvConfig` (which must
     be of that version), or a dict / TOML file of changes to the version's defaults."""
-    from auv3d.config import ConfigError, default_env_config, env_dict, from_dict, read_toml
+    from auv3d.envs.config import ConfigError, default_env_config, env_dict, from_dict, read_toml
 
     if isinstance(config, EnvConfig):
         if config.version != version:

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from auv3d.config import EnvConfig
+from auv3d.envs.config import EnvConfig
 from auv3d.envs.core import AUVBatch
 from auv3d.envs.gym_env import as_config
 

@@ -1,0 +1,1 @@
+"""Analysis: evaluation over episodes, autopilot rollouts and the figures."""

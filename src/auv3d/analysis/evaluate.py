@@ -1,0 +1,290 @@
+"""Evaluation: a policy over many episodes of a scenario, all at once, with defensible statistics.
+
+    auv3d evaluate POLICY --scenario advanced --episodes 100 --seed 1000 [--out DIR]
+
+POLICY is a policy folder or file (`auv3d.policies.policy`), or ``autopilot`` for the LOS+PID
+baseline.
+Episode i is the first episode of environment i of one batch, seeded ``seed + i``: the same
+episodes for every policy, and the same numbers as running them one by one (tested). The policy
+acts deterministically. Rates come with 95 % Wilson score intervals.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from auv3d.analysis.rollout import Rollout
+from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
+from auv3d.envs.config import EnvConfig
+from auv3d.envs.observation import ObservationConfig
+
+__all__ = ["AutopilotPolicy", "evaluate", "load_controller", "wilson_interval", "write_tables"]
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (Wilson 1927); (0, 1) for n = 0."""
+    if n <= 0:
+        return 0.0, 1.0
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in [0, n], got {successes} of {n}")
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+class AutopilotPolicy:
+    """The LOS+PID autopilot acting on observations, with SB3's `predict` signature.
+
+    It reads the course and elevation errors and the yaw and pitch rates from the observation
+    (indices 9, 10, 8, 7, de-normalised); `episode_start` resets the integrators."""
+
+    def __init__(self, num: int = 1, gains: AutopilotGains | None = None, h: float = 0.1,
+                 scales: ObservationConfig | None = None) -> None:  # fmt: skip
+        self.autopilot = LOSAutopilot(num, gains, h)
+        s = scales or ObservationConfig()
+        self.q_max, self.r_max = s.q_max, s.r_max
+
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(obs, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = np.atleast_2d(obs)
+        if obs.shape[0] != self.autopilot.int_chi.shape[0]:
+            self.autopilot = LOSAutopilot(obs.shape[0], self.autopilot.gains, self.autopilot.h)
+        if episode_start is not None:
+            self.autopilot.reset(np.asarray(episode_start, dtype=bool))
+        a = self.autopilot(
+            obs[:, 9] * math.pi,
+            obs[:, 10] * math.pi,
+            obs[:, 8] * self.r_max,
+            obs[:, 7] * self.q_max,
+        )
+        a = a.astype(np.float32)
+        return (a[0] if single else a), None
+
+
+def load_controller(spec: str | Path):
+    """A policy folder/file, or the word 'autopilot'."""
+    if str(spec) == "autopilot":
+        return AutopilotPolicy()
+    from auv3d.policies.policy import load_policy
+
+    return load_policy(spec)
+
+
+@dataclass
+class _Recorder:
+    """Per-step histories of the whole batch (float32 to keep 100 long episodes in memory)."""
+
+    x: list
+    fins: list
+    action: list
+    thrust: list
+    v_c_n: list
+    track: list
+    reward: list
+    terms: list
+    sonar: list
+    sonar_step: list
+    steps: list
+
+
+def evaluate(
+    policy,
+    scenario: str | Path,
+    episodes: int = 100,
+    seed: int = 1000,
+    config: EnvConfig | None = None,
+    record: bool = True,
+) -> tuple[dict, list]:
+    """Run `episodes` episodes of `scenario` at once; returns (metrics, rollouts).
+
+    Without `config`, a policy that carries its training environment (`Policy.env_config`)
+    is evaluated in it, anything else under the defaults.
+    `metrics` has at least episodes, success_rate, collision_rate, success_ci95,
+    collision_ci95, mean_tracking_error_m; `rollouts` is a list of `Rollout` (empty unless
+    `record`)."""
+    from auv3d.envs.core import AUVBatch
+
+    if config is None:  # a policy flies in the environment it was trained in
+        config = getattr(policy, "env_config", None)
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    core = AUVBatch(episodes, scenario, config=config)
+    names = getattr(policy, "meta", {}).get("obs_names")
+    if names is not None and list(names) != list(core.obs_names):
+        raise ValueError(
+            f"the policy observes {len(names)} values ({names[-1]} last) but this environment "
+            f"gives {len(core.obs_names)} ({core.obs_names[-1]} last): evaluate it in the "
+            "environment it was trained in (its policy.json env_config)"
+        )
+    for i in range(episodes):
+        core.seed_env(i, seed + i)
+        core.reset_env(i)
+    N = episodes
+    running = np.ones(N, dtype=bool)
+    summaries: list[dict | None] = [None] * N
+    end_step = np.zeros(N, dtype=np.int64)
+    rec = _Recorder(*([] for _ in range(11)))
+    period = core.config.sonar.update_period_steps
+
+    def snapshot(action, reward):
+        sim = core.sim
+        rec.x.append(sim.x.astype(np.float32))
+        rec.fins.append(sim.fins.astype(np.float32))
+        rec.action.append(np.asarray(action, dtype=np.float32))
+        rec.thrust.append(sim.tau[:, 0].astype(np.float32))
+        rec.v_c_n.append(sim.v_c_n.astype(np.float32))
+        rec.track.append(sim.track.astype(np.float32))
+        rec.reward.append(np.asarray(reward, dtype=np.float32))
+        rec.terms.append(core.terms.astype(np.float32))
+        rec.steps.append(core.steps.copy())
+
+    obs = core.obs.copy()
+    if record:
+        snapshot(np.zeros((N, 2)), np.zeros(N))
+        rec.sonar.append(core.dist.astype(np.float32))
+        rec.sonar_step.append(0)
+    start = np.ones(N, dtype=bool)
+    step = 0
+    while running.any():
+        action, _ = policy.predict(obs, episode_start=start, deterministic=True)
+        start[:] = False
+        obs, reward, terminated, truncated = core.step(action)
+        obs = obs.copy()
+        step += 1
+        if record:
+            snapshot(core.check_actions(action), reward)
+            # a scan happened within this decision (several steps of h under action repeat)
+            if (step * core.repeat) // period > ((step - 1) * core.repeat) // period:
+                rec.sonar.append(core.dist.astype(np.float32))
+                rec.sonar_step.append(step)
+        done = running & (terminated | truncated)
+        for i in np.flatnonzero(done):
+            summaries[i] = core.info(i, done=True)["episode_summary"]
+            end_step[i] = step
+        running &= ~done
+    metrics = summarise(summaries, core.scenario_name)
+    rollouts = []
+    if record:
+        stack = {
+            k: np.stack(getattr(rec, k))
+            for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward", "terms")
+        }
+        sonar = np.stack(rec.sonar)
+        sonar_step = np.asarray(rec.sonar_step) * core.repeat
+        steps = np.stack(rec.steps)
+        h = core.config.h
+        for i in range(N):
+            T = end_step[i] + 1
+            sc = core.scenarios[i]
+            keep = sonar_step <= steps[T - 1, i]
+            rollouts.append(
+                Rollout(
+                    scenario=core.scenario_name,
+                    waypoints=sc.path.waypoints.copy(),
+                    t=steps[:T, i] * h,
+                    **{
+                        k: stack[k][:T, i].astype(np.float64)
+                        for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward")
+                    },
+                    reward_terms=stack["terms"][:T, i].astype(np.float64),
+                    sonar=sonar[keep, i],
+                    sonar_t=sonar_step[keep] * h,
+                    obstacle_centers=sc.obstacle_centers.copy(),
+                    obstacle_radii=sc.obstacle_radii.copy(),
+                    meta={
+                        "episode": i,
+                        "seed": seed + i,
+                        "success": summaries[i]["success"],
+                        "end_reason": summaries[i]["end_reason"],
+                        "h": h,
+                    },
+                )
+            )
+    return metrics, rollouts
+
+
+def summarise(summaries: list[dict], scenario: str) -> dict:
+    """Scenario metrics from episode summaries (see `AUVBatch.info`)."""
+    n = len(summaries)
+    succ = sum(bool(s["success"]) for s in summaries)
+    coll = sum(bool(s["collision"]) for s in summaries)
+
+    def mean(key):
+        vals = [s[key] for s in summaries if math.isfinite(s[key])]
+        return float(np.mean(vals)) if vals else math.nan
+
+    clear = [s["min_clearance_m"] for s in summaries if math.isfinite(s["min_clearance_m"])]
+    return {
+        "scenario": scenario,
+        "episodes": n,
+        "success_rate": succ / n,
+        "success_ci95": list(wilson_interval(succ, n)),
+        "collision_rate": coll / n,
+        "collision_ci95": list(wilson_interval(coll, n)),
+        "mean_tracking_error_m": mean("mean_tracking_error_m"),
+        "iae_cross_track_m_s": mean("iae_cross_track_m_s"),
+        "iae_vertical_track_m_s": mean("iae_vertical_track_m_s"),
+        "mean_min_clearance_m": float(np.mean(clear)) if clear else math.inf,
+        "min_clearance_m": float(np.min(clear)) if clear else math.inf,
+        "control_effort": mean("control_effort"),
+        "episode_time_s": mean("time_s"),
+        "progress_fraction": mean("progress_fraction"),
+        "median_final_distance_m": float(np.median([s["final_distance_m"] for s in summaries])),
+        "end_reasons": dict(Counter(s["end_reason"] for s in summaries)),
+    }
+
+
+_COLUMNS = (
+    ("scenario", "scenario", "{}"),
+    ("episodes", "episodes", "{}"),
+    ("success_rate", "success", "{:.2f}"),
+    ("success_ci95", "success 95% CI", "[{:.2f}, {:.2f}]"),
+    ("collision_rate", "collision", "{:.2f}"),
+    ("collision_ci95", "collision 95% CI", "[{:.2f}, {:.2f}]"),
+    ("mean_tracking_error_m", "tracking error [m]", "{:.2f}"),
+    ("iae_cross_track_m_s", "IAE e [m s]", "{:.0f}"),
+    ("iae_vertical_track_m_s", "IAE h [m s]", "{:.0f}"),
+    ("min_clearance_m", "min clearance [m]", "{:.2f}"),
+    ("control_effort", "effort", "{:.2f}"),
+    ("episode_time_s", "time [s]", "{:.0f}"),
+)
+
+
+def _fmt(fmt: str, v) -> str:
+    return fmt.format(*v) if isinstance(v, (list, tuple)) else fmt.format(v)
+
+
+def markdown_table(results: dict[str, dict]) -> str:
+    head = "| " + " | ".join(c[1] for c in _COLUMNS) + " | end reasons |"
+    sep = "|" + "---|" * (len(_COLUMNS) + 1)
+    rows = []
+    for m in results.values():
+        ends = ", ".join(f"{k} {v}" for k, v in sorted(m["end_reasons"].items()))
+        rows.append("| " + " | ".join(_fmt(c[2], m[c[0]]) for c in _COLUMNS) + f" | {ends} |")
+    return "\n".join([head, sep, *rows]) + "\n"
+
+
+def write_tables(results: dict[str, dict], out: str | Path) -> None:
+    """metrics.json, metrics.csv and metrics.md in `out`."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(results, indent=2) + "\n")
+    with (out / "metrics.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([c[0] for c in _COLUMNS] + ["end_reasons"])
+        for m in results.values():
+            w.writerow(
+                [json.dumps(m[c[0]]) if isinstance(m[c[0]], list) else m[c[0]] for c in _COLUMNS]
+                + [json.dumps(m["end_reasons"])]
+            )
+    (out / "metrics.md").write_text(markdown_table(results))

@@ -1,0 +1,1 @@
+"""Shared helpers with no physics in them: typed configuration from dicts and TOML."""

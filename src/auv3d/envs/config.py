@@ -1,0 +1,174 @@
+"""Typed, validated configuration: nested frozen dataclasses filled from dicts or TOML files.
+
+Each concept owns its dataclass (`VehicleParams`, `SpeedController`, `CurrentParams`,
+`SonarConfig`, `RewardConfig`, `ObservationConfig`, `ScenarioConfig`, `EpisodeConfig`) and
+validates its own ranges in ``__post_init__``. `EnvConfig` groups them; `from_dict` fills any
+such tree and turns every problem into one `ConfigError` line naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from auv3d.common.config import (
+    ConfigError,
+    dump_toml,
+    from_dict,
+    load_toml,
+    merge_dicts,
+    read_toml,
+)
+from auv3d.envs.action import ActionConfig
+from auv3d.envs.observation import ObservationConfig
+from auv3d.envs.reward import RewardConfig
+from auv3d.sensors.sonar import SonarConfig
+from auv3d.vehicle.actuators import SpeedController
+from auv3d.vehicle.current import CurrentParams
+from auv3d.vehicle.parameters import VehicleParams
+from auv3d.world.scenarios import ScenarioConfig
+
+__all__ = [
+    "ConfigError",
+    "EnvConfig",
+    "EpisodeConfig",
+    "VERSIONS",
+    "default_env_config",
+    "env_dict",
+    "dump_toml",
+    "from_dict",
+    "load_toml",
+    "merge_dicts",
+    "read_toml",
+]
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """When an episode ends and what a collision does (spec §7)."""
+
+    success_radius: float = 1.0
+    """Success: distance to the last waypoint below this [m] without any collision."""
+    end_of_path_margin: float = 0.5
+    """The episode ends when the progress is within this of the path's end parameter [m]."""
+    safety_radius: float = 1.0
+    """Collision: distance to an obstacle surface below this [m]."""
+    reward_floor: float = -1000.0
+    """The episode is truncated when the cumulative reward, terminal penalties excluded,
+    drops below this."""
+    max_steps: int = 4000
+    """Time limit [steps] (truncation, not termination)."""
+    collision_terminates: bool = True
+    """End the episode at the first collision (default) or fly on, as the original did."""
+    collision_penalty: float = -1000.0
+    """Reward added at the first collision; as large as the reward floor, so ending an
+    episode by a collision never pays better than any way of flying on."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
+            raise ValueError(f"max_steps must be an integer, got {self.max_steps!r}")
+        if not isinstance(self.collision_terminates, bool):
+            raise ValueError(
+                f"collision_terminates must be true or false, got {self.collision_terminates!r}"
+            )
+        for name in ("success_radius", "end_of_path_margin", "safety_radius"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)}")
+        if not (math.isfinite(self.reward_floor) and self.reward_floor < 0):
+            raise ValueError(f"reward_floor must be finite and < 0, got {self.reward_floor}")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if not (math.isfinite(self.collision_penalty) and self.collision_penalty <= 0):
+            raise ValueError(
+                f"collision_penalty must be finite and <= 0, got {self.collision_penalty}"
+            )
+
+
+VERSIONS = ("v0", "v1")
+PRESET_DIR = Path(__file__).parents[1] / "presets"
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything an environment needs; every number of the spec is a field somewhere below.
+
+    `version` names the task: "v0" is the paper's (`PathColav3d-v0`), and requires every
+    v1-only option (cross-track and arrival rewards, lambda_r sampling, observation extras,
+    residual actions, action repeat) to be off; "v1" (`PathColav3d-v1`) allows them, and its
+    defaults are `presets/env_v1.toml` (`default_env_config("v1")`)."""
+
+    version: str = "v0"
+    """Task version: "v0" (the paper's, spec MODEL.md) or "v1"."""
+    h: float = 0.1
+    """Integration and control step [s]."""
+    lookahead: float = 3.0
+    """LOS look-ahead distance Delta [m]."""
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    speed: SpeedController = field(default_factory=SpeedController)
+    current: CurrentParams = field(default_factory=CurrentParams)
+    sonar: SonarConfig = field(default_factory=SonarConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
+
+    def __post_init__(self) -> None:
+        if self.version not in VERSIONS:
+            raise ValueError(f"version must be one of {', '.join(VERSIONS)}, got {self.version!r}")
+        if self.version == "v0":
+            r = self.reward
+            v1_only = {
+                "reward.c_track": r.c_track != 0.0,
+                "reward.success_bonus": r.success_bonus != 0.0,
+                "reward.c_miss": r.c_miss != 0.0,
+                "reward.lambda_r_range": bool(r.lambda_r_range),
+                "observation (extras)": self.observation.any_extra,
+                "action.residual": self.action.residual,
+                "action.repeat": self.action.repeat != 1,
+            }
+            used = [k for k, on in v1_only.items() if on]
+            if used:
+                raise ValueError(
+                    f"{', '.join(used)}: v1 options, not part of the paper's task; set "
+                    'version = "v1"'
+                )
+        if not (math.isfinite(self.h) and 0 < self.h <= 1.0):
+            raise ValueError(f"h must be in (0, 1] s, got {self.h}")
+        if not (math.isfinite(self.lookahead) and self.lookahead > 0):
+            raise ValueError(f"lookahead must be > 0, got {self.lookahead}")
+
+    @property
+    def env_id(self) -> str:
+        return f"auv3d/PathColav3d-{self.version}"
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> EnvConfig:
+        return load_toml(cls, path)
+
+    def replace(self, **changes: Any) -> EnvConfig:
+        """A copy with some fields replaced; nested sections may be given as dicts."""
+        return from_dict(type(self), merge_dicts(dataclasses.asdict(self), changes))
+
+
+def default_env_config(version: str = "v0") -> EnvConfig:
+    """The defaults of a task version: v0 the spec's, v1 those of presets/env_v1.toml."""
+    if version not in VERSIONS:
+        raise ConfigError(f"unknown task version {version!r}; choose from {', '.join(VERSIONS)}")
+    if version == "v0":
+        return EnvConfig()
+    return load_toml(EnvConfig, PRESET_DIR / "env_v1.toml")
+
+
+def env_dict(changes: dict, version: str | None = None) -> dict:
+    """The full env table: `changes` applied to the defaults of the task version (`version`,
+    else the one `changes` names, else v0); a `version` in `changes` must agree with it."""
+    if not isinstance(changes, dict):
+        raise ConfigError("env must be a table")
+    named = changes.get("version", version or "v0")
+    if version is not None and named != version:
+        raise ConfigError(f"config has version {named!r}, but version {version!r} was asked for")
+    return merge_dicts(dataclasses.asdict(default_env_config(named)), changes)

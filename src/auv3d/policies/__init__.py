@@ -1,0 +1,1 @@
+"""Learned policies: the NumPy runtime of a trained agent and its ONNX export."""

@@ -1,0 +1,1 @@
+"""Sensors: what the vehicle can measure (today the forward-looking sonar)."""

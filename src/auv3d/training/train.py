@@ -1,0 +1,660 @@
+"""Curriculum training with Stable-Baselines3 PPO on the batched environment (spec §9).
+
+    auv3d train --lambda-r 0.5 --seed 0 [--preset default|paper] [--config train.toml]
+                [--set ppo.learning_rate=3e-4 ...] [--total-steps N] [--out runs/NAME]
+    auv3d train --resume runs/NAME
+
+A run folder holds: ``config.toml`` (the resolved `TrainConfig`), ``meta.json`` (seed, package
+version, git revision, command), ``tb/`` (TensorBoard: SB3's losses and episode reward, plus
+``episode/success_rate``, ``collision_rate``, ``mean_tracking_error_m`` and the stage),
+``episodes.csv`` (one row per finished episode), ``checkpoints/`` (``last.zip`` every
+`checkpoint_every` steps and at Ctrl-C, ``stage<k>_<name>.zip`` at each stage's end, written
+to a temporary file and renamed), ``state.json`` (stage and step counters) and ``policy/``
+(the final actor in the no-pickle format of `auv3d.policies.policy`).
+
+Promotion: ``fixed`` trains each stage for its step budget; ``adaptive`` promotes as soon as
+the success rate over the last `window` episodes reaches `threshold`, at most the budget.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from auv3d import __version__
+from auv3d.envs.config import (
+    ConfigError,
+    EnvConfig,
+    dump_toml,
+    env_dict,
+    from_dict,
+    merge_dicts,
+    read_toml,
+)
+from auv3d.world.scenarios import LEVELS
+
+__all__ = [
+    "CurriculumConfig",
+    "NormalizeConfig",
+    "PPOConfig",
+    "TrainConfig",
+    "resolve_config",
+    "train",
+]
+
+PRESET_DIR = Path(__file__).parents[1] / "presets"
+PRESETS = ("default", "paper", "v1")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Stable-Baselines3 PPO hyperparameters (names as in `stable_baselines3.PPO`)."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 256
+    """Rollout length per environment."""
+    batch_size: int = 1024
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layers of the actor and of the critic (separate networks)."""
+    activation: str = "tanh"
+    log_std_init: float = 0.0
+    lr_schedule: str = "constant"
+    """'constant', or 'linear': from learning_rate down to learning_rate * lr_final_fraction
+    over the whole curriculum (not per stage)."""
+    lr_final_fraction: float = 0.0
+    """Linear schedule: the learning rate at the last step, as a fraction of the first."""
+    use_sde: bool = False
+    """Generalised state-dependent exploration (Raffin et al. 2022) instead of white noise."""
+    sde_sample_freq: int = -1
+    """gSDE: resample the exploration matrix every this many steps (-1: once per rollout)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
+        for name in ("n_steps", "batch_size", "n_epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("gamma", "gae_lambda"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+        if not self.clip_range > 0:
+            raise ValueError(f"clip_range must be > 0, got {self.clip_range}")
+        if self.ent_coef < 0 or self.vf_coef < 0 or self.max_grad_norm <= 0:
+            raise ValueError("ent_coef, vf_coef >= 0 and max_grad_norm > 0 required")
+        if not self.net_arch or any(h < 1 for h in self.net_arch):
+            raise ValueError(
+                f"net_arch must be a non-empty list of positive sizes, got {self.net_arch}"
+            )
+        if self.activation not in ("tanh", "relu", "elu"):
+            raise ValueError(f"activation must be tanh, relu or elu, got {self.activation!r}")
+        if self.lr_schedule not in ("constant", "linear"):
+            raise ValueError(
+                f"lr_schedule must be 'constant' or 'linear', got {self.lr_schedule!r}"
+            )
+        if not 0.0 <= self.lr_final_fraction <= 1.0:
+            raise ValueError(f"lr_final_fraction must be in [0, 1], got {self.lr_final_fraction}")
+        if not math.isfinite(self.log_std_init):
+            raise ValueError(f"log_std_init must be finite, got {self.log_std_init}")
+
+
+@dataclass(frozen=True)
+class NormalizeConfig:
+    """Running normalisation of observations and rewards (SB3 `VecNormalize`).
+
+    The observation statistics are frozen into the exported policy, whose runtime applies
+    them; reward normalisation only rescales what the critic learns."""
+
+    obs: bool = False
+    reward: bool = False
+    clip_obs: float = 10.0
+    clip_reward: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("clip_obs", "clip_reward"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.obs or self.reward
+
+
+@dataclass(frozen=True)
+class CurriculumConfig:
+    """Stages and the promotion rule."""
+
+    stages: tuple[str, ...] = LEVELS
+    """Scenario of each stage, in order (names or TOML files)."""
+    steps: tuple[int, ...] = (300_000, 450_000, 600_000, 750_000, 900_000)
+    """Step budget of each stage (the cap under the adaptive rule)."""
+    rule: str = "fixed"
+    """'fixed' (train each stage for its budget) or 'adaptive' (promote on success rate)."""
+    window: int = 100
+    """Adaptive rule: episodes in the success-rate window (K)."""
+    threshold: float = 0.8
+    """Adaptive rule: promote when the success rate over the window reaches this."""
+
+    def __post_init__(self) -> None:
+        if not self.stages:
+            raise ValueError("curriculum.stages must not be empty")
+        if len(self.steps) != len(self.stages):
+            raise ValueError(f"curriculum.steps has {len(self.steps)} budgets for "
+                             f"{len(self.stages)} stages")  # fmt: skip
+        if any(s < 1 for s in self.steps):
+            raise ValueError(f"curriculum.steps must be positive, got {list(self.steps)}")
+        if self.rule not in ("fixed", "adaptive"):
+            raise ValueError(f"curriculum.rule must be 'fixed' or 'adaptive', got {self.rule!r}")
+        if self.window < 1 or not 0 < self.threshold <= 1:
+            raise ValueError("curriculum.window >= 1 and 0 < threshold <= 1 required")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A training run: PPO, curriculum and the environment (a separate `EnvConfig` tree)."""
+
+    preset: str = "default"
+    seed: int = 0
+    num_envs: int = 64
+    """Environments in the batched VecEnv."""
+    threads: int = 0
+    """Threads for numba and torch; 0 = all cores. 1 makes a run bit-reproducible."""
+    total_steps: int = 0
+    """If > 0, scale every stage's budget so that they add up to this."""
+    checkpoint_every: int = 200_000
+    """Steps between periodic checkpoints."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+
+    def __post_init__(self) -> None:
+        if self.num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        if self.threads < 0:
+            raise ValueError(f"threads must be >= 0, got {self.threads}")
+        if self.total_steps < 0:
+            raise ValueError(f"total_steps must be >= 0, got {self.total_steps}")
+        if self.checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+
+    def stage_budgets(self) -> list[int]:
+        """Step budget per stage, scaled to `total_steps` when set (each at least one rollout)."""
+        steps = list(self.curriculum.steps)
+        rollout = self.ppo.n_steps * self.num_envs
+        if self.total_steps:
+            scale = self.total_steps / sum(steps)
+            steps = [max(rollout, round(s * scale)) for s in steps]
+        return steps
+
+
+# --------------------------------------------------------------------------------------------
+# Configuration resolution
+# --------------------------------------------------------------------------------------------
+
+
+def _parse_override(item: str) -> tuple[list[str], Any]:
+    if "=" not in item:
+        raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+    key, raw = item.split("=", 1)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare string
+    return key.strip().split("."), value
+
+
+def _set_nested(d: dict, keys: list[str], value: Any, full: str) -> None:
+    for k in keys[:-1]:
+        if not isinstance(d.setdefault(k, {}), dict):
+            raise ConfigError(f"--set {full}: {k} is not a table")
+        d = d[k]
+    d[keys[-1]] = value
+
+
+def resolve_config(preset: str = "default", config_file: str | Path | None = None,
+                   overrides: list[str] | None = None, **fields: Any) -> TrainConfig:  # fmt: skip
+    """Preset < config file < --set overrides < explicit fields (lambda_r, seed, ...).
+
+    Every step validates: unknown keys and bad values raise `ConfigError` naming them."""
+    if preset not in PRESETS:
+        raise ConfigError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
+    # Tables are kept as changes until the end: the env table changes the defaults of its
+    # task version (v0: the spec's; v1: presets/env_v1.toml), whichever layer sets it.
+    data = read_toml(PRESET_DIR / f"{preset}.toml")
+    if config_file is not None:
+        data = merge_dicts(data, read_toml(config_file))
+        try:
+            from_dict(TrainConfig, _with_env_defaults(data))  # errors in the file name the file
+        except ConfigError as exc:
+            raise ConfigError(f"{config_file}: {exc}") from None
+    for item in overrides or []:
+        keys, value = _parse_override(item)
+        _set_nested(data, keys, value, item)
+    lambda_r = fields.pop("lambda_r", None)
+    if lambda_r is not None:
+        _set_nested(data, ["env", "reward", "lambda_r"], lambda_r, "lambda_r")
+    data.update({k: v for k, v in fields.items() if v is not None})
+    data["preset"] = preset
+    cfg = from_dict(TrainConfig, _with_env_defaults(data))
+    check_stages(cfg)
+    return cfg
+
+
+def _with_env_defaults(data: dict) -> dict:
+    """`data` with its env table applied to the defaults of the env's task version."""
+    return {**data, "env": env_dict(data.get("env", {}))}
+
+
+def check_stages(cfg: TrainConfig) -> None:
+    """Every stage names a scenario that exists (checked before any training starts)."""
+    from auv3d.world.scenarios import ScenarioSource
+
+    for i, name in enumerate(cfg.curriculum.stages):
+        try:
+            ScenarioSource(name, cfg.env.scenario)
+        except (ValueError, FileNotFoundError) as exc:
+            raise ConfigError(f"curriculum.stages[{i}]: {exc}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# The run
+# --------------------------------------------------------------------------------------------
+
+
+def _git_revision() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent,
+                             capture_output=True, text=True, timeout=5)  # fmt: skip
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _save_model_atomic(model, path: Path) -> None:
+    tmp = path.with_name(path.stem + ".tmp.zip")
+    model.save(tmp)
+    os.replace(tmp, path)
+
+
+_RMS_FIELDS = ("mean", "var", "count")
+
+
+def _save_normalize_atomic(vec_normalize, path: Path) -> None:
+    """VecNormalize's running statistics as plain arrays (no pickle)."""
+    arrays = {f"obs_{k}": np.asarray(getattr(vec_normalize.obs_rms, k)) for k in _RMS_FIELDS}
+    arrays |= {f"ret_{k}": np.asarray(getattr(vec_normalize.ret_rms, k)) for k in _RMS_FIELDS}
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def _load_normalize(vec_normalize, path: Path) -> None:
+    with np.load(path, allow_pickle=False) as f:
+        for prefix, rms in (("obs", vec_normalize.obs_rms), ("ret", vec_normalize.ret_rms)):
+            rms.mean = f[f"{prefix}_mean"].astype(np.float64)
+            rms.var = f[f"{prefix}_var"].astype(np.float64)
+            rms.count = float(f[f"{prefix}_count"])
+
+
+class LinearSchedule:
+    """Learning rate falling linearly over the whole curriculum.
+
+    SB3 passes each `learn()` call its own progress (1 -> 0 at the end of that call, which ends
+    at `stage_end` steps); this maps it back onto the run's `total` steps."""
+
+    def __init__(self, lr0: float, lr_end: float, stage_end: int, total: int) -> None:
+        self.lr0, self.lr_end = lr0, lr_end
+        self.ratio = stage_end / max(total, 1)
+
+    def __call__(self, progress_remaining: float) -> float:
+        done = min(max((1.0 - progress_remaining) * self.ratio, 0.0), 1.0)
+        return self.lr0 + (self.lr_end - self.lr0) * done
+
+
+def _set_threads(threads: int) -> None:
+    import numba
+    import torch
+
+    n = threads or os.cpu_count() or 1
+    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    torch.set_num_threads(n)
+
+
+def _make_callback(run: TrainRun, stage: int, budget: int, stage_start: int):
+    """The SB3 callback of one stage (built here so that `auv3d` imports without torch)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class RunCallback(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.promoted = False
+            self.window = deque(maxlen=run.cfg.curriculum.window)
+            self.recent = deque(maxlen=100)
+
+        def _on_rollout_start(self) -> None:
+            # Here the model has been updated on every rollout counted so far: a clean point
+            if self.num_timesteps - run.last_checkpoint >= run.cfg.checkpoint_every:
+                run.checkpoint(self.model, stage, stage_start)
+
+        def _on_step(self) -> bool:
+            for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+                if done and "episode_summary" in info:
+                    s = info["episode_summary"]
+                    run.log_episode(stage, self.num_timesteps, s)
+                    self.window.append(s["success"])
+                    self.recent.append(s)
+            if (
+                run.cfg.curriculum.rule == "adaptive"
+                and len(self.window) == self.window.maxlen
+                and sum(self.window) / len(self.window) >= run.cfg.curriculum.threshold
+            ):
+                self.promoted = True  # fmt: skip
+                return False
+            return True
+
+        def _on_rollout_end(self) -> None:
+            done_steps = self.num_timesteps - stage_start
+            stats = run.recent_stats(self.recent)
+            for k, v in stats.items():
+                self.logger.record(f"episode/{k}", v)
+            self.logger.record("curriculum/stage", stage)
+            run.progress(done_steps, budget, stats)
+
+    return RunCallback()
+
+
+class TrainRun:
+    """One run folder: config, logs, checkpoints, progress."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, echo=print) -> None:
+        self.cfg = cfg
+        self.out = out
+        self.echo = echo
+        self.ckpt_dir = out / "checkpoints"
+        self.state_path = out / "state.json"
+        self.last_checkpoint = 0
+        self.bar = None
+        self.t_start = time.perf_counter()
+        self.steps_at_start = 0
+        self.budgets = cfg.stage_budgets()
+        self.on_checkpoint = None
+        self.vec_normalize = None
+
+    # -- files -------------------------------------------------------------------------------
+    def init_folder(self, command: list[str]) -> None:
+        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+        _write_atomic(self.out / "config.toml", dump_toml(dataclasses.asdict(self.cfg)))
+        meta = {
+            "seed": self.cfg.seed,
+            "auv3d_version": __version__,
+            "git_revision": _git_revision(),
+            "python": sys.version.split()[0],
+            "command": command,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
+        _write_atomic(self.out / "meta.json", json.dumps(meta, indent=2) + "\n")
+
+    def read_state(self) -> dict:
+        try:
+            return json.loads(self.state_path.read_text())
+        except FileNotFoundError:
+            return {"stage": 0, "stage_start": 0, "finished": False, "stages": []}
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{self.state_path}: corrupt state file ({exc})") from None
+
+    def write_state(self, state: dict) -> None:
+        _write_atomic(self.state_path, json.dumps(state, indent=2) + "\n")
+
+    def checkpoint(self, model, stage: int, stage_start: int, name: str = "last") -> None:
+        if self.vec_normalize is not None:  # the statistics first: a checkpoint needs both
+            _save_normalize_atomic(self.vec_normalize, self.ckpt_dir / "normalize.npz")
+        _save_model_atomic(model, self.ckpt_dir / f"{name}.zip")
+        if name != "last":
+            _save_model_atomic(model, self.ckpt_dir / "last.zip")
+        state = self.read_state()
+        state.update(stage=stage, stage_start=stage_start, num_timesteps=int(model.num_timesteps))
+        self.write_state(state)
+        self.last_checkpoint = model.num_timesteps
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(state, self.out)
+
+    def log_episode(self, stage: int, timesteps: int, s: dict) -> None:
+        path = self.out / "episodes.csv"
+        fields = ["stage", "timesteps", *s.keys()]
+        new = not path.exists()
+        with path.open("a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields)
+            if new:
+                w.writeheader()
+            w.writerow({"stage": stage, "timesteps": timesteps, **s})
+
+    @staticmethod
+    def recent_stats(recent) -> dict:
+        if not recent:
+            return {}
+        n = len(recent)
+        return {
+            "success_rate": sum(s["success"] for s in recent) / n,
+            "collision_rate": sum(s["collision"] for s in recent) / n,
+            "mean_tracking_error_m": sum(s["mean_tracking_error_m"] for s in recent) / n,
+            "return": sum(s["return"] for s in recent) / n,
+        }
+
+    # -- progress ----------------------------------------------------------------------------
+    def progress(self, done: int, budget: int, stats: dict) -> None:
+        if self.bar is None:
+            return
+        self.bar.n = min(done, budget)
+        fps = (self.model_steps() - self.steps_at_start) / max(
+            time.perf_counter() - self.t_start, 1e-9
+        )
+        left = sum(self.budgets[self.stage + 1 :]) + max(budget - done, 0)
+        post = {"fps": f"{fps:,.0f}", "eta_total": _fmt_time(left / fps) if fps > 0 else "?"}
+        if stats:
+            post["success"] = f"{stats['success_rate']:.2f}"
+            post["collision"] = f"{stats['collision_rate']:.2f}"
+        self.bar.set_postfix(post, refresh=False)
+        self.bar.refresh()
+
+    def model_steps(self) -> int:
+        return int(self.model.num_timesteps) if self.model is not None else 0
+
+
+def _fmt_time(seconds: float) -> str:
+    seconds = int(seconds)
+    return f"{seconds // 60}m{seconds % 60:02d}s"
+
+
+def _make_model(cfg: TrainConfig, env, tb_dir: Path):
+    import torch
+    from stable_baselines3 import PPO
+
+    p = cfg.ppo
+    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[p.activation]
+    return PPO(
+        "MlpPolicy", env, learning_rate=p.learning_rate, n_steps=p.n_steps,
+        batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda,
+        clip_range=p.clip_range, ent_coef=p.ent_coef, vf_coef=p.vf_coef,
+        max_grad_norm=p.max_grad_norm, use_sde=p.use_sde, sde_sample_freq=p.sde_sample_freq,
+        seed=cfg.seed, device="cpu", verbose=0,
+        tensorboard_log=str(tb_dir),
+        policy_kwargs={"net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
+                       "activation_fn": act, "log_std_init": p.log_std_init},
+    )  # fmt: skip
+
+
+def _wrap_normalize(cfg: TrainConfig, env, previous, ckpt_dir: Path):
+    """VecNormalize around a stage's env, carrying the statistics of the previous stage (or,
+    on resume, of the last checkpoint)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    n = cfg.normalize
+    wrapped = VecNormalize(env, norm_obs=n.obs, norm_reward=n.reward, clip_obs=n.clip_obs,
+                           clip_reward=n.clip_reward, gamma=cfg.ppo.gamma)  # fmt: skip
+    if previous is not None:
+        wrapped.obs_rms, wrapped.ret_rms = previous.obs_rms, previous.ret_rms
+    elif (ckpt_dir / "normalize.npz").exists():
+        _load_normalize(wrapped, ckpt_dir / "normalize.npz")
+    return wrapped
+
+
+def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
+          command: list[str] | None = None, progress: bool = True,
+          on_checkpoint=None) -> dict:  # fmt: skip
+    """Run (or resume) the curriculum; returns a summary dict (also in state.json).
+
+    `on_checkpoint(state: dict, run_dir: Path)`, if given, is called after every checkpoint
+    (periodic, stage end, Ctrl-C) with the new state; `auv3d sweep` reports to Ray Tune there."""
+    from stable_baselines3 import PPO
+    from tqdm import tqdm
+
+    from auv3d.envs.vec_env import AUVVecEnv
+    from auv3d.policies.policy import export_policy
+
+    check_stages(cfg)
+    out = Path(out)
+    run = TrainRun(cfg, out, echo)
+    run.model = None
+    run.on_checkpoint = on_checkpoint
+    if not resume:
+        if (out / "state.json").exists():
+            raise ValueError(f"{out} already holds a run; use --resume {out} or another --out")
+        run.init_folder(command or [])
+    state = run.read_state()
+    if state.get("finished"):
+        echo(f"{out}: the run is already finished")
+        return state
+    _set_threads(cfg.threads)
+    budgets = run.budgets
+    cur = cfg.curriculum
+    last = out / "checkpoints" / "last.zip"
+    tb_dir = out / "tb"
+    start_stage = int(state["stage"])
+    stage_start = int(state["stage_start"])
+    model = None
+    if resume and last.exists():
+        model = PPO.load(last, device="cpu")  # includes the optimiser state
+        model.tensorboard_log = str(tb_dir)
+        echo(f"resuming {out} at stage {start_stage} ({cur.stages[start_stage]}), "
+             f"{model.num_timesteps:,} steps done")  # fmt: skip
+    run.last_checkpoint = model.num_timesteps if model is not None else 0
+    t0 = time.perf_counter()
+    run.stage = start_stage
+    try:
+        for k in range(start_stage, len(cur.stages)):
+            name = cur.stages[k]
+            # Stage bookkeeping first: an interrupt from here on checkpoints this stage
+            run.stage = k
+            if k != start_stage:
+                stage_start = model.num_timesteps
+            env_seed = cfg.seed * 1_000_003 + k * 10_007 + (model.num_timesteps if model else 0)
+            env = AUVVecEnv(cfg.num_envs, name, config=cfg.env, seed=env_seed)
+            if cfg.normalize.enabled:
+                env = _wrap_normalize(cfg, env, run.vec_normalize, out / "checkpoints")
+                run.vec_normalize = env
+            if model is None:
+                model = _make_model(cfg, env, tb_dir)
+            else:
+                model.set_env(env)
+            run.model = model
+            remaining = budgets[k] - (model.num_timesteps - stage_start)
+            run.steps_at_start = model.num_timesteps
+            run.t_start = time.perf_counter()
+            callback = _make_callback(run, k, budgets[k], stage_start)
+            if cfg.ppo.lr_schedule == "linear":
+                model.lr_schedule = LinearSchedule(
+                    cfg.ppo.learning_rate, cfg.ppo.learning_rate * cfg.ppo.lr_final_fraction,
+                    model.num_timesteps + max(remaining, 0), sum(budgets),
+                )  # fmt: skip
+            run.bar = tqdm(total=budgets[k], initial=model.num_timesteps - stage_start,
+                           desc=f"stage {k + 1}/{len(cur.stages)} {Path(name).stem}",
+                           unit="step", disable=not progress, dynamic_ncols=True,
+                           mininterval=1.0)  # fmt: skip
+            t_stage = time.perf_counter()
+            if remaining > 0:
+                model.learn(remaining, callback=callback, reset_num_timesteps=False,
+                            tb_log_name="ppo")  # fmt: skip
+            run.bar.close()
+            run.bar = None
+            steps = model.num_timesteps - stage_start
+            stats = run.recent_stats(callback.recent)
+            reason = "promoted" if callback.promoted else "budget"
+            result = (
+                f"success {stats['success_rate']:.2f}, collision {stats['collision_rate']:.2f}, "
+                f"tracking error {stats['mean_tracking_error_m']:.2f} m"
+                if stats
+                else "no finished episode"
+            )
+            echo(f"stage {k + 1}/{len(cur.stages)} {Path(name).stem}: {steps:,} steps in "
+                 f"{time.perf_counter() - t_stage:.0f} s ({reason}); {result}")  # fmt: skip
+            state = run.read_state()
+            state["stages"] = [s for s in state.get("stages", []) if s["stage"] != k] + [
+                {
+                    "stage": k,
+                    "scenario": name,
+                    "steps": int(steps),
+                    "end": reason,
+                    "wall_time_s": time.perf_counter() - t_stage,
+                    **stats,
+                }  # fmt: skip
+            ]
+            run.write_state(state)
+            run.checkpoint(model, k + 1, model.num_timesteps, name=f"stage{k}_{Path(name).stem}")
+            env.close()
+    except KeyboardInterrupt:
+        if run.bar is not None:
+            run.bar.close()
+        if model is not None:
+            run.checkpoint(model, run.stage, stage_start)
+            echo(f"interrupted: checkpoint saved at {model.num_timesteps:,} steps; "
+                 f"continue with: auv3d train --resume {out}")  # fmt: skip
+        raise
+    state = run.read_state()
+    summary = {
+        "total_steps": int(model.num_timesteps),
+        "wall_time_s": time.perf_counter() - t0,
+        "stages": state.get("stages", []),
+        "lambda_r": cfg.env.reward.lambda_r,
+        "seed": cfg.seed,
+        "preset": cfg.preset,
+    }
+    export_policy(model, out / "policy", summary, env_config=cfg.env,
+                  vec_normalize=run.vec_normalize)  # fmt: skip
+    state.update(finished=True, summary=summary)
+    run.write_state(state)
+    echo(f"done: {summary['total_steps']:,} steps in {summary['wall_time_s']:.0f} s; "
+         f"policy in {out / 'policy'}")  # fmt: skip
+    return state

@@ -1,0 +1,1 @@
+"""The world: the QPMI path, obstacles and scenarios (levels, test scenarios, TOML)."""

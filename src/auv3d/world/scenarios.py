@@ -1,0 +1,471 @@
+"""Scenarios: paths, start states, obstacles and currents (spec §8).
+
+Training levels, drawn from a seeded `numpy.random.Generator`:
+
+* ``beginner``: a random path only;
+* ``intermediate``: + one obstacle on the path at its midpoint;
+* ``proficient``: + two more on the path at random positions in [L/3, 2L/3];
+* ``advanced``: + five more around the path (centre = path point + U(-(r+10), r+10) per axis);
+* ``expert``: advanced + a Gauss-Markov ocean current.
+
+Obstacle radius ~ U(4, 10) m; every obstacle keeps 5 m of water to every other obstacle and
+to the end point, and does not touch the first or last third of the path. Placement draws at
+most `ScenarioConfig.max_tries` candidates per obstacle and drops the obstacle if none fits
+(the original generator could loop forever); the number dropped is recorded.
+
+Tests: ``test_path``, ``test_path_current``, ``horizontal``, ``vertical``, ``deadend``.
+Anywhere a scenario name is accepted, a path to a TOML file is accepted too (`load_scenario_file`;
+format in the README).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from auv3d.vehicle.current import CurrentParams
+from auv3d.world.path import QPMIPath, closest_kernel, path_eval, random_waypoints
+
+__all__ = [
+    "LEVELS",
+    "TESTS",
+    "Scenario",
+    "ScenarioConfig",
+    "ScenarioSource",
+    "load_scenario_file",
+    "start_state",
+]
+
+LEVELS = ("beginner", "intermediate", "proficient", "advanced", "expert")
+TESTS = ("test_path", "test_path_current", "horizontal", "vertical", "deadend")
+TEST_PATH_WAYPOINTS = ((0, 0, 0), (50, 15, 5), (80, 5, -5), (120, 10, 0), (150, 0, 0))
+STRAIGHT_WAYPOINTS = ((0, 0, 0), (50, 0, 0), (100, 0, 0))
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Numbers of the random training levels (spec §8; defaults are the original's)."""
+
+    n_waypoints: int = 7
+    segment_length: float = 50.0
+    """Distance between consecutive waypoints [m]."""
+    max_azimuth_deg: float = 45.0
+    max_elevation_deg: float = 45.0
+    start_x_scale: float = 5.0
+    """Start x = -start_x_scale * U(0, 2) [m]."""
+    start_yz_std: float = 5.0
+    """Start y, z ~ start_yz_std * N(0, 1) [m]."""
+    radius_min: float = 4.0
+    radius_max: float = 10.0
+    obstacle_clearance: float = 5.0
+    """Free water between two obstacle surfaces [m]."""
+    end_clearance: float = 5.0
+    """Free water between an obstacle surface and the last waypoint [m]."""
+    free_fraction: float = 1.0 / 3.0
+    """The first and the last `free_fraction` of the path stay obstacle-free."""
+    offpath_margin: float = 10.0
+    """Off-path obstacles: centre offset ~ U(-(r + margin), r + margin) per axis [m]."""
+    n_on_path_extra: int = 2
+    """Proficient: obstacles on the path besides the midpoint one."""
+    n_off_path: int = 5
+    """Advanced / expert: obstacles around the path."""
+    max_tries: int = 100
+    """Candidates drawn per obstacle before it is dropped."""
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.n_waypoints < 3:
+            raise ValueError(f"n_waypoints must be >= 3, got {self.n_waypoints}")
+        if self.segment_length <= 0:
+            raise ValueError(f"segment_length must be > 0, got {self.segment_length}")
+        if not 0 < self.radius_min <= self.radius_max:
+            raise ValueError("need 0 < radius_min <= radius_max")
+        if not 0 <= self.free_fraction < 0.5:
+            raise ValueError(f"free_fraction must be in [0, 0.5), got {self.free_fraction}")
+        if self.max_tries < 1:
+            raise ValueError(f"max_tries must be >= 1, got {self.max_tries}")
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One episode's world: path, start state, obstacles and current."""
+
+    name: str
+    path: QPMIPath
+    x0: np.ndarray
+    """Start state [eta, nu_r] (12,)."""
+    obstacle_centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    obstacle_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    current: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Initial speed V0 [m/s], alpha_c [rad], beta_c [rad]."""
+    current_params: CurrentParams | None = None
+    """Gauss-Markov parameters; None: the current stays constant at V0."""
+    dropped_obstacles: int = 0
+    """Obstacles the generator could not place within its tries."""
+
+
+def start_state(path: QPMIPath, position=None) -> np.ndarray:
+    """At rest at `position` (default: the first waypoint), zero roll, pitch and yaw aligned
+    with the path at its start (spec §8)."""
+    chi_p, ups_p = path.direction_angles(0.0)
+    p = path.waypoints[0] if position is None else np.asarray(position, dtype=float)
+    x0 = np.zeros(12)
+    x0[:3] = p
+    x0[4], x0[5] = ups_p, chi_p
+    return x0
+
+
+# --------------------------------------------------------------------------------------------
+# Random training levels
+# --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _obstacle_fits(c, r, centers, radii, m, end, clearance, end_clearance, knots, qc, qb, qa, n,
+                   free_lo, free_hi):  # fmt: skip
+    """Whether a sphere (c, r) keeps `clearance` to the first m placed spheres, `end_clearance`
+    to the end point, and does not touch the path outside [free_lo, free_hi]."""
+    if (
+        math.sqrt((c[0] - end[0]) ** 2 + (c[1] - end[1]) ** 2 + (c[2] - end[2]) ** 2)
+        < r + end_clearance
+    ):
+        return False
+    for k in range(m):
+        d = math.sqrt((c[0] - centers[k, 0]) ** 2 + (c[1] - centers[k, 1]) ** 2
+                      + (c[2] - centers[k, 2]) ** 2)  # fmt: skip
+        if d - radii[k] - r < clearance:
+            return False
+    for lo, hi in ((knots[0], free_lo), (free_hi, knots[n - 1])):
+        u = closest_kernel(knots, qc, qb, qa, n, c[0], c[1], c[2], lo, hi, 2.0)
+        (x, y, z), _, _ = path_eval(knots, qc, qb, qa, n, u)
+        if math.sqrt((c[0] - x) ** 2 + (c[1] - y) ** 2 + (c[2] - z) ** 2) <= r:
+            return False
+    return True
+
+
+class _Placer:
+    """Rejection sampling of obstacles under the spec's clearance rules."""
+
+    def __init__(self, path: QPMIPath, cfg: ScenarioConfig, capacity: int) -> None:
+        self.cfg = cfg
+        self.path = path
+        self.free = (cfg.free_fraction * path.length, (1 - cfg.free_fraction) * path.length)
+        self.end = np.ascontiguousarray(path.waypoints[-1])
+        self.centers = np.zeros((capacity, 3))
+        self.radii = np.zeros(capacity)
+        self.m = 0
+        self.dropped = 0
+
+    def fits(self, c: np.ndarray, r: float) -> bool:
+        p, cfg = self.path, self.cfg
+        return _obstacle_fits(c, r, self.centers, self.radii, self.m, self.end,
+                              cfg.obstacle_clearance, cfg.end_clearance, p.knots, p.qc, p.qb,
+                              p.qa, p.n, self.free[0], self.free[1])  # fmt: skip
+
+    def place(self, draw) -> None:
+        for _ in range(self.cfg.max_tries):
+            c, r = draw()
+            if self.fits(c, r):
+                self.centers[self.m] = c
+                self.radii[self.m] = r
+                self.m += 1
+                return
+        self.dropped += 1
+
+
+def random_scenario(level: str, rng: np.random.Generator, cfg: ScenarioConfig | None = None,
+                    current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
+    """Draw one episode of a training level (see the module docstring)."""
+    if level not in LEVELS:
+        raise ValueError(f"unknown training level {level!r}; choose from {', '.join(LEVELS)}")
+    cfg = cfg or ScenarioConfig()
+    path = QPMIPath(random_waypoints(rng, cfg.n_waypoints, cfg.segment_length,
+                                     cfg.max_azimuth_deg, cfg.max_elevation_deg))  # fmt: skip
+    start = np.array(
+        [-cfg.start_x_scale * rng.uniform(0, 2), *(cfg.start_yz_std * rng.normal(0, 1, 2))]
+    )
+    x0 = start_state(path, start)
+    L, k = path.length, LEVELS.index(level)
+    placer = _Placer(path, cfg, 1 + cfg.n_on_path_extra + cfg.n_off_path)
+    f, r_lo, r_span = cfg.free_fraction, cfg.radius_min, cfg.radius_max - cfg.radius_min
+
+    def candidate(u_fixed: float | None = None, off_path: bool = False):
+        # One draw of 5 uniforms per candidate: radius, path position, offset per axis
+        d = rng.random(5)
+        r = r_lo + r_span * d[0]
+        u = (f + (1 - 2 * f) * d[1]) * L if u_fixed is None else u_fixed
+        c = path.position(u)
+        if off_path:
+            c = c + (r + cfg.offpath_margin) * (2 * d[2:] - 1)
+        return c, r
+
+    if k >= 1:
+        placer.place(lambda: candidate(L / 2))
+    if k >= 2:
+        for _ in range(cfg.n_on_path_extra):
+            placer.place(candidate)
+    if k >= 3:
+        for _ in range(cfg.n_off_path):
+            placer.place(lambda: candidate(off_path=True))
+    current, cp = (0.0, 0.0, 0.0), None
+    if level == "expert":
+        cp = current_params or CurrentParams()
+        current = (rng.uniform(cp.V_min, cp.V_max), rng.uniform(-math.pi, math.pi),
+                   rng.uniform(-math.pi / 4, math.pi / 4))  # fmt: skip
+    return Scenario(
+        level, path, x0,
+        placer.centers[: placer.m].copy(), placer.radii[: placer.m].copy(),
+        current, cp, placer.dropped,
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------------
+# Fixed test scenarios
+# --------------------------------------------------------------------------------------------
+
+
+def test_path() -> Scenario:
+    """Pure path following on the paper's fixed path, no current."""
+    path = QPMIPath(TEST_PATH_WAYPOINTS)
+    return Scenario("test_path", path, start_state(path))
+
+
+test_path.__test__ = False  # not a pytest test, whatever imports it
+
+
+def test_path_current() -> Scenario:
+    """The same path in a constant current V = 0.75 m/s, alpha_c = pi/4, beta_c = pi/6."""
+    path = QPMIPath(TEST_PATH_WAYPOINTS)
+    return Scenario("test_path_current", path, start_state(path),
+                    current=(0.75, math.pi / 4, math.pi / 6))  # fmt: skip
+
+
+test_path_current.__test__ = False
+
+
+def _straight(name: str, centers) -> Scenario:
+    path = QPMIPath(STRAIGHT_WAYPOINTS)
+    centers = np.asarray(centers, dtype=float)
+    return Scenario(name, path, start_state(path), centers, np.full(len(centers), 5.0))
+
+
+def horizontal() -> Scenario:
+    """Seven 5 m spheres side by side across the path at x = 50 m (a horizontal wall)."""
+    return _straight("horizontal", [(50.0, -30.0 + 10 * i, 0.0) for i in range(7)])
+
+
+def vertical() -> Scenario:
+    """Seven 5 m spheres stacked vertically across the path at x = 50 m (a vertical wall)."""
+    return _straight("vertical", [(50.0, 0.0, -30.0 + 10 * i) for i in range(7)])
+
+
+DEADEND_RADIUS = 25.0  # [m] radius R of the half-shell (spec §8)
+DEADEND_GRID = 11  # grid values of a and b, -90 ... 90 deg (18 deg apart)
+
+
+def deadend_shell(R: float = DEADEND_RADIUS, n: int = DEADEND_GRID):
+    """Centres and radii of the closed dead end (spec §8): spheres at (30 + R cos a cos b,
+    R cos a sin b, -R sin a) for a, b on an n x n grid over [-90, 90] deg, the repeated poles
+    dropped (101 spheres for n = 11), each of radius R delta / sqrt(2) (delta the grid step in
+    rad) so that every point of the shell surface lies inside a sphere: the diagonal of a grid
+    cell, R delta sqrt(2), is covered from its two ends."""
+    ang = np.radians(np.linspace(-90.0, 90.0, n))
+    centers = []
+    for a in ang:
+        for b in ang if abs(abs(a) - math.pi / 2) > 1e-12 else ang[:1]:  # a pole: one sphere
+            centers.append((30 + R * math.cos(a) * math.cos(b), R * math.cos(a) * math.sin(b),
+                            -R * math.sin(a)))  # fmt: skip
+    delta = math.radians(180.0 / (n - 1))
+    return np.array(centers), np.full(len(centers), R * delta / math.sqrt(2.0))
+
+
+def deadend() -> Scenario:
+    """A closed half-shell of 101 spheres, radius 25 m around (30, 0, 0), open towards the
+    start; no 1 m safety sphere fits through it, so the vehicle has to turn back."""
+    centers, radii = deadend_shell()
+    path = QPMIPath(STRAIGHT_WAYPOINTS)
+    return Scenario("deadend", path, start_state(path), centers, radii)
+
+
+_TESTS = {f.__name__: f for f in (test_path, test_path_current, horizontal, vertical, deadend)}
+
+
+# --------------------------------------------------------------------------------------------
+# Scenario files (TOML)
+# --------------------------------------------------------------------------------------------
+
+
+def _vec(value, n: int, where: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float) if isinstance(value, list) else None
+    if arr is None or arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{where} must be a list of {n} finite numbers, got {value!r}")
+    return arr
+
+
+def _number(table: dict, key: str, where: str, default=None, minimum=None) -> float:
+    value = table.get(key, default)
+    if value is None:
+        raise ValueError(f"missing key {where}.{key}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where}.{key} must be a finite number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{where}.{key} must be >= {minimum}, got {value}")
+    return float(value)
+
+
+def _check_keys(table, allowed: set[str], where: str) -> None:
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} must be a table")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ValueError(f"unknown key {where + '.' if where else ''}{unknown[0]} "
+                         f"(allowed: {', '.join(sorted(allowed))})")  # fmt: skip
+
+
+def _scenario_from_dict(data: dict, default_name: str) -> Scenario:
+    _check_keys(data, {"name", "waypoints", "start", "obstacles", "current"}, "")
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    if "waypoints" not in data:
+        raise ValueError("missing key waypoints")
+    try:
+        path = QPMIPath(data["waypoints"])
+    except ValueError as exc:
+        raise ValueError(f"waypoints: {exc}") from None
+
+    start = data.get("start", {})
+    _check_keys(start, {"position", "attitude_deg", "velocity"}, "start")
+    x0 = start_state(path)
+    if "position" in start:
+        x0[:3] = _vec(start["position"], 3, "start.position")
+    if "attitude_deg" in start:
+        x0[3:6] = np.radians(_vec(start["attitude_deg"], 3, "start.attitude_deg"))
+    if "velocity" in start:
+        x0[6:12] = _vec(start["velocity"], 6, "start.velocity")
+
+    obstacles = data.get("obstacles", [])
+    if not isinstance(obstacles, list):
+        raise ValueError("obstacles must be an array of tables ([[obstacles]])")
+    centers, radii = [], []
+    for i, ob in enumerate(obstacles):
+        where = f"obstacles[{i}]"
+        _check_keys(ob, {"center", "radius"}, where)
+        if "center" not in ob:
+            raise ValueError(f"missing key {where}.center")
+        centers.append(_vec(ob["center"], 3, f"{where}.center"))
+        r = _number(ob, "radius", where)
+        if r <= 0:
+            raise ValueError(f"{where}.radius must be > 0, got {r}")
+        radii.append(r)
+
+    current, cp = (0.0, 0.0, 0.0), None
+    if "current" in data:
+        c = data["current"]
+        _check_keys(c, {"speed", "vmin", "vmax", "mu", "sigma", "speed0", "alpha_deg", "beta_deg"},
+                    "current")  # fmt: skip
+        alpha = math.radians(_number(c, "alpha_deg", "current", 0.0))
+        beta = math.radians(_number(c, "beta_deg", "current", 0.0))
+        if "speed" in c:
+            extra = sorted({"vmin", "vmax", "mu", "sigma", "speed0"} & set(c))
+            if extra:
+                raise ValueError(
+                    f"current.speed (constant) cannot be combined with current.{extra[0]}"
+                )
+            current = (_number(c, "speed", "current", minimum=0.0), alpha, beta)
+        else:
+            defaults = CurrentParams()
+            try:
+                cp = CurrentParams(
+                    mu=_number(c, "mu", "current", defaults.mu, 0.0),
+                    V_min=_number(c, "vmin", "current", minimum=0.0),
+                    V_max=_number(c, "vmax", "current", minimum=0.0),
+                    sigma=_number(c, "sigma", "current", defaults.sigma, 0.0),
+                )
+            except ValueError as exc:
+                raise ValueError(f"current: {exc}") from None
+            V0 = _number(c, "speed0", "current", 0.5 * (cp.V_min + cp.V_max))
+            current = (min(max(V0, cp.V_min), cp.V_max), alpha, beta)
+    return Scenario(name, path, x0, np.array(centers).reshape(-1, 3), np.array(radii),
+                    current, cp)  # fmt: skip
+
+
+def load_scenario_file(path: str | Path) -> Scenario:
+    """Read a scenario TOML file (format in the README); errors name the file and the key."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"scenario file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: invalid TOML: {exc}") from None
+    try:
+        return _scenario_from_dict(data, path.stem)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+class ScenarioSource:
+    """A scenario by name or file, resolved once; `sample(rng)` gives one episode's world."""
+
+    def __init__(self, spec: str | Path, config: ScenarioConfig | None = None,
+                 current_params: CurrentParams | None = None) -> None:  # fmt: skip
+        self.config = config or ScenarioConfig()
+        self.current_params = current_params
+        self._fixed: Scenario | None = None
+        spec_str = str(spec)
+        if spec_str in LEVELS:
+            self.name = spec_str
+        elif spec_str in _TESTS:
+            self.name = spec_str
+            self._fixed = _TESTS[spec_str]()
+        elif spec_str.endswith(".toml") or Path(spec_str).is_file():
+            self._fixed = load_scenario_file(spec_str)
+            self.name = self._fixed.name
+        else:
+            raise ValueError(
+                f"unknown scenario {spec_str!r}: use one of {', '.join(LEVELS + TESTS)} "
+                "or a path to a .toml scenario file"
+            )
+
+    @property
+    def is_random(self) -> bool:
+        return self._fixed is None
+
+    @property
+    def max_obstacles(self) -> int:
+        """Upper bound on the obstacles of any episode."""
+        if self._fixed is not None:
+            return len(self._fixed.obstacle_radii)
+        k = LEVELS.index(self.name)
+        c = self.config
+        return int(k >= 1) + c.n_on_path_extra * (k >= 2) + c.n_off_path * (k >= 3)
+
+    @property
+    def has_noisy_current(self) -> bool:
+        """Whether episodes may carry a Gauss-Markov current with noise."""
+        if self._fixed is not None:
+            cp = self._fixed.current_params
+            return cp is not None and cp.sigma > 0
+        return self.name == "expert" and (self.current_params or CurrentParams()).sigma > 0
+
+    @property
+    def max_waypoints(self) -> int:
+        return self._fixed.path.n if self._fixed is not None else self.config.n_waypoints
+
+    def sample(self, rng: np.random.Generator) -> Scenario:
+        if self._fixed is not None:
+            return self._fixed
+        return random_scenario(self.name, rng, self.config, self.current_params)

@@ -1,0 +1,142 @@
+"""evaluate.py: statistics, batched vs episode-by-episode evaluation, the autopilot policy."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from auv3d.analysis.evaluate import (
+    AutopilotPolicy,
+    evaluate,
+    summarise,
+    wilson_interval,
+    write_tables,
+)
+from auv3d.analysis.rollout import Rollout
+from auv3d.cli import main
+
+
+@pytest.mark.parametrize(
+    ("k", "n", "lo", "hi"),
+    [  # reference values: Wilson score interval, z = 1.96
+        (0, 100, 0.0, 0.036994),
+        (100, 100, 0.963006, 1.0),
+        (50, 100, 0.403832, 0.596168),
+        (1, 10, 0.017876, 0.404150),
+    ],
+)
+def test_wilson_interval_known_values(k, n, lo, hi):
+    a, b = wilson_interval(k, n)
+    assert a == pytest.approx(lo, abs=1e-5)
+    assert b == pytest.approx(hi, abs=1e-5)
+
+
+def test_wilson_interval_bad_input():
+    with pytest.raises(ValueError, match="successes"):
+        wilson_interval(5, 3)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def _summary(success, collision, err, clearance=math.inf, reason="success", final=0.5):
+    return {"success": success, "collision": collision, "mean_tracking_error_m": err,
+            "iae_cross_track_m_s": 2 * err, "iae_vertical_track_m_s": 3 * err,
+            "min_clearance_m": clearance, "control_effort": 1.0, "time_s": 10.0,
+            "progress_fraction": 1.0, "end_reason": reason,
+            "final_distance_m": final}  # fmt: skip
+
+
+def test_summarise_hand_made_episodes():
+    s = [
+        _summary(True, False, 1.0),
+        _summary(False, True, 3.0, 0.5, "collision"),
+        _summary(True, False, 2.0, 4.0),
+        _summary(False, False, 6.0, reason="time_limit", final=40.0),
+    ]
+    m = summarise(s, "x")
+    assert m["median_final_distance_m"] == 0.5
+    assert m["episodes"] == 4
+    assert m["success_rate"] == 0.5 and m["collision_rate"] == 0.25
+    assert m["success_ci95"] == list(wilson_interval(2, 4))
+    assert m["mean_tracking_error_m"] == pytest.approx(3.0)
+    assert m["iae_vertical_track_m_s"] == pytest.approx(9.0)
+    assert m["min_clearance_m"] == 0.5 and m["mean_min_clearance_m"] == pytest.approx(2.25)
+    assert m["end_reasons"] == {"success": 2, "collision": 1, "time_limit": 1}
+
+
+def test_batched_evaluation_equals_episode_by_episode():
+    batched, ros = evaluate(AutopilotPolicy(), "advanced", episodes=3, seed=7)
+    singles = [
+        evaluate(AutopilotPolicy(), "advanced", episodes=1, seed=7 + i)[1][0] for i in range(3)
+    ]
+    for a, b in zip(ros, singles, strict=True):
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.reward, b.reward)
+        assert a.meta["end_reason"] == b.meta["end_reason"]
+    assert batched["episodes"] == 3
+
+
+def test_autopilot_policy_follows_the_test_path():
+    m, ros = evaluate(AutopilotPolicy(), "test_path", episodes=1)
+    assert m["success_rate"] == 1.0 and m["mean_tracking_error_m"] < 0.2
+    ro = ros[0]
+    # The recorded rewards are the sums of the recorded terms
+    np.testing.assert_allclose(ro.reward, ro.reward_terms.sum(axis=1), atol=1e-4)
+    assert ro.sonar.shape[1:] == (15, 15) and ro.sonar_t[0] == 0.0
+
+
+def test_metrics_files_and_rollout_round_trip(tmp_path):
+    m, ros = evaluate(AutopilotPolicy(), "intermediate", episodes=2, seed=3)
+    write_tables({"intermediate": m}, tmp_path)
+    loaded = json.loads((tmp_path / "metrics.json").read_text())["intermediate"]
+    for key in ("episodes", "success_rate", "collision_rate", "mean_tracking_error_m",
+                "success_ci95", "collision_ci95"):  # fmt: skip
+        assert key in loaded
+    assert (tmp_path / "metrics.md").read_text().count("\n") == 3
+    path = ros[0].save(tmp_path / "r.npz")
+    back = Rollout.load(path)
+    np.testing.assert_array_equal(back.sonar, ros[0].sonar)
+    assert back.meta["end_reason"] == ros[0].meta["end_reason"]
+
+
+def test_cli_evaluate_and_plot(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "autopilot", "--scenario", "test_path", "--episodes", "2",
+                 "--out", str(out), "--save-rollouts", "1"]) == 0  # fmt: skip
+    assert "test_path" in capsys.readouterr().out
+    m = json.loads((out / "metrics.json").read_text())["test_path"]
+    assert m["episodes"] == 2 and m["success_rate"] == 1.0
+    rollouts = sorted((out / "rollouts").glob("*.npz"))
+    assert len(rollouts) == 1
+    figs = tmp_path / "figs"
+    assert main(["plot", str(rollouts[0]), "--out", str(figs)]) == 0
+    for png in figs.glob("*.png"):
+        assert png.stat().st_size > 10_000
+    assert len(list(figs.glob("*.png"))) == 2
+
+
+def test_cli_clear_errors(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    assert main(["plot", str(bad)]) == 2
+    assert "not a readable rollout" in capsys.readouterr().err
+    assert main(["evaluate", str(tmp_path / "missing")]) == 2
+    assert "not found" in capsys.readouterr().err
+    assert main(["evaluate", "autopilot", "--episodes", "0"]) == 2
+    assert "episodes" in capsys.readouterr().err
+
+
+def test_cli_render_writes_an_animation(tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "ep.gif"
+    assert main(["render", "autopilot", "--scenario", "horizontal", "--out", str(out),
+                 "--every", "40"]) == 0  # fmt: skip
+    with Image.open(out) as im:
+        assert im.n_frames >= 5 and im.size == (480, 480)
+        frame = np.asarray(im.convert("RGB"))
+        assert frame.std() > 5  # not a blank image
+    assert Rollout.load(out.with_suffix(".npz")).meta["end_reason"] == "collision"
+    assert main(["render", "autopilot", "--out", str(tmp_path / "x.mp4")]) == 2

@@ -1,0 +1,447 @@
+"""train.py: configuration resolution and in-process training runs with tiny budgets.
+
+Runs here use 8 environments, rollouts of 64 steps (512 env-steps per PPO update) and budgets
+of a few rollouts, so each takes a second or two once numba and torch are warm. The
+command-line runs (files of a run folder, kill and resume, Ctrl-C) are in test_cli.py.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auv3d.envs.config import ConfigError, dump_toml, load_toml
+from auv3d.policies.policy import load_policy
+from auv3d.training.train import CurriculumConfig, PPOConfig, TrainConfig, resolve_config, train
+
+TINY = [
+    "num_envs=8",
+    "ppo.n_steps=64",
+    "ppo.batch_size=256",
+    "ppo.n_epochs=2",
+    "env.episode.max_steps=100",
+]
+ROLLOUT = 8 * 64
+
+
+def tiny(stages=("beginner",), steps=(1024,), extra=(), **fields) -> TrainConfig:
+    overrides = [*TINY, f"curriculum.stages={json.dumps(list(stages))}",
+                 f"curriculum.steps={json.dumps(list(steps))}", *extra]  # fmt: skip
+    return resolve_config("default", None, overrides, **fields)
+
+
+def run(cfg: TrainConfig, out: Path, resume: bool = False) -> tuple[dict, list[str]]:
+    msgs: list[str] = []
+    state = train(cfg, out, resume=resume, echo=msgs.append, progress=False)
+    return state, msgs
+
+
+def read_state(out: Path) -> dict:
+    return json.loads((out / "state.json").read_text())
+
+
+def npz_arrays(folder: Path) -> dict[str, np.ndarray]:
+    with np.load(folder / "policy.npz", allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+# --------------------------------------------------------------------------------------------
+# resolve_config
+# --------------------------------------------------------------------------------------------
+
+
+def test_paper_preset_has_the_papers_numbers():
+    cfg = resolve_config("paper")
+    assert cfg.preset == "paper"
+    assert cfg.num_envs == 4
+    p = cfg.ppo
+    assert (p.n_steps, p.batch_size, p.n_epochs) == (1024, 128, 4)
+    assert p.n_steps * cfg.num_envs // p.batch_size == 32  # 32 minibatches
+    assert p.learning_rate == 1e-5 and p.ent_coef == 0.01
+    assert (p.gamma, p.gae_lambda, p.clip_range) == (0.99, 0.95, 0.2)
+    assert cfg.curriculum.stages == ("beginner", "intermediate", "proficient", "advanced", "expert")
+    assert cfg.curriculum.steps == (300_000, 450_000, 600_000, 750_000, 900_000)
+    assert cfg.curriculum.rule == "fixed"
+    assert cfg.stage_budgets() == [300_000, 450_000, 600_000, 750_000, 900_000]
+    assert sum(cfg.stage_budgets()) == 3_000_000
+
+
+def test_default_preset():
+    cfg = resolve_config()
+    assert cfg.preset == "default"
+    assert (cfg.num_envs, cfg.ppo.n_steps, cfg.ppo.batch_size) == (64, 256, 1024)
+    assert cfg.ppo.n_epochs == 10  # the measured choice documented in default.toml
+    assert (cfg.ppo.lr_schedule, cfg.ppo.lr_final_fraction) == ("linear", 0.0)  # likewise
+    assert sum(cfg.stage_budgets()) == 3_000_000
+
+
+def test_v1_preset_trains_the_v1_task():
+    cfg = resolve_config("v1", lambda_r=0.3)
+    assert cfg.env.version == "v1" and cfg.env.env_id == "auv3d/PathColav3d-v1"
+    assert cfg.env.action.repeat == 5 and cfg.env.reward.c_track == -1.0
+    assert cfg.env.reward.lambda_r == 0.3 and cfg.ppo.log_std_init == -1.0
+    # an override changes one v1 default and keeps the others
+    cfg = resolve_config("v1", overrides=["env.action.repeat=1"])
+    assert cfg.env.action.repeat == 1 and cfg.env.observation.fins
+
+
+def test_linear_schedule_spans_the_whole_curriculum():
+    from auv3d.training.train import LinearSchedule
+
+    # stage ending at 1M of 3M steps: SB3's progress 1 -> 0 within the stage maps to 0 -> 1/3
+    s = LinearSchedule(3e-4, 0.0, 1_000_000, 3_000_000)
+    assert s(1.0) == pytest.approx(3e-4) and s(0.0) == pytest.approx(2e-4)
+    last = LinearSchedule(3e-4, 0.0, 3_000_000, 3_000_000)
+    assert last(0.0) == pytest.approx(0.0) and last(0.5) == pytest.approx(1.5e-4)
+
+
+def test_precedence_preset_file_set_fields(tmp_path):
+    cfg_file = tmp_path / "train.toml"
+    cfg_file.write_text(
+        "num_envs = 16\nseed = 1\ncheckpoint_every = 5000\n"
+        "[ppo]\nlearning_rate = 1e-3\nn_epochs = 7\n"
+        "[env.reward]\nlambda_r = 0.2\n"
+    )
+    cfg = resolve_config(
+        "paper", cfg_file,
+        ["ppo.learning_rate=2e-3", "seed=2", "env.reward.lambda_r=0.3", "ppo.net_arch=[32]"],
+        seed=3, lambda_r=0.9,
+    )  # fmt: skip
+    assert cfg.preset == "paper"
+    assert cfg.ppo.batch_size == 128  # preset (not overridden)
+    assert cfg.ppo.ent_coef == 0.01  # preset
+    assert cfg.num_envs == 16  # file over preset
+    assert cfg.ppo.n_epochs == 7  # file over preset
+    assert cfg.checkpoint_every == 5000  # file
+    assert cfg.ppo.learning_rate == 2e-3  # --set over file
+    assert cfg.ppo.net_arch == (32,)  # --set over preset
+    assert cfg.seed == 3  # field over --set and file
+    assert cfg.env.reward.lambda_r == 0.9  # --lambda-r over --set and file
+    # a field left as None does not override
+    assert resolve_config("paper", cfg_file, ["seed=2"], seed=None).seed == 2
+    assert resolve_config("paper", cfg_file).env.reward.lambda_r == 0.2
+    # the file's nested table replaced one key only, not the whole table
+    assert resolve_config("paper", cfg_file).env.reward == dataclasses.replace(
+        TrainConfig().env.reward, lambda_r=0.2
+    )
+
+
+def test_set_parses_toml_values():
+    cfg = resolve_config(
+        "default", None,
+        ["ppo.activation=relu", "curriculum.rule='adaptive'", "curriculum.threshold=0.5",
+         'curriculum.stages=["beginner", "expert"]', "curriculum.steps=[1000, 2000]",
+         "env.episode.collision_terminates=false"],
+    )  # fmt: skip
+    assert cfg.ppo.activation == "relu"
+    assert cfg.curriculum == CurriculumConfig(("beginner", "expert"), (1000, 2000), "adaptive",
+                                              100, 0.5)  # fmt: skip
+    assert cfg.env.episode.collision_terminates is False
+
+
+def test_total_steps_scales_budgets_proportionally():
+    cfg = resolve_config("paper", total_steps=300_000)  # rollout = 4 * 1024 = 4096
+    assert cfg.stage_budgets() == [30_000, 45_000, 60_000, 75_000, 90_000]
+    assert resolve_config("paper", total_steps=6_000_000).stage_budgets() == [
+        600_000, 900_000, 1_200_000, 1_500_000, 1_800_000,
+    ]  # fmt: skip
+    # every stage gets at least one rollout
+    assert resolve_config("paper", total_steps=1000).stage_budgets() == [4096] * 5
+    # 0 = the configured budgets
+    assert resolve_config("paper", total_steps=0).stage_budgets() == list(
+        resolve_config("paper").curriculum.steps
+    )
+
+
+def test_dump_toml_round_trips_a_train_config(tmp_path):
+    stage_file = tmp_path / "a.toml"  # stages must exist (checked before training)
+    stage_file.write_text("waypoints = [[0, 0, 0], [20, 0, 0], [40, 0, 0]]\n")
+    cfg = resolve_config(
+        "paper", None,
+        ["ppo.net_arch=[16, 8]", "ppo.activation=elu",
+         f'curriculum.stages=["{stage_file}", "expert"]',
+         "curriculum.steps=[7, 9]", "curriculum.rule=adaptive", "curriculum.threshold=0.25",
+         "env.episode.collision_terminates=false", "env.h=0.05"],
+        seed=17, lambda_r=0.3, total_steps=12345, threads=1,
+    )  # fmt: skip
+    path = tmp_path / "config.toml"
+    path.write_text(dump_toml(dataclasses.asdict(cfg)))
+    back = load_toml(TrainConfig, path)
+    assert back == cfg
+    assert back.ppo.net_arch == (16, 8) and back.curriculum.stages == (str(stage_file), "expert")
+    assert resolve_config("paper", path) == cfg  # a run's config.toml works as --config
+
+
+# --------------------------------------------------------------------------------------------
+# Bad configurations: a ConfigError that names the problem
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "overrides, fields, pattern",
+    [
+        (["ppo.bogus=1"], {}, "unknown key ppo.bogus"),
+        (["bogus=1"], {}, "unknown key bogus"),
+        (["env.episode.bogus=1"], {}, "unknown key env.episode.bogus"),
+        # five stages: the length mismatch is reported (either names curriculum.steps)
+        (["curriculum.steps=[-5, 10]"], {}, r"curriculum.steps"),
+        (
+            ['curriculum.stages=["beginner", "expert"]', "curriculum.steps=[-5, 10]"],
+            {},
+            r"curriculum.steps must be positive.*-5",
+        ),
+        (
+            ['curriculum.stages=["beginner", "expert"]', "curriculum.steps=[10]"],
+            {},
+            "curriculum.steps has 1 budgets for 2 stages",
+        ),
+        (["curriculum.steps=[1, 2]"], {}, "curriculum.steps has 2 budgets for 5 stages"),
+        ([], {"lambda_r": 1.5}, r"lambda_r must be in \[0, 1\], got 1.5"),
+        ([], {"lambda_r": -0.1}, r"lambda_r must be in \[0, 1\]"),
+        (["env.reward.lambda_r=2"], {}, r"lambda_r must be in \[0, 1\]"),
+        (["ppo.learning_rate=abc"], {}, "ppo.learning_rate: expected a number"),
+        (["ppo.learning_rate=-1e-4"], {}, "learning_rate must be > 0"),
+        (["ppo.net_arch=[]"], {}, "net_arch"),
+        (["ppo.activation=sigmoid"], {}, "activation must be tanh, relu or elu"),
+        (["num_envs=0"], {}, "num_envs must be >= 1"),
+        (["curriculum.rule=sometimes"], {}, "curriculum.rule"),
+        (["curriculum.threshold=1.5"], {}, "threshold"),
+        (["ppo.n_steps"], {}, "--set expects KEY=VALUE"),
+        (["num_envs.x=1"], {}, "num_envs is not a table"),
+        ([], {"seed": -1}, "seed must be >= 0"),
+        ([], {"total_steps": -10}, "total_steps must be >= 0"),
+        ([], {"threads": -1}, "threads must be >= 0"),
+    ],
+)
+def test_resolve_config_errors_name_the_key(overrides, fields, pattern):
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match=pattern) as exc:
+        resolve_config("default", None, overrides, **fields)
+    assert "\n" not in str(exc.value)
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_unknown_preset():
+    with pytest.raises(ConfigError, match="unknown preset 'fast'; choose from default, paper, v1"):
+        resolve_config("fast")
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("bogus = 1\n", "unknown key bogus"),
+        ("[ppo]\nbogus = 1\n", "unknown key ppo.bogus"),
+        ("[env.sonar]\nbogus = 1\n", "unknown key env.sonar.bogus"),
+        ("[curriculum]\nsteps = [-5, 10, 1, 1, 1]\n", "curriculum.steps must be positive"),
+        ("num_envs = 'many'\n", "num_envs: expected an integer"),
+        ("[ppo\n", "invalid TOML"),
+    ],
+)
+def test_config_file_errors_name_the_file_and_key(tmp_path, text, pattern):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=pattern) as exc:
+        resolve_config("default", path)
+    assert str(path) in str(exc.value)
+
+
+def test_missing_config_file(tmp_path):
+    with pytest.raises(ConfigError, match="file not found"):
+        resolve_config("default", tmp_path / "nope.toml")
+
+
+@pytest.mark.parametrize("stage", ["bogus", "missing_file.toml"])
+def test_unknown_stage_scenario_is_a_config_error(stage):
+    """A stage that names no scenario must fail when the config is resolved, not after the
+    previous stages have trained for hours."""
+    with pytest.raises(ConfigError, match=stage):
+        stages = f'curriculum.stages=["beginner", "{stage}"]'
+        resolve_config("default", None, [stages, "curriculum.steps=[1, 1]"])
+
+
+def test_dataclasses_validate_directly():
+    with pytest.raises(ValueError, match="batch_size must be >= 1"):
+        PPOConfig(batch_size=0)
+    with pytest.raises(ValueError, match="must not be empty"):
+        CurriculumConfig(stages=(), steps=())
+    with pytest.raises(ValueError, match="checkpoint_every"):
+        TrainConfig(checkpoint_every=0)
+
+
+# --------------------------------------------------------------------------------------------
+# Training runs (in-process)
+# --------------------------------------------------------------------------------------------
+
+
+def test_fixed_rule_runs_each_budget_and_reports(tmp_path):
+    cfg = tiny(("beginner", "intermediate"), (1024, 700))  # 700: rounds up to two rollouts
+    state, msgs = run(cfg, tmp_path / "r")
+    assert state["finished"] is True
+    stages = state["summary"]["stages"]
+    assert [s["scenario"] for s in stages] == ["beginner", "intermediate"]
+    assert [s["steps"] for s in stages] == [1024, 2 * ROLLOUT]
+    assert [s["end"] for s in stages] == ["budget", "budget"]
+    assert state["summary"]["total_steps"] == 1024 + 2 * ROLLOUT
+    assert state["summary"]["lambda_r"] == cfg.env.reward.lambda_r
+    assert any(m.startswith("done:") for m in msgs)
+    assert load_policy(tmp_path / "r" / "policy").meta["training"]["total_steps"] == 2048
+
+
+def test_finished_run_is_refused_without_resume(tmp_path):
+    out = tmp_path / "r"
+    cfg = tiny()
+    run(cfg, out)
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(ValueError, match="already holds a run.*--resume"):
+        run(cfg, out)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    # --resume on a finished run trains nothing and reports it
+    t0 = time.perf_counter()
+    state, msgs = run(cfg, out, resume=True)
+    assert state["finished"] and msgs == [f"{out}: the run is already finished"]
+    assert time.perf_counter() - t0 < 2.0
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_adaptive_rule_promotes_after_window(tmp_path):
+    """A success radius larger than the world: every episode succeeds at its first step, so
+    the window of 20 episodes fills (and promotes) after ceil(20 / 8) = 3 steps."""
+    cfg = tiny(("beginner", "intermediate"), (4096, 4096),
+               ["curriculum.rule=adaptive", "curriculum.window=20", "curriculum.threshold=0.9",
+                "env.episode.success_radius=1e6"])  # fmt: skip
+    state, _ = run(cfg, tmp_path / "r")
+    stages = state["summary"]["stages"]
+    assert [s["end"] for s in stages] == ["promoted", "promoted"]
+    assert [s["steps"] for s in stages] == [24, 24]
+    assert [s["success_rate"] for s in stages] == [1.0, 1.0]
+    assert state["summary"]["total_steps"] == 48
+    out = tmp_path / "r"
+    assert (out / "checkpoints" / "stage0_beginner.zip").is_file()
+    assert (out / "checkpoints" / "stage1_intermediate.zip").is_file()
+    rows = (out / "episodes.csv").read_text().splitlines()[1:]
+    assert len(rows) == 48  # 8 envs x 3 steps x 2 stages
+
+
+def test_adaptive_rule_caps_at_budget(tmp_path):
+    """Threshold 1.0 on expert with 100-step episodes: never reached, so the budget ends it."""
+    adaptive = ["curriculum.rule=adaptive", "curriculum.window=5", "curriculum.threshold=1.0"]
+    cfg = tiny(("expert",), (1024,), adaptive)
+    state, _ = run(cfg, tmp_path / "r")
+    (stage,) = state["summary"]["stages"]
+    assert stage["end"] == "budget"
+    assert stage["steps"] == 1024
+    assert stage["success_rate"] < 1.0
+
+
+def test_same_seed_same_weights_different_seed_different(tmp_path):
+    cfg = tiny(("beginner",), (1024,), threads=1, seed=3)
+    run(cfg, tmp_path / "a")
+    run(cfg, tmp_path / "b")
+    run(dataclasses.replace(cfg, seed=4), tmp_path / "c")
+    a, b, c = (npz_arrays(tmp_path / n / "policy") for n in "abc")
+    assert a.keys() == b.keys() == c.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert any(not np.array_equal(a[k], c[k]) for k in a if k != "log_std")
+    # the episodes (seeded environments) are the same too
+    csv_a, csv_b, csv_c = ((tmp_path / n / "episodes.csv").read_text() for n in "abc")
+    assert csv_a == csv_b and csv_a != csv_c
+
+
+# --------------------------------------------------------------------------------------------
+# Ctrl-C inside the process (KeyboardInterrupt at chosen points)
+# --------------------------------------------------------------------------------------------
+
+
+def _interrupt_env_construction(monkeypatch, on_call: int) -> None:
+    """KeyboardInterrupt when the on_call-th environment of the run is built."""
+    import auv3d.envs.vec_env as vec_env
+
+    real = vec_env.AUVVecEnv
+    calls = {"n": 0}
+
+    def factory(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == on_call:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(vec_env, "AUVVecEnv", factory)
+
+
+def test_interrupt_during_learning_checkpoints_and_resumes(tmp_path, monkeypatch):
+    from auv3d.training.train import TrainRun
+
+    out = tmp_path / "r"
+    cfg = tiny(("beginner", "intermediate"), (1024, 1024), ["checkpoint_every=1000000"])
+    real_log = TrainRun.log_episode
+    seen = {"n": 0}
+
+    def log_then_interrupt(self, *args):
+        real_log(self, *args)
+        seen["n"] += 1
+        if seen["n"] == 4:  # the first episodes end at step 100: 800 env-steps
+            raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(TrainRun, "log_episode", log_then_interrupt)
+        msgs: list[str] = []
+        with pytest.raises(KeyboardInterrupt):
+            train(cfg, out, echo=msgs.append, progress=False)
+    state = read_state(out)
+    assert not state["finished"]
+    assert state["stage"] == 0 and state["stage_start"] == 0
+    assert 0 < state["num_timesteps"] < 1024
+    assert (out / "checkpoints" / "last.zip").is_file()
+    assert not (out / "policy").exists()
+    assert any("checkpoint saved" in m and "--resume" in m for m in msgs)
+
+    final, msgs = run(cfg, out, resume=True)
+    assert any(m.startswith("resuming") for m in msgs)
+    steps = [s["steps"] for s in final["summary"]["stages"]]
+    # stage 0 resumes mid-rollout: it ends within one rollout past its budget
+    assert 1024 <= steps[0] < 1024 + ROLLOUT and steps[1] == 1024
+    assert final["summary"]["total_steps"] == sum(steps)
+    assert load_policy(out / "policy").meta["training"]["total_steps"] == sum(steps)
+
+
+def test_interrupt_between_stages_keeps_the_finished_stage(tmp_path, monkeypatch):
+    """Ctrl-C while stage 2's environment is built (stage 1 done and recorded): resume must go
+    on with stage 2 and keep stage 1's record, not train stage 1 again."""
+    cfg = tiny(("beginner", "intermediate"), (4096, 4096),
+               ["curriculum.rule=adaptive", "curriculum.window=20", "curriculum.threshold=0.9",
+                "env.episode.success_radius=1e6"])  # fmt: skip
+    out = tmp_path / "r"
+    with monkeypatch.context() as m:
+        _interrupt_env_construction(m, on_call=2)
+        with pytest.raises(KeyboardInterrupt):
+            run(cfg, out)
+    state = read_state(out)
+    assert [s["end"] for s in state["stages"]] == ["promoted"]
+    assert state["stage"] == 1, "the interrupt checkpoint sent the run back to stage 0"
+    final, _ = run(cfg, out, resume=True)
+    stages = final["summary"]["stages"]
+    assert [(s["stage"], s["steps"], s["end"]) for s in stages] == [
+        (0, 24, "promoted"), (1, 24, "promoted"),
+    ]  # fmt: skip
+
+
+def test_interrupt_while_resuming_before_training(tmp_path, monkeypatch):
+    """Ctrl-C after the checkpoint is loaded but before the first environment exists."""
+    out = tmp_path / "r"
+    cfg = tiny(("beginner", "intermediate"), (1024, 1024))
+    with monkeypatch.context() as m:
+        _interrupt_env_construction(m, on_call=2)  # after stage 0
+        with pytest.raises(KeyboardInterrupt):
+            run(cfg, out)
+    with monkeypatch.context() as m:
+        _interrupt_env_construction(m, on_call=1)
+        with pytest.raises(KeyboardInterrupt):  # not AttributeError
+            run(cfg, out, resume=True)
+    final, _ = run(cfg, out, resume=True)
+    assert final["summary"]["total_steps"] == 2048
