@@ -22,7 +22,6 @@ import numpy as np
 
 from auv3d.sensors.sonar import (
     SonarConfig,
-    pad_obstacles,
     pool_closeness_batch,
     ray_directions,
     scan,
@@ -30,6 +29,7 @@ from auv3d.sensors.sonar import (
     scan_kernel,
 )
 from auv3d.vehicle.rotations import Rzyx
+from auv3d.world.obstacles import pad_obstacles
 
 
 def _timeit(fn, min_time, repeats=5):
@@ -121,6 +121,7 @@ def main() -> None:
         p1, att1, f1 = make_scene(scene, 64, rng)
         c0, r0 = f1[0]
         out1 = np.empty((cfg.n_rows, cfg.n_cols))
+        ob1 = pad_obstacles(f1)
         # Mean over 64 poses, one vehicle at a time (scan cost depends on the pose).
         base = 64 * _timeit(
             lambda p1=p1, att1=att1, f1=f1: [
@@ -136,9 +137,8 @@ def main() -> None:
         )
         record("scan (checked wrapper)", scene, 1, rate, 1, base)
         rate = 64 * _timeit(
-            lambda p1=p1, att1=att1, f1=f1, out1=out1: [
-                scan_kernel(p1[n], att1[n], f1[n][0], f1[n][1], len(f1[n][1]), dirs,
-                            cfg.range_m, out1)  # fmt: skip
+            lambda p1=p1, att1=att1, ob1=ob1, out1=out1: [
+                scan_kernel(ob1, n, p1[n], att1[n], dirs, cfg.range_m, out1)
                 for n in range(64)
             ],
             T,
@@ -147,15 +147,15 @@ def main() -> None:
 
         for N in (64, 1024):
             p, att, fields = make_scene(scene, N, rng)
-            centers, radii, n_obs = pad_obstacles(fields)
+            ob = pad_obstacles(fields)
             mask = np.ones(N, dtype=bool)
             out = np.empty((N, cfg.n_rows, cfg.n_cols))
             pooled = np.empty((N, *cfg.pooled_shape))
             reps = max(1, 4096 // N)
 
-            def run(p=p, att=att, c=centers, r=radii, k=n_obs, m=mask, o=out, reps=reps):
+            def run(p=p, att=att, ob=ob, m=mask, o=out, reps=reps):
                 for _ in range(reps):
-                    scan_batch(p, att, c, r, k, dirs, cfg.range_m, m, o)
+                    scan_batch(ob, p, att, dirs, cfg.range_m, m, o)
 
             for n_threads in sorted({1, threads}):
                 numba.set_num_threads(n_threads)

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 from auv3d.sensors.sonar import (
     SonarConfig,
     closeness,
-    pad_obstacles,
     pool_closeness_batch,
     pooled_closeness,
     ray_angles,
@@ -23,6 +22,7 @@ from auv3d.sensors.sonar import (
     sector_weights,
 )
 from auv3d.vehicle.rotations import Rzyx
+from auv3d.world.obstacles import pad_obstacles
 
 CFG = SonarConfig()
 RANGE = CFG.range_m
@@ -423,11 +423,11 @@ def test_scan_batch_equals_single_scans():
     p = rng.uniform(-3, 3, (N, 3))
     p[2] = [30.0, 1.0, -2.0]
     att = rng.uniform([-math.pi, -1.4, -math.pi], [math.pi, 1.4, math.pi], (N, 3))
-    centers, radii, n_obs = pad_obstacles(fields)
+    ob = pad_obstacles(fields)
     # Poison the padding: a sphere around each vehicle, which would read 0 if it were used.
     for n in range(N):
-        centers[n, n_obs[n] :] = p[n]
-        radii[n, n_obs[n] :] = 50.0
+        ob.sphere_center[n, ob.n_spheres[n] :] = p[n]
+        ob.sphere_radius[n, ob.n_spheres[n] :] = 50.0
     mask = np.ones(N, dtype=bool)
     mask[[1, 5]] = False
     dirs = ray_directions(CFG)
@@ -436,7 +436,7 @@ def test_scan_batch_equals_single_scans():
         for n_threads in sorted({1, threads}):
             numba.set_num_threads(n_threads)
             out = np.full((N, 15, 15), -1.0)
-            scan_batch(p, att, centers, radii, n_obs, dirs, RANGE, mask, out)
+            scan_batch(ob, p, att, dirs, RANGE, mask, out)
             for n in range(N):
                 if mask[n]:
                     single = scan(p[n], att[n], *fields[n])
@@ -449,10 +449,10 @@ def test_scan_batch_equals_single_scans():
 
 
 def test_pad_obstacles():
-    centers, radii, n_obs = pad_obstacles([(np.ones((2, 3)), [1.0, 2.0]), ([], [])])
-    assert centers.shape == (2, 2, 3) and radii.shape == (2, 2)
-    assert n_obs.tolist() == [2, 0]
-    np.testing.assert_array_equal(radii, [[1.0, 2.0], [0.0, 0.0]])
-    assert pad_obstacles([([], [])], m_max=4)[0].shape == (1, 4, 3)
+    ob = pad_obstacles([(np.ones((2, 3)), [1.0, 2.0]), ([], [])])
+    assert ob.sphere_center.shape == (2, 2, 3) and ob.sphere_radius.shape == (2, 2)
+    assert ob.n_spheres.tolist() == [2, 0]
+    np.testing.assert_array_equal(ob.sphere_radius, [[1.0, 2.0], [0.0, 0.0]])
+    assert pad_obstacles([([], [])], m_max=4).sphere_center.shape == (1, 4, 3)
     with pytest.raises(ValueError, match="m_max"):
         pad_obstacles([(np.ones((2, 3)), [1.0, 2.0])], m_max=1)

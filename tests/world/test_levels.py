@@ -189,7 +189,7 @@ def test_impossible_config_in_an_env():
     cfg = {"scenario": {"end_clearance": 1e6}}
     env = PathColav3dEnv("advanced", config=cfg)
     obs, info = env.reset(seed=0)
-    assert env.core.scenarios[0].dropped_obstacles == 8 and env.core.n_obs[0] == 0
+    assert env.core.scenarios[0].dropped_obstacles == 8 and env.core.obstacles.n_spheres[0] == 0
     assert info["min_clearance"] == math.inf
     np.testing.assert_array_equal(obs[14:], 0.0)
 
@@ -303,7 +303,7 @@ def test_fixed_scenarios_are_the_same_every_episode():
     o1, _ = env.reset(seed=0)
     o2, _ = env.reset(seed=1)
     np.testing.assert_array_equal(o1, o2)
-    assert env.core.n_obs[0] == 101
+    assert env.core.obstacles.n_spheres[0] == 101
 
 
 # --------------------------------------------------------------------------------------------
@@ -446,7 +446,7 @@ def test_file_scenario_via_make_and_make_vec(tmp_path):
         env = auv3d.make(scenario)
         obs, _ = env.reset(seed=0)
         assert env.unwrapped.core.scenario_name == "my_case"
-        assert env.unwrapped.core.n_obs[0] == 2
+        assert env.unwrapped.core.obstacles.n_spheres[0] == 2
         vec = auv3d.make_vec(2, scenario, seed=0)
         vobs = vec.reset()
         np.testing.assert_array_equal(vobs[0], obs)

@@ -41,6 +41,8 @@ from auv3d.sim import guidance as gd
 from auv3d.sim.guidance import track_one
 from auv3d.sim.simulator import Simulator, vehicle_step
 from auv3d.vehicle.rotations import ssa
+from auv3d.world.obstacles import ObstacleBatch, set_obstacles
+from auv3d.world.obstacles import clearance as obstacle_clearance
 from auv3d.world.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, QPMIPath, path_eval
 from auv3d.world.scenarios import Scenario, ScenarioSource
 
@@ -100,22 +102,11 @@ COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
 
 
 @njit(cache=True)
-def _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa):
+def _sense(n, x, ob, rays, beta, c, dist, pooled, r_oa):
     """Sonar scan of vehicle n, its pooled closeness image and r_oa."""
-    scan_kernel(x[n, :3], x[n, 3:6], centers[n], radii[n], n_obs[n], rays, c.range_m, dist[n])
+    scan_kernel(ob, n, x[n, :3], x[n, 3:6], rays, c.range_m, dist[n])
     pool_closeness_kernel(dist[n], c.range_m, c.pool, pooled[n])
     r_oa[n] = obstacle_reward(dist[n], beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
-
-
-@njit(cache=True)
-def _clearance(n, x, centers, radii, n_obs):
-    """Distance [m] from vehicle n to the nearest obstacle surface (inf without obstacles)."""
-    best = math.inf
-    for m in range(n_obs[n]):
-        d = math.sqrt((x[n, 0] - centers[n, m, 0]) ** 2 + (x[n, 1] - centers[n, m, 1]) ** 2
-                      + (x[n, 2] - centers[n, m, 2]) ** 2) - radii[n, m]  # fmt: skip
-        best = min(best, d)
-    return best
 
 
 @njit(cache=True)
@@ -134,9 +125,8 @@ def _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_
 
 
 def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, v_n,
-               finite, work, knots, qc, qb, qa, n_wp, end, length, track, centers, radii, n_obs,
-               rays, beta, dist, pooled, r_oa, clearance, scales, terms, obs, reward, stats,
-               flags, lam, ap_int, ap_gains, ahead_d, ahead, obs_flags, obs_scales, active, k,
+               finite, work, knots, qc, qb, qa, n_wp, end, length, track, ob, rays, beta, dist,
+               pooled, r_oa, clearance, scales, terms, obs, reward, stats, flags, lam, ap_int, ap_gains, ahead_d, ahead, obs_flags, obs_scales, active, k,
                M_inv, c):  # fmt: skip
     for n in prange(x.shape[0]):
         if not active[n]:  # finished earlier within a repeated action (v1)
@@ -167,9 +157,9 @@ def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_
             continue
         track_one(n, knots, qc, qb, qa, n_wp, end, x, v_n, c.back, c.ahead, c.spacing,
                   c.lookahead, track)  # fmt: skip
-        clearance[n] = _clearance(n, x, centers, radii, n_obs)
+        clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
         if steps[n] % c.period == 0:
-            _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa)
+            _sense(n, x, ob, rays, beta, c, dist, pooled, r_oa)
         e, hv = track[n, gd.E], track[n, gd.H]
         reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
@@ -218,12 +208,12 @@ PARALLEL_MIN_ENVS = 16
 
 
 @njit(cache=True)
-def _refresh(n, x, track, v_c_n, centers, radii, n_obs, rays, beta, dist, pooled, r_oa,
+def _refresh(n, x, track, v_c_n, ob, rays, beta, dist, pooled, r_oa,
              clearance, scales, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
              obs_flags, obs_scales, obs, c):  # fmt: skip
     """Sensing and observation of vehicle n right after a reset (the first scan, spec §4)."""
-    clearance[n] = _clearance(n, x, centers, radii, n_obs)
-    _sense(n, x, centers, radii, n_obs, rays, beta, c, dist, pooled, r_oa)
+    clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+    _sense(n, x, ob, rays, beta, c, dist, pooled, r_oa)
     observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
     if c.n_extra > 0:
         _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
@@ -291,10 +281,7 @@ class AUVBatch:
         self.obs_flags = np.array([ob.track_errors, ob.distance_to_end, ob.fins, ob.lambda_r],
                                   dtype=np.int64)  # fmt: skip
         self.obs_scales = np.array([ob.track_error_scale, ob.distance_scale])
-        M = max(1, self.source.max_obstacles)
-        self.centers = np.zeros((N, M, 3))
-        self.radii = np.zeros((N, M))
-        self.n_obs = np.zeros(N, dtype=np.int64)
+        self.obstacles = ObstacleBatch.empty(N, self.source.max_obstacles)
         self.dist = np.full((N, s.n_rows, s.n_cols), s.range_m)
         self.pooled = np.zeros((N, pr, pc))
         self.obs_dim = len(self.obs_names)
@@ -334,14 +321,7 @@ class AUVBatch:
         sc = self.source.sample(rng)
         self.scenarios[i] = sc
         self.sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
-        m = len(sc.obstacle_radii)
-        if m > self.radii.shape[1]:  # a scenario with more obstacles than announced
-            grow = m - self.radii.shape[1]
-            self.centers = np.concatenate([self.centers, np.zeros((self.num_envs, grow, 3))], 1)
-            self.radii = np.concatenate([self.radii, np.zeros((self.num_envs, grow))], 1)
-        self.centers[i, :m] = sc.obstacle_centers
-        self.radii[i, :m] = sc.obstacle_radii
-        self.n_obs[i] = m
+        self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii)
         if sc.current_params is not None and sc.current_params.sigma > 0:
             self.xi[i] = rng.standard_normal(self.xi.shape[1])
         lr = self.config.reward.lambda_r_range
@@ -355,7 +335,7 @@ class AUVBatch:
         self.t_start[i] = time.perf_counter()
         sim = self.sim
         pb = sim.paths
-        _refresh(i, sim.x, sim.track, sim.v_c_n, self.centers, self.radii, self.n_obs, self.rays,
+        _refresh(i, sim.x, sim.track, sim.v_c_n, self.obstacles, self.rays,
                  self.beta, self.dist, self.pooled, self.r_oa, self.clearance, self.scales,
                  sim.fins, pb.knots, pb.qc, pb.qb, pb.qa, pb.n, pb.length, self.lam,
                  self.ahead_d, self.ahead, self.obs_flags, self.obs_scales, self.obs,
@@ -379,9 +359,8 @@ class AUVBatch:
         kernel = _step_parallel if self._parallel else _step_serial
         kernel(a, self._fin_cmd, self.steps, self.xi, sim.x, sim.fins, sim.integral, sim.V_c,
                sim.current, sim.v_c_n, sim.tau, sim.v_n, sim.finite, sim._work, pb.knots, pb.qc,
-               pb.qb, pb.qa, pb.n, pb.end, pb.length, sim.track, self.centers, self.radii,
-               self.n_obs, self.rays, self.beta, self.dist, self.pooled, self.r_oa,
-               self.clearance, self.scales, self.terms, self.obs, self.reward, self.stats,
+               pb.qb, pb.qa, pb.n, pb.end, pb.length, sim.track, self.obstacles, self.rays,
+               self.beta, self.dist, self.pooled, self.r_oa, self.clearance, self.scales, self.terms, self.obs, self.reward, self.stats,
                self.flags, self.lam, self.ap_int, self.ap_gains, self.ahead_d, self.ahead,
                self.obs_flags, self.obs_scales, self._active, sim.model.coef, sim.model.M_inv,
                self.consts)  # fmt: skip

@@ -20,34 +20,34 @@ over all spheres, `range_m` where nothing is hit within range, and 0 everywhere 
 Closeness c = clip(1 - d / d_max, 0, 1); the network sees its 2 x 2 max-pool (8 x 8, the 15th
 row and column padded with zeros), flattened row by row.
 
-Two layers, as in `auv3d.vehicle.dynamics`:
+The ray geometry of each obstacle kind lives in `auv3d.world.obstacles` (`cast_rays`); this
+module owns the ray grid, closeness, pooling and sector weights. Two layers, as in
+`auv3d.vehicle.dynamics`:
 
 * compiled kernels: `scan_kernel` (one vehicle), `scan_batch` (N vehicles, parallel, masked),
   `closeness_kernel`, `max_pool_kernel`, `pool_closeness_kernel`, `pool_closeness_batch`;
   they trust their inputs and allocate nothing;
 * checked NumPy-facing functions: `scan`, `closeness`, `pooled_closeness`, `sector_weights`,
-  `ray_angles`, `ray_directions`, `pad_obstacles`; `scan` calls `scan_kernel` itself.
+  `ray_angles`, `ray_directions`; `scan` calls `scan_kernel` itself.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 from numba import njit, prange
 
-from auv3d.vehicle.rotations import rzyx_entries
+from auv3d.world.obstacles import cast_rays, pad_obstacles
 
 __all__ = [
     "SonarConfig",
     "closeness",
     "closeness_kernel",
     "max_pool_kernel",
-    "pad_obstacles",
     "pool_closeness_batch",
     "pool_closeness_kernel",
     "pooled_closeness",
@@ -168,67 +168,25 @@ def sector_weights(config: SonarConfig | None = None, eps_oa: float = 0.05) -> n
 
 
 @njit(cache=True)
-def scan_kernel(p_n, attitude, centers, radii, n_obs, ray_dirs_b, range_m, out):
-    """Distances [m] of one vehicle's rays into ``out`` (R, C).
+def scan_kernel(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
+    """Distances [m] of vehicle n's rays into ``out`` (R, C): `obstacles.cast_rays` against
+    environment n of the `ObstacleBatch` ob.
 
-    p_n (3,) NED position [m], attitude (3,) = [phi, theta, psi] [rad], centers (>= n_obs, 3)
-    [m] and radii (>= n_obs,) [m] (only the first n_obs are read), ray_dirs_b (R, C, 3) unit
-    body-frame directions whose x components are positive (true for any `SonarConfig`).
+    p_n (3,) NED position [m], attitude (3,) = [phi, theta, psi] [rad], ray_dirs_b (R, C, 3)
+    unit body-frame directions whose x components are positive (true for any `SonarConfig`).
     """
-    n_rows, n_cols = out.shape[0], out.shape[1]
-    for j in range(n_rows):
-        for i in range(n_cols):
-            out[j, i] = range_m
-
-    # R_b^n(phi, theta, psi); a NED vector v has body components R^T v.
-    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(attitude[0], attitude[1],
-                                                               attitude[2])  # fmt: skip
-
-    for m in range(n_obs):
-        r = radii[m]
-        ox = centers[m, 0] - p_n[0]
-        oy = centers[m, 1] - p_n[1]
-        oz = centers[m, 2] - p_n[2]
-        L2 = ox * ox + oy * oy + oz * oz
-        c2 = L2 - r * r  # > 0 iff the sonar is outside the sphere
-        if c2 <= 0.0:
-            for j in range(n_rows):
-                for i in range(n_cols):
-                    out[j, i] = 0.0
-            return
-        # Cull: the nearest surface point (at L - r) lies beyond range.
-        reach = range_m + r
-        if L2 > reach * reach:
-            continue
-        # Cull: the sphere lies entirely in x_b < 0, where no ray (d_x > 0) goes. Only the
-        # half-space test is safe: an angular window would have to widen by the sphere's size.
-        xb = R00 * ox + R10 * oy + R20 * oz
-        if xb < -r:
-            continue
-        yb = R01 * ox + R11 * oy + R21 * oz
-        zb = R02 * ox + R12 * oy + R22 * oz
-        for j in range(n_rows):
-            for i in range(n_cols):
-                b = ray_dirs_b[j, i, 0] * xb + ray_dirs_b[j, i, 1] * yb + ray_dirs_b[j, i, 2] * zb
-                if b > 0.0:  # outside the sphere both roots have the sign of b
-                    disc = b * b - c2
-                    if disc >= 0.0:
-                        # Near root b - sqrt(disc), written without cancellation for far spheres
-                        t = c2 / (b + math.sqrt(disc))
-                        if t < out[j, i]:
-                            out[j, i] = t
+    cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out)
 
 
 @njit(cache=True, parallel=True)
-def scan_batch(p, att, centers, radii, n_obs, ray_dirs_b, range_m, mask, out):
+def scan_batch(ob, p, att, ray_dirs_b, range_m, mask, out):
     """`scan_kernel` for the vehicles n with mask[n]; the others' out[n] are left untouched.
 
-    p (N, 3) [m], att (N, 3) [rad], centers (N, M, 3) [m] and radii (N, M) [m] padded per
-    vehicle, n_obs (N,) int (obstacles used per vehicle), ray_dirs_b (R, C, 3), range_m [m],
-    mask (N,) bool, out (N, R, C) [m]."""
+    ob an `ObstacleBatch` of N environments, p (N, 3) [m], att (N, 3) [rad], ray_dirs_b
+    (R, C, 3), range_m [m], mask (N,) bool, out (N, R, C) [m]."""
     for n in prange(p.shape[0]):
         if mask[n]:
-            scan_kernel(p[n], att[n], centers[n], radii[n], n_obs[n], ray_dirs_b, range_m, out[n])
+            scan_kernel(ob, n, p[n], att[n], ray_dirs_b, range_m, out[n])
 
 
 @njit(cache=True, inline="always")
@@ -296,26 +254,6 @@ def _vector(name: str, a, n: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def _obstacles(centers, radii) -> tuple[np.ndarray, np.ndarray]:
-    centers = np.asarray(centers, dtype=np.float64)
-    radii = np.asarray(radii, dtype=np.float64)
-    if centers.size == 0 and radii.size == 0:
-        return np.zeros((0, 3)), np.zeros(0)
-    if centers.ndim != 2 or centers.shape[1] != 3:
-        raise ValueError(f"centers must have shape (M, 3), got {centers.shape}")
-    if radii.shape != (centers.shape[0],):
-        raise ValueError(f"radii must have shape ({centers.shape[0]},), got {radii.shape}")
-    if not _all_finite(centers):
-        row = int(np.argwhere(~np.isfinite(centers))[0, 0])
-        raise ValueError(f"centers contain NaN or inf (row {row}: {centers[row].tolist()})")
-    if not _all_finite(radii):
-        raise ValueError(f"radii contain NaN or inf (index {int(np.argmax(~np.isfinite(radii)))})")
-    if radii.min() < 0.0:
-        k = int(np.argmin(radii))
-        raise ValueError(f"radii must be non-negative, radii[{k}] = {radii[k]}")
-    return np.ascontiguousarray(centers), np.ascontiguousarray(radii)
-
-
 def scan(p_n, attitude, centers, radii, config: SonarConfig | None = None) -> np.ndarray:
     """One sonar image: ray distances (n_rows, n_cols) [m].
 
@@ -325,10 +263,10 @@ def scan(p_n, attitude, centers, radii, config: SonarConfig | None = None) -> np
     config = _DEFAULT if config is None else config
     p_n = _vector("p_n", p_n, 3)
     attitude = _vector("attitude", attitude, 3)
-    centers, radii = _obstacles(centers, radii)
+    ob = pad_obstacles([(centers, radii)])
     out = np.empty((config.n_rows, config.n_cols))
-    scan_kernel(p_n, attitude, centers, radii, centers.shape[0],
-                _cached_ray_directions(config), float(config.range_m), out)  # fmt: skip
+    scan_kernel(ob, 0, p_n, attitude, _cached_ray_directions(config), float(config.range_m),
+                out)  # fmt: skip
     return out
 
 
@@ -361,25 +299,3 @@ def pooled_closeness(closeness_image, pool: int = 2) -> np.ndarray:
     out = np.empty((-(-img.shape[0] // pool), -(-img.shape[1] // pool)))
     max_pool_kernel(np.ascontiguousarray(img), int(pool), out)
     return out
-
-
-def pad_obstacles(
-    obstacles: Sequence[tuple[np.ndarray, np.ndarray]], m_max: int | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pad per-vehicle obstacle sets [(centers (M_n, 3), radii (M_n,)), ...] into the arrays of
-    `scan_batch`: centers (N, M, 3) [m], radii (N, M) [m], n_obs (N,) int64, M = max M_n (or
-    ``m_max``, at least 1). Padding entries are zeros and never read."""
-    checked = [_obstacles(c, r) for c, r in obstacles]
-    m_need = max((c.shape[0] for c, _ in checked), default=0)
-    m = max(m_need, 1) if m_max is None else m_max
-    if m < m_need:
-        raise ValueError(f"m_max = {m_max} is smaller than the largest obstacle set ({m_need})")
-    N = len(checked)
-    centers = np.zeros((N, m, 3))
-    radii = np.zeros((N, m))
-    n_obs = np.zeros(N, dtype=np.int64)
-    for n, (c, r) in enumerate(checked):
-        centers[n, : c.shape[0]] = c
-        radii[n, : r.shape[0]] = r
-        n_obs[n] = c.shape[0]
-    return centers, radii, n_obs
