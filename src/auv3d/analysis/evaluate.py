@@ -23,7 +23,7 @@ import numpy as np
 from auv3d.analysis.rollout import Rollout
 from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.envs.config import EnvConfig
-from auv3d.envs.observation import ObservationConfig
+from auv3d.envs.observation import ObservationConfig, ObservationLayout, observation_layout
 
 __all__ = ["AutopilotPolicy", "evaluate", "load_controller", "wilson_interval", "write_tables"]
 
@@ -44,14 +44,24 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
 class AutopilotPolicy:
     """The LOS+PID autopilot acting on observations, with SB3's `predict` signature.
 
-    It reads the course and elevation errors and the yaw and pitch rates from the observation
-    (indices 9, 10, 8, 7, de-normalised); `episode_start` resets the integrators."""
+    It reads the course and elevation errors and the pitch and yaw rates from the observation
+    by name (``chi_err``, ``upsilon_err``, ``q``, ``r`` of `layout`, de-normalised with the
+    observation scales); `episode_start` resets the integrators. `for_env` binds it to an
+    environment's layout and scales."""
 
     def __init__(self, num: int = 1, gains: AutopilotGains | None = None, h: float = 0.1,
-                 scales: ObservationConfig | None = None) -> None:  # fmt: skip
+                 scales: ObservationConfig | None = None,
+                 layout: ObservationLayout | None = None) -> None:  # fmt: skip
         self.autopilot = LOSAutopilot(num, gains, h)
         s = scales or ObservationConfig()
         self.q_max, self.r_max = s.q_max, s.r_max
+        self.layout = layout or observation_layout()
+        self._idx = [self.layout.index(k) for k in ("chi_err", "upsilon_err", "r", "q")]
+
+    def for_env(self, config: EnvConfig) -> AutopilotPolicy:
+        """The same autopilot (gains) for the observation layout and scales of `config`."""
+        return AutopilotPolicy(1, self.autopilot.gains, config.h, config.observation,
+                               observation_layout(config))  # fmt: skip
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(obs, dtype=np.float64)
@@ -61,12 +71,9 @@ class AutopilotPolicy:
             self.autopilot = LOSAutopilot(obs.shape[0], self.autopilot.gains, self.autopilot.h)
         if episode_start is not None:
             self.autopilot.reset(np.asarray(episode_start, dtype=bool))
-        a = self.autopilot(
-            obs[:, 9] * math.pi,
-            obs[:, 10] * math.pi,
-            obs[:, 8] * self.r_max,
-            obs[:, 7] * self.q_max,
-        )
+        chi, ups, r, q = self._idx
+        a = self.autopilot(obs[:, chi] * math.pi, obs[:, ups] * math.pi, obs[:, r] * self.r_max,
+                           obs[:, q] * self.q_max)  # fmt: skip
         a = a.astype(np.float32)
         return (a[0] if single else a), None
 
@@ -119,6 +126,8 @@ def evaluate(
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     core = AUVBatch(episodes, scenario, config=config)
+    if isinstance(policy, AutopilotPolicy):  # reads the observation by name
+        policy = policy.for_env(core.config)
     names = getattr(policy, "meta", {}).get("obs_names")
     if names is not None and list(names) != list(core.obs_names):
         raise ValueError(

@@ -17,14 +17,12 @@ import numpy as np
 
 from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.sim import guidance as gd
+from auv3d.sim.episode import END_REASONS, RUNNING, EpisodeConfig, diverged, episode_end
 from auv3d.sim.simulator import Simulator
+from auv3d.world.obstacles import clearance, pad_obstacles
 from auv3d.world.scenarios import Scenario
 
 __all__ = ["Rollout", "run_autopilot"]
-
-SUCCESS_RADIUS = 1.0  # [m] final distance to the last waypoint (spec §7)
-END_OF_PATH_MARGIN = 0.5  # [m] of path parameter before the end (spec §7)
-MAX_STEPS = 4000  # time limit (spec §7)
 
 
 @dataclass
@@ -93,16 +91,19 @@ class Rollout:
             raise ValueError(f"{path}: not a rollout file (missing or bad field: {exc})") from None
 
 
-def run_autopilot(
-    scenario: Scenario, gains: AutopilotGains | None = None, max_steps: int = MAX_STEPS
-) -> Rollout:
-    """Fly `scenario` with the LOS+PID autopilot until success, end of path, divergence or the
-    time limit; return the recorded episode."""
+def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
+                  episode: EpisodeConfig | None = None) -> Rollout:  # fmt: skip
+    """Fly `scenario` with the LOS+PID autopilot until the episode rules (`sim.episode`, the
+    env's own) end it; return the recorded episode. The autopilot ignores obstacles, so it ends
+    at the first collision (or, with `collision_terminates` off, flies on through)."""
+    ep = episode or EpisodeConfig()
+    rules = ep.consts()
     sim = Simulator([scenario.path])
     sim.reset(0, scenario.x0, current=scenario.current, current_params=scenario.current_params)
     autopilot = LOSAutopilot(1, gains, h=sim.h)
     rng = np.random.default_rng(0)  # only used by a Gauss-Markov current
     fin_max = sim.model.params.fin_max
+    obstacles = pad_obstacles([(scenario.obstacle_centers, scenario.obstacle_radii)])
     cols = {k: [] for k in ("x", "fins", "action", "thrust", "v_c_n", "track")}
 
     def record(action):
@@ -115,25 +116,25 @@ def run_autopilot(
 
     record(np.zeros(2))
     length = sim.paths.length[0]
-    reason = "time_limit"
+    reason, collided, steps = RUNNING, False, 0
     wall = time.perf_counter()
-    for _ in range(max_steps):
+    while reason == RUNNING:
         tr = sim.track[0]
         action = autopilot(tr[gd.CHI_ERR : gd.CHI_ERR + 1], tr[gd.UPS_ERR : gd.UPS_ERR + 1],
                            sim.x[:, 11], sim.x[:, 10])  # fmt: skip
         xi = rng.standard_normal(1) if scenario.current_params is not None else None
         sim.step(action * fin_max, xi)
-        if not sim.finite[0]:
-            reason = "diverged"
+        steps += 1
+        if diverged(sim.x[0], sim.finite[0], rules):
+            reason = END_REASONS.index("diverged")
             break
         record(action[0])
         tr = sim.track[0]
-        if tr[gd.DIST_END] < SUCCESS_RADIUS:
-            reason = "success"
-            break
-        if tr[gd.U] >= length - END_OF_PATH_MARGIN:
-            reason = "end_of_path"
-            break
+        collided |= clearance(obstacles, 0, *sim.x[0, :3]) < ep.safety_radius
+        # The autopilot's return is not the agent's: the reward floor does not apply (0).
+        reason = episode_end(False, collided, tr[gd.DIST_END], tr[gd.U], length, steps, 0.0,
+                             rules)  # fmt: skip
+    reason_name = END_REASONS[reason]
     n = len(cols["x"])
     return Rollout(
         scenario=scenario.name,
@@ -143,8 +144,9 @@ def run_autopilot(
         obstacle_radii=scenario.obstacle_radii,
         meta={
             "controller": "autopilot",
-            "success": reason == "success",
-            "end_reason": reason,
+            "success": reason_name == "success",
+            "collision": bool(collided),
+            "end_reason": reason_name,
             "h": sim.h,
             "wall_time_s": time.perf_counter() - wall,
         },

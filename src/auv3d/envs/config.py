@@ -26,6 +26,7 @@ from auv3d.envs.action import ActionConfig
 from auv3d.envs.observation import ObservationConfig
 from auv3d.envs.reward import RewardConfig
 from auv3d.sensors.sonar import SonarConfig
+from auv3d.sim.episode import EpisodeConfig
 from auv3d.vehicle.actuators import SpeedController
 from auv3d.vehicle.current import CurrentParams
 from auv3d.vehicle.parameters import VehicleParams
@@ -46,48 +47,8 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class EpisodeConfig:
-    """When an episode ends and what a collision does (spec §7)."""
-
-    success_radius: float = 1.0
-    """Success: distance to the last waypoint below this [m] without any collision."""
-    end_of_path_margin: float = 0.5
-    """The episode ends when the progress is within this of the path's end parameter [m]."""
-    safety_radius: float = 1.0
-    """Collision: distance to an obstacle surface below this [m]."""
-    reward_floor: float = -1000.0
-    """The episode is truncated when the cumulative reward, terminal penalties excluded,
-    drops below this."""
-    max_steps: int = 4000
-    """Time limit [steps] (truncation, not termination)."""
-    collision_terminates: bool = True
-    """End the episode at the first collision (default) or fly on, as the original did."""
-    collision_penalty: float = -1000.0
-    """Reward added at the first collision; as large as the reward floor, so ending an
-    episode by a collision never pays better than any way of flying on."""
-
-    def __post_init__(self) -> None:
-        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
-            raise ValueError(f"max_steps must be an integer, got {self.max_steps!r}")
-        if not isinstance(self.collision_terminates, bool):
-            raise ValueError(
-                f"collision_terminates must be true or false, got {self.collision_terminates!r}"
-            )
-        for name in ("success_radius", "end_of_path_margin", "safety_radius"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)}")
-        if not (math.isfinite(self.reward_floor) and self.reward_floor < 0):
-            raise ValueError(f"reward_floor must be finite and < 0, got {self.reward_floor}")
-        if self.max_steps < 1:
-            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
-        if not (math.isfinite(self.collision_penalty) and self.collision_penalty <= 0):
-            raise ValueError(
-                f"collision_penalty must be finite and <= 0, got {self.collision_penalty}"
-            )
-
-
 VERSIONS = ("v0", "v1")
+H_MAX = 0.2  # [s] largest step the integration is stable at (tests/envs/test_config.py)
 PRESET_DIR = Path(__file__).parents[1] / "presets"
 
 
@@ -136,8 +97,11 @@ class EnvConfig:
                     f"{', '.join(used)}: v1 options, not part of the paper's task; set "
                     'version = "v1"'
                 )
-        if not (math.isfinite(self.h) and 0 < self.h <= 1.0):
-            raise ValueError(f"h must be in (0, 1] s, got {self.h}")
+        # RK4 keeps this vehicle bounded up to h = 0.2 s: the LOS autopilot on test_path and
+        # expert stays within 1.7 m/s for h <= 0.2 s and blows up (|nu| > 1e10) from 0.25 s.
+        if not (math.isfinite(self.h) and 0 < self.h <= H_MAX):
+            raise ValueError(f"h must be in (0, {H_MAX}] s (RK4 is unstable for this vehicle "
+                             f"beyond), got {self.h}")  # fmt: skip
         if not (math.isfinite(self.lookahead) and self.lookahead > 0):
             raise ValueError(f"lookahead must be > 0, got {self.lookahead}")
 

@@ -36,54 +36,49 @@ from auv3d.envs.reward import (
     obstacle_reward,
     reward_terms_one,
 )
+from auv3d.sensors.navigation import MEASURED_DIM, measure_state
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
 from auv3d.sim import guidance as gd
+from auv3d.sim.episode import (
+    DIVERGED,
+    END_REASONS,
+    check_start,
+    diverged,
+    episode_end,
+    is_terminal,
+    is_truncation,
+)
+from auv3d.sim.episode import SUCCESS as REASON_SUCCESS
 from auv3d.sim.guidance import track_one
 from auv3d.sim.simulator import Simulator, vehicle_step
 from auv3d.vehicle.rotations import ssa
 from auv3d.world.obstacles import ObstacleBatch, set_obstacles
 from auv3d.world.obstacles import clearance as obstacle_clearance
-from auv3d.world.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, QPMIPath, path_eval
+from auv3d.world.path import QPMIPath, path_eval
 from auv3d.world.scenarios import Scenario, ScenarioSource
 
-__all__ = ["AUVBatch", "EnvConsts"]
+__all__ = ["AUVBatch", "EnvArrays", "EnvConsts", "SonarArrays"]
+
+XI_CHUNK = 4096  # steps of current noise drawn at a time
 
 
 class EnvConsts(NamedTuple):
-    """Scalar constants of the step kernel (one argument instead of thirty)."""
+    """The env step's own scalar constants. The vehicle's are `VehicleConsts`, the guidance
+    search's `GuidanceConsts` and the episode rules' `EpisodeConsts`: separate arguments, since
+    numba's parallel loops take no tuple nested in a tuple."""
 
-    h: float
-    a_fin: float
-    fin_max: float
-    thrust_max: float
-    u_d: float
-    K_p: float
-    K_i: float
-    e_scale: float
-    back: float
-    ahead: float
-    spacing: float
-    lookahead: float
-    range_m: float
-    pool: int
-    period: int
-    gamma_c: float
+    range_m: float  # sonar range [m]
+    pool: int  # sonar max-pool size
+    period: int  # sonar update period [steps]
+    gamma_c: float  # obstacle-reward shape (spec §5)
     eps_c: float
     beta_sum: float
-    lambda_r: float
-    c_chi: float
+    c_chi: float  # reward weights (spec §5)
     c_ups: float
     c_phi: float
     c_p: float
     c_dr: float
     c_ds: float
-    success_radius: float
-    end_margin: float
-    safety_radius: float
-    reward_floor: float
-    max_steps: int
-    collision_terminates: bool
-    penalty: float
     # PathColav3d-v1 (all off / zero in v0)
     residual: bool  # actions are residuals on the LOS + PID autopilot
     residual_scale: float
@@ -95,6 +90,41 @@ class EnvConsts(NamedTuple):
     n_extra: int  # v1 observation values after the sonar
 
 
+class SonarArrays(NamedTuple):
+    """The sonar's rays and readings, and the obstacle-avoidance reward they feed."""
+
+    rays: np.ndarray  # (R, C, 3) body-frame unit directions
+    beta: np.ndarray  # (R, C) sector weights
+    dist: np.ndarray  # (N, R, C) ray distances [m]
+    pooled: np.ndarray  # (N, R', C') pooled closeness image [-]
+    r_oa: np.ndarray  # (N,) obstacle-avoidance reward, held between scans
+
+
+class EnvArrays(NamedTuple):
+    """Per-env buffers of the step: inputs, the measured state, outputs and bookkeeping."""
+
+    fin_cmd: np.ndarray  # (N, 2) fin commands [rad]
+    steps: np.ndarray  # (N,) int64 steps of the episode
+    xi: np.ndarray  # (N, K) standard-normal draws of the current speed, one per step
+    meas: np.ndarray  # (N, 15) measured state (sensors.navigation): [eta, nu_r, v_c^n]
+    clearance: np.ndarray  # (N,) distance to the nearest obstacle surface [m]
+    scales: np.ndarray  # (14,) observation normalisation
+    terms: np.ndarray  # (N, T) reward terms of the last step
+    obs: np.ndarray  # (N, D) float32 observation
+    reward: np.ndarray  # (N,)
+    stats: np.ndarray  # (N, 7) episode accumulators, columns RETURN ...
+    flags: np.ndarray  # (N, 4) bool, columns COLLIDED ...
+    reason: np.ndarray  # (N,) int64 end reason (sim.episode.END_REASONS), 0 while running
+    lam: np.ndarray  # (N,) lambda_r of the episode
+    ap_int: np.ndarray  # (N, 2) autopilot integrators (v1 residual actions)
+    ap_gains: np.ndarray  # (6,) autopilot gains
+    ahead_d: np.ndarray  # (A,) path-ahead offsets [m] (v1)
+    ahead: np.ndarray  # (N, A, 2) path turn ahead [rad] (v1)
+    obs_flags: np.ndarray  # (4,) int64 v1 observation switches
+    obs_scales: np.ndarray  # (2,) v1 observation scales
+    active: np.ndarray  # (N,) bool: still running within a repeated action (v1)
+
+
 # Columns of AUVBatch.stats (episode accumulators) and AUVBatch.flags
 # SHAPED: the return without terminal penalties, which is what the reward floor watches
 RETURN, ERR_SUM, IAE_E, IAE_H, EFFORT, MIN_CLEARANCE, SHAPED = range(7)
@@ -102,103 +132,105 @@ COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
 
 
 @njit(cache=True)
-def _sense(n, x, ob, rays, beta, c, dist, pooled, r_oa):
+def _sense(n, s, ob, sn, c):
     """Sonar scan of vehicle n, its pooled closeness image and r_oa."""
-    scan_kernel(ob, n, x[n, :3], x[n, 3:6], rays, c.range_m, dist[n])
-    pool_closeness_kernel(dist[n], c.range_m, c.pool, pooled[n])
-    r_oa[n] = obstacle_reward(dist[n], beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
+    x = s.x
+    scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
+    pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
+    sn.r_oa[n] = obstacle_reward(sn.dist[n], sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 
 @njit(cache=True)
-def _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
-                    obs_flags, obs_scales, obs, c):  # fmt: skip
-    """v1's observation values after the sonar of vehicle n (called only when there are any:
-    a call per step that does nothing measured 1.7x slower for v0's whole step)."""
-    for a in range(ahead_d.shape[0]):  # the path's turn ahead, relative to the closest point
-        u2 = min(track[n, gd.U] + ahead_d[a], length[n])
-        _, D, _ = path_eval(knots[n], qc[n], qb[n], qa[n], n_wp[n], u2)
-        ahead[n, a, 0] = ssa(math.atan2(D[1], D[0]) - track[n, gd.CHI_P])
-        ahead[n, a, 1] = ssa(math.atan2(-D[2], math.hypot(D[0], D[1])) - track[n, gd.UPS_P])
-    observe_extras_one(n, len(STATE_NAMES) + c.n_sonar, track[n, gd.E], track[n, gd.H],
-                       track[n, gd.DIST_END], fins, c.fin_max, ahead[n], lam[n], obs_flags,
-                       obs_scales, obs)  # fmt: skip
+def _observe(n, s, vc, pa, sn, e, c):
+    """The observation of vehicle n, from its measured state and sonar image."""
+    measure_state(n, s.x, s.v_c_n, e.meas)
+    tr = s.track
+    observe_one(n, e.meas, tr[n, gd.CHI_ERR], tr[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
+    if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
+        for a in range(e.ahead_d.shape[0]):  # the path's turn ahead, from the closest point
+            u2 = min(tr[n, gd.U] + e.ahead_d[a], pa.length[n])
+            _, D, _ = path_eval(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], u2)
+            e.ahead[n, a, 0] = ssa(math.atan2(D[1], D[0]) - tr[n, gd.CHI_P])
+            e.ahead[n, a, 1] = ssa(math.atan2(-D[2], math.hypot(D[0], D[1])) - tr[n, gd.UPS_P])
+        observe_extras_one(n, len(STATE_NAMES) + c.n_sonar, tr[n, gd.E], tr[n, gd.H],
+                           tr[n, gd.DIST_END], s.fins, vc.fin_max, e.ahead[n], e.lam[n],
+                           e.obs_flags, e.obs_scales, e.obs)  # fmt: skip
 
 
-def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_n, tau, v_n,
-               finite, work, knots, qc, qb, qa, n_wp, end, length, track, ob, rays, beta, dist,
-               pooled, r_oa, clearance, scales, terms, obs, reward, stats, flags, lam, ap_int, ap_gains, ahead_d, ahead, obs_flags, obs_scales, active, k,
-               M_inv, c):  # fmt: skip
+def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
+    """One step of every active vehicle: s `VehicleState`, vc `VehicleConsts`, k / M_inv the
+    vehicle model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`,
+    e `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`."""
+    x, track, terms, stats, flags = s.x, s.track, e.terms, e.stats, e.flags
     for n in prange(x.shape[0]):
-        if not active[n]:  # finished earlier within a repeated action (v1)
+        if not e.active[n]:  # finished earlier within a repeated action (v1)
             continue
         if c.residual:  # v1: the action corrects the autopilot's command
             cr, cs = residual_command(n, action, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR],
-                                      x[n, 11], x[n, 10], ap_int, ap_gains, c.residual_scale,
-                                      c.h)  # fmt: skip
+                                      x[n, 11], x[n, 10], e.ap_int, e.ap_gains,
+                                      c.residual_scale, vc.h)  # fmt: skip
         else:
             cr, cs = action[n, 0], action[n, 1]
-        fin_cmd[n, 0] = cr * c.fin_max
-        fin_cmd[n, 1] = cs * c.fin_max
-        xi_n = xi[n, min(steps[n], xi.shape[1] - 1)]
-        vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi_n, v_c_n, tau, v_n, finite,
-                     c, k, M_inv, work)  # fmt: skip
-        steps[n] += 1
-        if not finite[n]:  # diverged: no NaN leaves the kernel, the episode ends with a penalty
+        e.fin_cmd[n, 0] = cr * vc.fin_max
+        e.fin_cmd[n, 1] = cs * vc.fin_max
+        xi_n = e.xi[n, e.steps[n] % e.xi.shape[1]]
+        vehicle_step(n, s, e.fin_cmd, xi_n, vc, k, M_inv)
+        e.steps[n] += 1
+        if diverged(x[n], s.finite[n], ep):
+            # No NaN or runaway number leaves the kernel: the episode ends with a penalty.
+            s.finite[n] = False
             for j in range(terms.shape[1]):
                 terms[n, j] = 0.0
-            terms[n, TERMINAL] = c.penalty
-            for j in range(obs.shape[1]):
-                obs[n, j] = 0.0
-            reward[n] = c.penalty
-            stats[n, RETURN] += c.penalty
+            terms[n, TERMINAL] = ep.penalty
+            for j in range(e.obs.shape[1]):
+                e.obs[n, j] = 0.0
+            e.reward[n] = ep.penalty
+            stats[n, RETURN] += ep.penalty
+            e.reason[n] = DIVERGED
             flags[n, SUCCESS] = False
             flags[n, TERMINATED] = True
             flags[n, TRUNCATED] = False
             continue
-        track_one(n, knots, qc, qb, qa, n_wp, end, x, v_n, c.back, c.ahead, c.spacing,
-                  c.lookahead, track)  # fmt: skip
-        clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
-        if steps[n] % c.period == 0:
-            _sense(n, x, ob, rays, beta, c, dist, pooled, r_oa)
-        e, hv = track[n, gd.E], track[n, gd.H]
-        reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
-                         track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
-                         fins[n, 0] / c.fin_max, fins[n, 1] / c.fin_max, terms)  # fmt: skip
-        terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma, e, hv)
+        track_one(n, pa, x, s.v_n, g, track)
+        e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+        if e.steps[n] % c.period == 0:
+            _sense(n, s, ob, sn, c)
+        ex, hv = track[n, gd.E], track[n, gd.H]
+        reward_terms_one(n, e.lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
+                         track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], sn.r_oa[n], x[n, 3],
+                         x[n, 9], s.fins[n, 0] / vc.fin_max, s.fins[n, 1] / vc.fin_max,
+                         terms)  # fmt: skip
+        terms[n, CROSS_TRACK] = (cross_track_reward(e.lam[n], c.c_track, c.track_sigma, ex, hv)
                                  if c.c_track != 0.0 else 0.0)  # fmt: skip
-        observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
-        if c.n_extra > 0:
-            _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
-                            obs_flags, obs_scales, obs, c)  # fmt: skip
-        # Episode rules (spec §7)
-        collision = clearance[n] < c.safety_radius
-        terms[n, TERMINAL] = c.penalty if collision and not flags[n, COLLIDED] else 0.0
+        _observe(n, s, vc, pa, sn, e, c)
+        # Terminal rewards of this step, then the episode rules (sim.episode) decide
+        collision = e.clearance[n] < ep.safety_radius
+        terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
         flags[n, COLLIDED] |= collision
-        success = track[n, gd.DIST_END] < c.success_radius and not flags[n, COLLIDED]
-        end_of_path = track[n, gd.U] >= length[n] - c.end_margin
+        success = track[n, gd.DIST_END] < ep.success_radius and not flags[n, COLLIDED]
         if success:  # v1's arrival term (zero in v0)
             terms[n, ARRIVAL] = c.success_bonus
-        elif end_of_path:
+        elif track[n, gd.U] >= pa.length[n] - ep.end_margin:
             terms[n, ARRIVAL] = c.c_miss * track[n, gd.DIST_END]
         else:
             terms[n, ARRIVAL] = 0.0
         r = 0.0
         for j in range(terms.shape[1]):
             r += terms[n, j]
-        reward[n] = r
+        e.reward[n] = r
         stats[n, RETURN] += r
         stats[n, SHAPED] += r - terms[n, TERMINAL]
-        stats[n, ERR_SUM] += math.sqrt(e * e + hv * hv)
-        stats[n, IAE_E] += abs(e) * c.h
-        stats[n, IAE_H] += abs(hv) * c.h
-        stats[n, EFFORT] += (fins[n, 0] ** 2 + fins[n, 1] ** 2) / c.fin_max**2 * c.h
-        stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], clearance[n])
-        term = success or end_of_path
-        term = term or (collision and c.collision_terminates)
-        flags[n, SUCCESS] = success
-        flags[n, TERMINATED] = term
-        flags[n, TRUNCATED] = not term and (steps[n] >= c.max_steps
-                                            or stats[n, SHAPED] < c.reward_floor)  # fmt: skip
+        stats[n, ERR_SUM] += math.sqrt(ex * ex + hv * hv)
+        stats[n, IAE_E] += abs(ex) * vc.h
+        stats[n, IAE_H] += abs(hv) * vc.h
+        stats[n, EFFORT] += (s.fins[n, 0] ** 2 + s.fins[n, 1] ** 2) / vc.fin_max**2 * vc.h
+        stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], e.clearance[n])
+        reason = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
+                             pa.length[n], e.steps[n], stats[n, SHAPED], ep)  # fmt: skip
+        e.reason[n] = reason
+        flags[n, SUCCESS] = reason == REASON_SUCCESS
+        flags[n, TERMINATED] = is_terminal(reason)
+        flags[n, TRUNCATED] = is_truncation(reason)
 
 
 # The same body compiled twice: threads pay off only for larger batches.
@@ -208,16 +240,12 @@ PARALLEL_MIN_ENVS = 16
 
 
 @njit(cache=True)
-def _refresh(n, x, track, v_c_n, ob, rays, beta, dist, pooled, r_oa,
-             clearance, scales, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
-             obs_flags, obs_scales, obs, c):  # fmt: skip
+def _refresh(n, s, vc, pa, ob, sn, e, c):
     """Sensing and observation of vehicle n right after a reset (the first scan, spec §4)."""
-    clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
-    _sense(n, x, ob, rays, beta, c, dist, pooled, r_oa)
-    observe_one(n, x, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], v_c_n, pooled, scales, obs)
-    if c.n_extra > 0:
-        _observe_extras(n, track, fins, knots, qc, qb, qa, n_wp, length, lam, ahead_d, ahead,
-                        obs_flags, obs_scales, obs, c)  # fmt: skip
+    x = s.x
+    e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+    _sense(n, s, ob, sn, c)
+    _observe(n, s, vc, pa, sn, e, c)
 
 
 def _placeholder_path(n_waypoints: int) -> QPMIPath:
@@ -253,60 +281,74 @@ class AUVBatch:
         s, r, ep = cfg.sonar, cfg.reward, cfg.episode
         self.rays = np.ascontiguousarray(ray_directions(s))
         self.beta = np.ascontiguousarray(sector_weights(s, r.eps_oa))
-        p = self.sim.model.params
         ob, act = cfg.observation, cfg.action
         pr, pc = s.pooled_shape
         self.obs_names = obs_names(cfg)
         self.consts = EnvConsts(
-            h=cfg.h, a_fin=self.sim.a_fin, fin_max=p.fin_max, thrust_max=p.thrust_max,
-            u_d=cfg.speed.u_d, K_p=cfg.speed.K_p, K_i=cfg.speed.K_i,
-            e_scale=cfg.speed.error_scale, back=SEARCH_BACK, ahead=SEARCH_AHEAD,
-            spacing=SEARCH_SPACING, lookahead=cfg.lookahead, range_m=s.range_m, pool=s.pool,
-            period=s.update_period_steps, gamma_c=r.gamma_c, eps_c=r.eps_c,
-            beta_sum=float(self.beta.sum()), lambda_r=r.lambda_r, c_chi=r.c_chi,
-            c_ups=r.c_upsilon, c_phi=r.c_phi, c_p=r.c_p, c_dr=r.c_delta_r, c_ds=r.c_delta_s,
-            success_radius=ep.success_radius, end_margin=ep.end_of_path_margin,
-            safety_radius=ep.safety_radius, reward_floor=ep.reward_floor,
-            max_steps=ep.max_steps, collision_terminates=ep.collision_terminates,
-            penalty=ep.collision_penalty, residual=act.residual,
-            residual_scale=act.residual_scale, c_track=r.c_track, track_sigma=r.track_sigma,
-            success_bonus=r.success_bonus, c_miss=r.c_miss, n_sonar=pr * pc,
+            range_m=s.range_m,
+            pool=s.pool,
+            period=s.update_period_steps,
+            gamma_c=r.gamma_c,
+            eps_c=r.eps_c,
+            beta_sum=float(self.beta.sum()),
+            c_chi=r.c_chi,
+            c_ups=r.c_upsilon,
+            c_phi=r.c_phi,
+            c_p=r.c_p,
+            c_dr=r.c_delta_r,
+            c_ds=r.c_delta_s,
+            residual=act.residual,
+            residual_scale=act.residual_scale,
+            c_track=r.c_track,
+            track_sigma=r.track_sigma,
+            success_bonus=r.success_bonus,
+            c_miss=r.c_miss,
+            n_sonar=pr * pc,
             n_extra=len(ob.extra_names()),
-        )  # fmt: skip
-        self.lam = np.full(N, r.lambda_r)
-        self.ap_int = np.zeros((N, 2))
-        self.ap_gains = act.gain_array()
-        self.ahead_d = np.asarray(ob.path_ahead, dtype=np.float64)
-        self.ahead = np.zeros((N, len(ob.path_ahead), 2))
-        self.obs_flags = np.array([ob.track_errors, ob.distance_to_end, ob.fins, ob.lambda_r],
-                                  dtype=np.int64)  # fmt: skip
-        self.obs_scales = np.array([ob.track_error_scale, ob.distance_scale])
+        )
+        self.episode_consts = ep.consts()
         self.obstacles = ObstacleBatch.empty(N, self.source.max_obstacles)
-        self.dist = np.full((N, s.n_rows, s.n_cols), s.range_m)
-        self.pooled = np.zeros((N, pr, pc))
+        self.sonar = SonarArrays(self.rays, self.beta, np.full((N, s.n_rows, s.n_cols), s.range_m),
+                                 np.zeros((N, pr, pc)), np.zeros(N))  # fmt: skip
         self.obs_dim = len(self.obs_names)
-        self.obs = np.zeros((N, self.obs_dim), dtype=np.float32)
-        self.scales = cfg.observation.scales()
-        self.r_oa = np.zeros(N)
-        self.clearance = np.full(N, np.inf)
-        self.terms = np.zeros((N, len(REWARD_TERMS)))
-        self.steps = np.zeros(N, dtype=np.int64)
-        # Current-speed noise, drawn per episode from the env's generator (one column per step)
-        self.xi = np.zeros((N, ep.max_steps if self.source.has_noisy_current else 1))
-        # Episode bookkeeping: accumulators (columns RETURN ...) and flags (COLLIDED ...)
-        self.reward = np.zeros(N)
-        self.stats = np.zeros((N, 7))
-        self.flags = np.zeros((N, 4), dtype=np.bool_)
+        # Current-speed noise from the env's generator, one column per step, drawn in chunks
+        # of at most XI_CHUNK steps (a long time limit does not pre-allocate its whole noise).
+        noisy = self.source.has_noisy_current
+        self._xi_chunk = min(ep.max_steps, XI_CHUNK) if noisy else 1
+        self.arrays = EnvArrays(
+            fin_cmd=np.zeros((N, 2)), steps=np.zeros(N, dtype=np.int64),
+            xi=np.zeros((N, self._xi_chunk)), meas=np.zeros((N, MEASURED_DIM)),
+            clearance=np.full(N, np.inf), scales=cfg.observation.scales(),
+            terms=np.zeros((N, len(REWARD_TERMS))),
+            obs=np.zeros((N, self.obs_dim), dtype=np.float32), reward=np.zeros(N),
+            stats=np.zeros((N, 7)), flags=np.zeros((N, 4), dtype=np.bool_),
+            reason=np.zeros(N, dtype=np.int64), lam=np.full(N, r.lambda_r),
+            ap_int=np.zeros((N, 2)), ap_gains=act.gain_array(),
+            ahead_d=np.asarray(ob.path_ahead, dtype=np.float64),
+            ahead=np.zeros((N, len(ob.path_ahead), 2)),
+            obs_flags=np.array([ob.track_errors, ob.distance_to_end, ob.fins, ob.lambda_r],
+                               dtype=np.int64),
+            obs_scales=np.array([ob.track_error_scale, ob.distance_scale]),
+            active=np.ones(N, dtype=np.bool_),
+        )  # fmt: skip
+        e = self.arrays  # the public per-env arrays, under their old names
+        self.obs, self.reward, self.terms, self.steps = e.obs, e.reward, e.terms, e.steps
+        self.stats, self.flags, self.lam, self.clearance = e.stats, e.flags, e.lam, e.clearance
+        self.xi, self.r_oa, self.pooled, self.dist = (
+            e.xi,
+            self.sonar.r_oa,
+            self.sonar.pooled,
+            self.sonar.dist,
+        )
         self.t_start = np.zeros(N)
         self.scenarios: list[Scenario | None] = [None] * N
         self.rngs: list[np.random.Generator | None] = [None] * N
         self._parallel = N >= PARALLEL_MIN_ENVS
         self._cmd = np.zeros((N, 2))
-        self._fin_cmd = np.zeros((N, 2))
-        self._active = np.ones(N, dtype=np.bool_)
         self.repeat = cfg.action.repeat
         self._sum_reward = np.zeros(N)  # sums over a repeated action
         self._sum_terms = np.zeros_like(self.terms)
+        self._start_checked = False
 
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
@@ -320,32 +362,44 @@ class AUVBatch:
         rng = self.rngs[i]
         sc = self.source.sample(rng)
         self.scenarios[i] = sc
-        self.sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
+        sim, e = self.sim, self.arrays
+        sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
         self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii)
-        if sc.current_params is not None and sc.current_params.sigma > 0:
-            self.xi[i] = rng.standard_normal(self.xi.shape[1])
+        if self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0:
+            e.xi[i] = rng.standard_normal(self._xi_chunk)
         lr = self.config.reward.lambda_r_range
         if lr:  # v1: a lambda-conditioned policy sees a new trade-off every episode
-            self.lam[i] = rng.uniform(lr[0], lr[1])
-        self.ap_int[i] = 0.0
-        self.steps[i] = 0
-        self.terms[i] = 0.0
-        self.stats[i] = 0.0
-        self.flags[i] = False
+            e.lam[i] = rng.uniform(lr[0], lr[1])
+        e.ap_int[i] = 0.0
+        e.steps[i] = 0
+        e.terms[i] = 0.0
+        e.stats[i] = 0.0
+        e.flags[i] = False
+        e.reason[i] = 0
         self.t_start[i] = time.perf_counter()
-        sim = self.sim
-        pb = sim.paths
-        _refresh(i, sim.x, sim.track, sim.v_c_n, self.obstacles, self.rays,
-                 self.beta, self.dist, self.pooled, self.r_oa, self.clearance, self.scales,
-                 sim.fins, pb.knots, pb.qc, pb.qb, pb.qa, pb.n, pb.length, self.lam,
-                 self.ahead_d, self.ahead, self.obs_flags, self.obs_scales, self.obs,
+        _refresh(i, sim.state, sim.consts, sim.paths.arrays, self.obstacles, self.sonar, e,
                  self.consts)  # fmt: skip
-        self.stats[i, MIN_CLEARANCE] = self.clearance[i]
+        e.stats[i, MIN_CLEARANCE] = e.clearance[i]
+        if not self._start_checked and not self.source.is_random:
+            # A fixed scenario is checked once; random levels are built to pass (tested).
+            self._check_start(i)
+            self._start_checked = True
+
+    def _check_start(self, i: int) -> None:
+        sim = self.sim
+        path = sim.paths.paths[i]
+        u = sim.track[i, gd.U]
+        offset = float(np.linalg.norm(sim.x[i, :3] - path.position(u)))
+        check_start(sim.x[i], offset, float(self.clearance[i]), float(sim.track[i, gd.DIST_END]),
+                    self.config.episode, self.scenario_name)  # fmt: skip
 
     # ----------------------------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:
-        """(N, 2) finite actions, clipped to [-1, 1]; anything else is a ValueError."""
-        a = np.asarray(actions, dtype=np.float64)
+        """(N, 2) finite real actions, clipped to [-1, 1]; anything else is a ValueError."""
+        raw = np.asarray(actions)
+        if raw.dtype.kind not in "fiu":  # strings, complex numbers, objects, booleans
+            raise ValueError(f"actions must be real numbers, got dtype {raw.dtype}")
+        a = raw.astype(np.float64, copy=False)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         if not np.isfinite(a).all():
@@ -354,17 +408,23 @@ class AUVBatch:
 
     def _step_once(self, actions):
         a = self.check_actions(actions)
-        sim = self.sim
-        pb = sim.paths
+        sim, e = self.sim, self.arrays
+        if self._xi_chunk > 1:
+            self._refill_noise()
         kernel = _step_parallel if self._parallel else _step_serial
-        kernel(a, self._fin_cmd, self.steps, self.xi, sim.x, sim.fins, sim.integral, sim.V_c,
-               sim.current, sim.v_c_n, sim.tau, sim.v_n, sim.finite, sim._work, pb.knots, pb.qc,
-               pb.qb, pb.qa, pb.n, pb.end, pb.length, sim.track, self.obstacles, self.rays,
-               self.beta, self.dist, self.pooled, self.r_oa, self.clearance, self.scales, self.terms, self.obs, self.reward, self.stats,
-               self.flags, self.lam, self.ap_int, self.ap_gains, self.ahead_d, self.ahead,
-               self.obs_flags, self.obs_scales, self._active, sim.model.coef, sim.model.M_inv,
+        kernel(a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
+               sim.guidance, self.obstacles, self.sonar, e, self.episode_consts,
                self.consts)  # fmt: skip
-        return self.obs, self.reward, self.flags[:, TERMINATED], self.flags[:, TRUNCATED]
+        return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
+
+    def _refill_noise(self) -> None:
+        """Next chunk of current-speed draws for envs that used up theirs (only episodes
+        longer than XI_CHUNK steps get here)."""
+        e, k = self.arrays, self._xi_chunk
+        for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
+            sc = self.scenarios[i]
+            if sc is not None and sc.current_params is not None and sc.current_params.sigma > 0:
+                e.xi[i] = self.rngs[i].standard_normal(k)
 
     def step(self, actions):
         """One decision: the action held for `action.repeat` steps of h (v0: one step); the
@@ -375,17 +435,17 @@ class AUVBatch:
         reward, terms = self._sum_reward, self._sum_terms
         reward[:] = 0.0
         terms[:] = 0.0
-        self._active[:] = True
+        act = self.arrays.active
+        act[:] = True
         for _ in range(self.repeat):
             self._step_once(a)
-            act = self._active
             reward[act] += self.reward[act]
             terms[act] += self.terms[act]
             done = self.flags[:, TERMINATED] | self.flags[:, TRUNCATED]
             act &= ~done
             if not act.any():
                 break
-        self._active[:] = True
+        act[:] = True
         self.reward[:] = reward
         self.terms[:] = terms
         return self.obs, self.reward, self.flags[:, TERMINATED], self.flags[:, TRUNCATED]
@@ -431,7 +491,7 @@ class AUVBatch:
                 "end_reason": info["end_reason"],
                 "return": float(self.stats[i, RETURN]),
                 "steps": int(self.steps[i]),
-                "time_s": self.steps[i] * self.consts.h,
+                "time_s": self.steps[i] * sim.h,
                 "mean_tracking_error_m": float(self.stats[i, ERR_SUM] / n),
                 "iae_cross_track_m_s": float(self.stats[i, IAE_E]),
                 "iae_vertical_track_m_s": float(self.stats[i, IAE_H]),
@@ -443,18 +503,5 @@ class AUVBatch:
         return info
 
     def end_reason(self, i: int) -> str:
-        ep, sim = self.config.episode, self.sim
-        if not sim.finite[i]:
-            return "diverged"
-        if self.flags[i, COLLIDED] and ep.collision_terminates:
-            return "collision"
-        tr = sim.track[i]
-        if self.flags[i, SUCCESS]:
-            return "success"
-        if tr[gd.U] >= sim.paths.length[i] - ep.end_of_path_margin:
-            return "end_of_path"
-        if self.stats[i, SHAPED] < ep.reward_floor:
-            return "reward_floor"
-        if self.steps[i] >= ep.max_steps:
-            return "time_limit"
-        return "running"
+        """Why env i's episode ended, as the kernel's episode rule decided ("running" if not)."""
+        return END_REASONS[int(self.arrays.reason[i])]

@@ -9,6 +9,7 @@ import numpy as np
 
 from auv3d.envs.config import EnvConfig
 from auv3d.envs.core import AUVBatch
+from auv3d.envs.observation import observation_layout
 
 __all__ = ["PathColav3dEnv", "as_config"]
 
@@ -127,6 +128,9 @@ class PathColav3dEnv(gym.Env):
         self.core = AUVBatch(1, scenario, lambda_r, as_config(config, version))
         self.config = self.core.config
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (self.core.obs_dim,), np.float32)
+        # Names and slices of the observation's parts (`observation.ObservationLayout`)
+        self.observation_layout = observation_layout(self.config)
+        self.observation_structure = self.observation_layout.structure()
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self._trail: list[np.ndarray] = []
 

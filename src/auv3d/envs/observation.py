@@ -22,13 +22,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from auv3d.vehicle.rotations import rzyx_entries
 
-__all__ = ["OBS_NAMES", "ObservationConfig", "obs_names", "observe_extras_one", "observe_one"]
+__all__ = [
+    "OBS_NAMES",
+    "ObservationConfig",
+    "ObservationLayout",
+    "obs_names",
+    "observation_layout",
+    "observe_extras_one",
+    "observe_one",
+]
 
 STATE_NAMES = ("u_r", "v_r", "w_r", "phi", "theta", "psi", "p", "q", "r", "chi_err",
                "upsilon_err", "u_c", "v_c", "w_c")  # fmt: skip
@@ -102,12 +111,14 @@ class ObservationConfig:
 
 
 @njit(cache=True)
-def observe_one(n, x, chi_err, ups_err, v_c_n, pooled, scales, out):
-    """Fill out[n] (14 + P) float32 from state x[n] (12,), errors [rad], NED current v_c_n[n]
-    [m/s] and the pooled closeness image pooled[n] (P_r, P_c), flattened row by row."""
+def observe_one(n, meas, chi_err, ups_err, pooled, scales, out):
+    """Fill out[n] (14 + P) float32 from the measured state meas[n] (15,) = [eta, nu_r,
+    v_c^n] (`auv3d.sensors.navigation`), the errors [rad] and the pooled closeness image
+    pooled[n] (P_r, P_c), flattened row by row."""
+    x = meas
     phi, theta, psi = x[n, 3], x[n, 4], x[n, 5]
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(phi, theta, psi)
-    vx, vy, vz = v_c_n[n, 0], v_c_n[n, 1], v_c_n[n, 2]
+    vx, vy, vz = x[n, 12], x[n, 13], x[n, 14]
     # v_c^b = R_b^n(Theta)^T v_c^n (paper eq. currentbody)
     uc = R00 * vx + R10 * vy + R20 * vz
     vc = R01 * vx + R11 * vy + R21 * vz
@@ -129,6 +140,44 @@ def obs_names(config=None) -> tuple[str, ...]:
     if config is None:
         return OBS_NAMES
     return STATE_NAMES + _sonar_names(*config.sonar.pooled_shape) + config.observation.extra_names()
+
+
+class ObservationLayout(NamedTuple):
+    """Where each part of the observation sits, derived from an `EnvConfig` (Gymnasium's
+    ``observation_structure``): the 14 states, the pooled sonar image (rows x cols, row by
+    row), then v1's extras."""
+
+    names: tuple[str, ...]
+    state: slice
+    sonar: slice
+    sonar_shape: tuple[int, int]
+    extras: slice
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Position of observation `name`; a ValueError naming the layout if absent."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise ValueError(f"the observation has no {name!r} (it has {self.size} values: "
+                             f"{', '.join(self.names[:14])}, ...)") from None  # fmt: skip
+
+    def structure(self) -> dict:
+        """Gymnasium-style ``observation_structure``: part -> shape."""
+        return {"state": (len(STATE_NAMES),), "sonar": self.sonar_shape,
+                "extras": (self.extras.stop - self.extras.start,)}  # fmt: skip
+
+
+def observation_layout(config=None) -> ObservationLayout:
+    """The `ObservationLayout` of an `EnvConfig` (default: the paper's)."""
+    names = obs_names(config)
+    shape = (8, 8) if config is None else tuple(config.sonar.pooled_shape)
+    k = len(STATE_NAMES)
+    p = shape[0] * shape[1]
+    return ObservationLayout(names, slice(0, k), slice(k, k + p), shape, slice(k + p, len(names)))
 
 
 @njit(cache=True)

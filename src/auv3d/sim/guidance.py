@@ -19,7 +19,15 @@ from numba import njit, prange
 from auv3d.vehicle.rotations import ssa
 from auv3d.world.path import QPMIPath, closest_kernel, path_eval
 
-__all__ = ["LOOKAHEAD", "Guidance", "guidance", "guidance_kernel", "track_batch"]
+__all__ = [
+    "LOOKAHEAD",
+    "Guidance",
+    "GuidanceConsts",
+    "guidance",
+    "guidance_kernel",
+    "track_batch",
+    "track_one",
+]
 
 LOOKAHEAD = 3.0  # Delta [m] *(orig)*
 
@@ -55,32 +63,47 @@ def guidance_kernel(P, D, p, v_n, lookahead):
     return e, h, chi_p, ups_p, chi_d, ups_d, ssa(chi_d - chi), ssa(ups_d - ups)
 
 
+class GuidanceConsts(NamedTuple):
+    """The closest-point search window and the LOS lookahead, as the kernels take them."""
+
+    back: float
+    """Search from this far behind the last closest point [m]."""
+    ahead: float
+    """... to this far ahead of it [m]."""
+    spacing: float
+    """Sample spacing of the search before Newton refines it [m]."""
+    lookahead: float
+    """LOS lookahead distance Delta [m]."""
+
+
 @njit(cache=True)
-def track_one(i, knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track):
+def track_one(i, pa, p, v_n, g, track):
     """Closest point (warm-started from track[i, U]) and guidance for vehicle i of a batch.
 
-    end: (N, 3) last waypoints; p: (N, >= 3) positions in columns 0-2 (a state array will do);
-    v_n: (N, 3) NED velocities; track: (N, 10) in/out, columns as TRACK_FIELDS.
+    pa: the batch's `PathArrays`; p: (N, >= 3) positions in columns 0-2 (a state array will
+    do); v_n: (N, 3) NED velocities; g: `GuidanceConsts`; track: (N, 10) in/out, columns as
+    TRACK_FIELDS.
     """
-    g = track[i, U]
-    u = closest_kernel(knots[i], qc[i], qb[i], qa[i], n[i], p[i, 0], p[i, 1], p[i, 2],
-                       g - back, g + ahead, spacing)  # fmt: skip
-    P, D, _ = path_eval(knots[i], qc[i], qb[i], qa[i], n[i], u)
-    r = guidance_kernel(P, D, p[i], v_n[i], lookahead)
+    u0 = track[i, U]
+    u = closest_kernel(pa.knots[i], pa.qc[i], pa.qb[i], pa.qa[i], pa.n[i], p[i, 0], p[i, 1],
+                       p[i, 2], u0 - g.back, u0 + g.ahead, g.spacing)  # fmt: skip
+    P, D, _ = path_eval(pa.knots[i], pa.qc[i], pa.qb[i], pa.qa[i], pa.n[i], u)
+    r = guidance_kernel(P, D, p[i], v_n[i], g.lookahead)
     track[i, U] = u
     for j in range(8):
         track[i, E + j] = r[j]
     # Distance to the last waypoint (success test, spec §7)
+    end = pa.end
     track[i, DIST_END] = math.sqrt(
         (p[i, 0] - end[i, 0]) ** 2 + (p[i, 1] - end[i, 1]) ** 2 + (p[i, 2] - end[i, 2]) ** 2
     )
 
 
 @njit(cache=True, parallel=True)
-def track_batch(knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track):
+def track_batch(pa, p, v_n, g, track):
     """`track_one` for every vehicle of the batch, in parallel."""
     for i in prange(p.shape[0]):
-        track_one(i, knots, qc, qb, qa, n, end, p, v_n, back, ahead, spacing, lookahead, track)
+        track_one(i, pa, p, v_n, g, track)
 
 
 class Guidance(NamedTuple):

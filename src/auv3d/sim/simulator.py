@@ -28,7 +28,7 @@ from auv3d.vehicle.dynamics import STATE_DIM, VehicleModel, ned_velocity, rk4_ke
 from auv3d.vehicle.parameters import VehicleParams
 from auv3d.world.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, PathBatch, QPMIPath
 
-__all__ = ["Simulator"]
+__all__ = ["Simulator", "VehicleConsts", "VehicleState", "vehicle_step"]
 
 
 class VehicleConsts(NamedTuple):
@@ -44,38 +44,67 @@ class VehicleConsts(NamedTuple):
     e_scale: float  # speed-error normalisation [m/s]
 
 
-@njit(cache=True)
-def vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi_n, v_c_n, tau, v_n, finite,
-                 c, k, M_inv, work):  # fmt: skip
-    """Steps 1-4 of the module docstring for vehicle n of the batch arrays (in place).
+class VehicleState(NamedTuple):
+    """The simulator's per-vehicle arrays, (N, ...), updated in place by the kernels."""
 
-    xi_n is its standard-normal draw for the current speed; c holds the `VehicleConsts`."""
+    x: np.ndarray
+    """(N, 12) state [eta, nu_r]: NED position [m], Euler angles [rad], velocities relative to
+    the water [m/s], rates [rad/s]."""
+    fins: np.ndarray
+    """(N, 2) actual rudder and elevator angles [rad]."""
+    integral: np.ndarray
+    """(N,) speed-PI integrator."""
+    tau: np.ndarray
+    """(N, 3) last control input [T N, delta_r rad, delta_s rad]."""
+    V_c: np.ndarray
+    """(N,) current speed [m/s]."""
+    current: np.ndarray
+    """(N, 6) current process [mu, sigma, V_min, V_max, alpha, beta]."""
+    v_c_n: np.ndarray
+    """(N, 3) current velocity in NED [m/s]."""
+    v_n: np.ndarray
+    """(N, 3) NED velocity over ground [m/s]."""
+    finite: np.ndarray
+    """(N,) bool: False once the vehicle has diverged."""
+    track: np.ndarray
+    """(N, 10) guidance, columns `guidance.TRACK_FIELDS`."""
+    work: np.ndarray
+    """(N, 5, 12) RK4 scratch."""
+
+
+@njit(cache=True)
+def vehicle_step(n, s, fin_cmd, xi_n, c, k, M_inv):
+    """Steps 1-4 of the module docstring for vehicle n of the `VehicleState` s (in place).
+
+    fin_cmd (N, 2) commanded fins [rad]; xi_n its standard-normal draw for the current speed;
+    c the `VehicleConsts`; k, M_inv the `VehicleModel`'s coefficients and inverse mass matrix
+    (two arguments, not one struct: numba's parallel loops take no tuple nested in a tuple)."""
+    x, fins = s.x, s.fins
     # 1-2: actuators (fins first-order, thrust from the PI speed loop)
     fins[n, 0] = fin_lowpass(fins[n, 0], fin_cmd[n, 0], c.a_fin, c.fin_max)
     fins[n, 1] = fin_lowpass(fins[n, 1], fin_cmd[n, 1], c.a_fin, c.fin_max)
-    frac, integral[n] = speed_pi(x[n, 6], integral[n], c.u_d, c.K_p, c.K_i, c.e_scale, c.h)
-    tau[n, 0] = frac * c.thrust_max
-    tau[n, 1] = fins[n, 0]
-    tau[n, 2] = fins[n, 1]
+    frac, s.integral[n] = speed_pi(x[n, 6], s.integral[n], c.u_d, c.K_p, c.K_i, c.e_scale, c.h)
+    s.tau[n, 0] = frac * c.thrust_max
+    s.tau[n, 1] = fins[n, 0]
+    s.tau[n, 2] = fins[n, 1]
     # 3: dynamics
-    finite[n] = rk4_kernel(x[n], tau[n], v_c_n[n], c.h, k, M_inv, work[n], x[n])
+    s.finite[n] = rk4_kernel(x[n], s.tau[n], s.v_c_n[n], c.h, k, M_inv, s.work[n], x[n])
     # 4: current speed for the next step; current = [mu, sigma, V_min, V_max, alpha, beta]
-    cur = current[n]
-    V_c[n] = gauss_markov_step(V_c[n], xi_n, cur[0], cur[1], c.h, cur[2], cur[3])
+    cur = s.current[n]
+    s.V_c[n] = gauss_markov_step(s.V_c[n], xi_n, cur[0], cur[1], c.h, cur[2], cur[3])
     ca, sa, cb, sb = math.cos(cur[4]), math.sin(cur[4]), math.cos(cur[5]), math.sin(cur[5])
-    v_c_n[n, 0] = V_c[n] * ca * cb
-    v_c_n[n, 1] = V_c[n] * sb
-    v_c_n[n, 2] = V_c[n] * sa * cb
+    v_c_n = s.v_c_n
+    v_c_n[n, 0] = s.V_c[n] * ca * cb
+    v_c_n[n, 1] = s.V_c[n] * sb
+    v_c_n[n, 2] = s.V_c[n] * sa * cb
     vx, vy, vz = ned_velocity(x[n], v_c_n[n])
-    v_n[n, 0], v_n[n, 1], v_n[n, 2] = vx, vy, vz
+    s.v_n[n, 0], s.v_n[n, 1], s.v_n[n, 2] = vx, vy, vz
 
 
 @njit(cache=True, parallel=True)
-def _step_kernel(x, fins, integral, fin_cmd, V_c, current, xi, v_c_n, tau, v_n, finite, c, k,
-                 M_inv, work):  # fmt: skip
-    for n in prange(x.shape[0]):
-        vehicle_step(n, x, fins, integral, fin_cmd, V_c, current, xi[n], v_c_n, tau, v_n, finite,
-                     c, k, M_inv, work)  # fmt: skip
+def _step_kernel(s, fin_cmd, xi, c, k, M_inv):
+    for n in prange(s.x.shape[0]):
+        vehicle_step(n, s, fin_cmd, xi[n], c, k, M_inv)
 
 
 class Simulator:
@@ -120,11 +149,11 @@ class Simulator:
         self.track = np.zeros((N, len(gd.TRACK_FIELDS)))
         self.finite = np.ones(N, dtype=np.bool_)
         self._work = np.zeros((N, 5, STATE_DIM))
-        # The guidance kernels' arguments: arrays updated in place, so built once
-        pb = self.paths
-        self._track_args = (pb.knots, pb.qc, pb.qb, pb.qa, pb.n, pb.end, self.x, self.v_n,
-                            SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING, self.lookahead,
-                            self.track)  # fmt: skip
+        self.state = VehicleState(self.x, self.fins, self.integral, self.tau, self.V_c,
+                                  self.current, self.v_c_n, self.v_n, self.finite, self.track,
+                                  self._work)  # fmt: skip
+        self.guidance = gd.GuidanceConsts(SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING,
+                                          self.lookahead)  # fmt: skip
         self._zeros = np.zeros(N)
 
     # ----------------------------------------------------------------------------------------
@@ -156,19 +185,23 @@ class Simulator:
         self.finite[i] = True
         # Global search at a reset (the start may lie anywhere); warm-started from then on
         self.track[i, gd.U] = self.paths.paths[i].closest(x0[:3])
-        gd.track_one(i, *self._track_args)
+        gd.track_one(i, self.paths.arrays, self.x, self.v_n, self.guidance, self.track)
 
     def _track(self) -> None:
-        gd.track_batch(*self._track_args)
+        gd.track_batch(self.paths.arrays, self.x, self.v_n, self.guidance, self.track)
 
     def step(self, fin_cmd: np.ndarray, xi: np.ndarray | None = None) -> None:
         """Advance every vehicle by h. fin_cmd (N, 2): commanded rudder and elevator [rad]
         (clipped to the fin limit); xi (N,): standard-normal draws for the current speed."""
         cmd = np.ascontiguousarray(fin_cmd, dtype=np.float64)
-        _step_kernel(self.x, self.fins, self.integral, cmd, self.V_c, self.current,
-                     self._zeros if xi is None else xi, self.v_c_n, self.tau, self.v_n,
-                     self.finite, self.consts, self.model.coef, self.model.M_inv,
-                     self._work)  # fmt: skip
+        _step_kernel(
+            self.state,
+            cmd,
+            self._zeros if xi is None else xi,
+            self.consts,
+            self.model.coef,
+            self.model.M_inv,
+        )
         self._track()
 
     def tracking(self, i: int) -> gd.Guidance:

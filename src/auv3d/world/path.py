@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -278,6 +279,25 @@ class QPMIPath:
                                     p[0], p[1], p[2], lo, hi, SEARCH_SPACING))  # fmt: skip
 
 
+class PathArrays(NamedTuple):
+    """A `PathBatch`'s arrays, as the compiled kernels take them (one argument, typed)."""
+
+    knots: np.ndarray
+    """(N, W) arc-length knots [m], padded by repeating the last."""
+    qc: np.ndarray
+    """(N, W - 2, 3) quadratic coefficients."""
+    qb: np.ndarray
+    """(N, W - 2, 3) linear coefficients."""
+    qa: np.ndarray
+    """(N, W - 2, 3) constant coefficients."""
+    n: np.ndarray
+    """(N,) int64 waypoints of path i."""
+    end: np.ndarray
+    """(N, 3) last waypoint [m]."""
+    length: np.ndarray
+    """(N,) path length [m]."""
+
+
 class PathBatch:
     """N paths padded into arrays for the compiled kernels (each may have its own length)."""
 
@@ -295,6 +315,8 @@ class PathBatch:
         self.qa = np.zeros((N, n_max - 2, 3))
         self.length = np.empty(N)
         self.end = np.zeros((N, 3))
+        self.arrays = PathArrays(self.knots, self.qc, self.qb, self.qa, self.n, self.end,
+                                 self.length)  # fmt: skip
         for i, p in enumerate(self.paths):
             self.set(i, p)
 
