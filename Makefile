@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TORCH  ?= torch==2.13.0
 
-.PHONY: venv demo test test-slow lint bench clean
+.PHONY: venv demo test test-slow lint bench docs clean
 
 venv: $(STAMP)
 
@@ -15,14 +15,17 @@ $(STAMP): pyproject.toml
 	# CPU build of PyTorch first (it lies on this machine's disk); a bare `torch`
 	# requirement would otherwise pull a multi-GB CUDA build.
 	$(BIN)/pip install --quiet $(TORCH)
-	$(BIN)/pip install --quiet -e ".[dev,export,cluster]"
+	$(BIN)/pip install --quiet -e ".[dev,export,cluster,docs]"
 	touch $(STAMP)
 
 demo: venv
 	$(BIN)/auv3d demo --out results
 	$(BIN)/auv3d reproduce --agents agents --out report
 
+# The docs build first, warnings as errors: a docstring that no longer renders, a broken link
+# or a module missing from the API pages fails `make test`.
 test: venv
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
 	$(BIN)/python -m pytest -q
 
 test-slow: venv
@@ -35,6 +38,10 @@ lint: venv
 bench: venv
 	$(BIN)/python benchmarks/bench_core.py
 
+# The documentation site (open site/index.html).
+docs: venv
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
 clean:
-	rm -rf $(VENV) results report .pytest_cache .hypothesis
+	rm -rf $(VENV) site results report .pytest_cache .hypothesis
 	find src -name '*.nbi' -o -name '*.nbc' | xargs rm -f  # numba caches (stale across edits)

@@ -103,7 +103,7 @@ class ObservationConfig:
 
 @njit(cache=True)
 def observe_one(n, x, chi_err, ups_err, v_c_n, pooled, scales, out):
-    """Fill out[n] (14 + P) float32 from state x[n] (12,), errors [rad], NED current v_c_n[n]
+    """Fill out[n] (14 + P) float32 from state x[n] (12,), errors [rad], NED current `v_c_n[n]`
     [m/s] and the pooled closeness image pooled[n] (P_r, P_c), flattened row by row."""
     phi, theta, psi = x[n, 3], x[n, 4], x[n, 5]
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(phi, theta, psi)

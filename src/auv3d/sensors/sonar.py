@@ -171,7 +171,7 @@ def sector_weights(config: SonarConfig | None = None, eps_oa: float = 0.05) -> n
 def scan_kernel(p_n, attitude, centers, radii, n_obs, ray_dirs_b, range_m, out):
     """Distances [m] of one vehicle's rays into ``out`` (R, C).
 
-    p_n (3,) NED position [m], attitude (3,) = [phi, theta, psi] [rad], centers (>= n_obs, 3)
+    p_n (3,) NED position [m], attitude (3,) = `[phi, theta, psi]` [rad], centers (>= n_obs, 3)
     [m] and radii (>= n_obs,) [m] (only the first n_obs are read), ray_dirs_b (R, C, 3) unit
     body-frame directions whose x components are positive (true for any `SonarConfig`).
     """
@@ -319,7 +319,7 @@ def _obstacles(centers, radii) -> tuple[np.ndarray, np.ndarray]:
 def scan(p_n, attitude, centers, radii, config: SonarConfig | None = None) -> np.ndarray:
     """One sonar image: ray distances (n_rows, n_cols) [m].
 
-    p_n (3,) NED position [m]; attitude (3,) = [phi, theta, psi] [rad]; centers (M, 3) [m] and
+    p_n (3,) NED position [m]; attitude (3,) = `[phi, theta, psi]` [rad]; centers (M, 3) [m] and
     radii (M,) [m] of the obstacle spheres (M may be 0). Row 0 looks up, column 0 to port.
     """
     config = _DEFAULT if config is None else config
