@@ -7,6 +7,13 @@ site_dir: site
 strict: true
 use_directory_urls: false  # site/index.html and its links work from the file system too
 
+# Broken links and anchors between pages fail the strict build.
+validation:
+  links:
+    not_found: warn
+    anchors: warn
+    unrecognized_links: warn
+
 theme:
   name: material
   features:
