@@ -22,10 +22,11 @@ demo: venv
 	$(BIN)/auv3d demo --out results
 	$(BIN)/auv3d reproduce --agents agents --out report
 
-# The docs build first, warnings as errors: a docstring that no longer renders, a broken link
-# or a module missing from the API pages fails `make test`.
+# The docs build first, warnings as errors: a docstring that no longer renders or a broken
+# link or anchor fails `make test`. No --quiet: with it mkdocs 1.6 drops warnings before
+# --strict counts them, and a broken build passes.
 test: venv
-	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 	$(BIN)/python -m pytest -q
 
 test-slow: venv
