@@ -24,6 +24,7 @@ theme:
 
 markdown_extensions:
   - admonition
+  - attr_list  # explicit heading ids: docs/model.md#s10.3 is spec §10.3
   - tables
   - toc:
       permalink: true

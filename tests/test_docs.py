@@ -32,7 +32,10 @@ def spec_citations(text: str) -> set[str]:
 
 def model_sections() -> list[str]:
     text = (DOCS / "model.md").read_text(encoding="utf-8")
-    return re.findall(r"^#{2,6} §(\d+(?:\.\d+)*) ", text, re.M)
+    headings = re.findall(r"^#{2,6} §(\d+(?:\.\d+)*) .*?(?:\{#(\S+)\})?$", text, re.M)
+    for number, anchor in headings:  # a fixed anchor per section: model.md#s10.3
+        assert anchor == f"s{number}", f"§{number} needs the anchor {{#s{number}}}"
+    return [number for number, _ in headings]
 
 
 def resolve(name: str) -> bool:
