@@ -16,6 +16,7 @@ validation:
 
 theme:
   name: material
+  font: false  # system fonts: no request to a font CDN, the site works offline
   features:
     - navigation.sections
     - content.code.copy
