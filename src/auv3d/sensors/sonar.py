@@ -172,7 +172,7 @@ def scan_kernel(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
     """Distances [m] of vehicle n's rays into ``out`` (R, C): `obstacles.cast_rays` against
     environment n of the `ObstacleBatch` ob.
 
-    p_n (3,) NED position [m], attitude (3,) = [phi, theta, psi] [rad], ray_dirs_b (R, C, 3)
+    p_n (3,) NED position [m], attitude (3,) = `[phi, theta, psi]` [rad], ray_dirs_b (R, C, 3)
     unit body-frame directions whose x components are positive (true for any `SonarConfig`).
     """
     cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out)
@@ -257,7 +257,7 @@ def _vector(name: str, a, n: int) -> np.ndarray:
 def scan(p_n, attitude, centers, radii, config: SonarConfig | None = None) -> np.ndarray:
     """One sonar image: ray distances (n_rows, n_cols) [m].
 
-    p_n (3,) NED position [m]; attitude (3,) = [phi, theta, psi] [rad]; centers (M, 3) [m] and
+    p_n (3,) NED position [m]; attitude (3,) = `[phi, theta, psi]` [rad]; centers (M, 3) [m] and
     radii (M,) [m] of the obstacle spheres (M may be 0). Row 0 looks up, column 0 to port.
     """
     config = _DEFAULT if config is None else config

@@ -98,7 +98,7 @@ def clearance(ob, n, px, py, pz):
 @njit(cache=True)
 def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
     """Distances [m] along body-frame rays ray_dirs_b (R, C, 3) (unit, x component > 0) from
-    p_n (3,) [m] at `attitude` (3,) = [phi, theta, psi] [rad] to the nearest obstacle surface of
+    p_n (3,) [m] at `attitude` (3,) = `[phi, theta, psi]` [rad] to the nearest obstacle surface of
     environment n, into out (R, C): `range_m` where nothing is hit within range, all zeros when
     p_n is inside an obstacle.
 
