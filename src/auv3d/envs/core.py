@@ -358,6 +358,10 @@ class AUVBatch:
         self._start_checked = False
         self._kernel = None  # the step kernel's compiled entry point, found at the first step
 
+    def __getstate__(self) -> dict:
+        # A compiled entry point does not pickle; the copy finds its own at its first step.
+        return {**self.__dict__, "_kernel": None}
+
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
         """Give env i a fresh generator `numpy.random.default_rng(seed)`."""
