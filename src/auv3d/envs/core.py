@@ -248,13 +248,6 @@ def _refresh(n, s, vc, pa, ob, sn, e, c):
     _observe(n, s, vc, pa, sn, e, c)
 
 
-def _compiled(kernel, args):
-    """The compiled entry point of `kernel` for these argument types. Calling it skips numba's
-    per-call type dispatch, which for NamedTuple arguments runs in Python (measured ~80 us of a
-    ~120 us single-env step); the types of the step's arguments never change after the first."""
-    return kernel.compile(tuple(kernel.typeof_pyval(v) for v in args))
-
-
 def _placeholder_path(n_waypoints: int) -> QPMIPath:
     return QPMIPath(np.column_stack([np.arange(n_waypoints) * 10.0, np.zeros((n_waypoints, 2))]))
 
@@ -356,7 +349,6 @@ class AUVBatch:
         self._sum_reward = np.zeros(N)  # sums over a repeated action
         self._sum_terms = np.zeros_like(self.terms)
         self._start_checked = False
-        self._kernel = None  # the step kernel's compiled entry point, found at the first step
 
     def __getstate__(self) -> dict:
         # A compiled entry point does not pickle; the copy finds its own at its first step.
@@ -423,23 +415,10 @@ class AUVBatch:
         sim, e = self.sim, self.arrays
         if self._xi_chunk > 1:
             self._refill_noise()
-        args = (
-            a,
-            sim.state,
-            sim.consts,
-            sim.model.coef,
-            sim.model.M_inv,
-            sim.paths.arrays,
-            sim.guidance,
-            self.obstacles,
-            self.sonar,
-            e,
-            self.episode_consts,
-            self.consts,
-        )
-        if self._kernel is None:
-            self._kernel = _compiled(_step_parallel if self._parallel else _step_serial, args)
-        self._kernel(*args)
+        kernel = _step_parallel if self._parallel else _step_serial
+        kernel(a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
+               sim.guidance, self.obstacles, self.sonar, e, self.episode_consts,
+               self.consts)  # fmt: skip
         return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
 
     def _refill_noise(self) -> None:
