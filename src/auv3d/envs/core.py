@@ -350,10 +350,6 @@ class AUVBatch:
         self._sum_terms = np.zeros_like(self.terms)
         self._start_checked = False
 
-    def __getstate__(self) -> dict:
-        # A compiled entry point does not pickle; the copy finds its own at its first step.
-        return {**self.__dict__, "_kernel": None}
-
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
         """Give env i a fresh generator `numpy.random.default_rng(seed)`."""
