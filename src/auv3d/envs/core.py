@@ -248,6 +248,17 @@ def _refresh(n, s, vc, pa, ob, sn, e, c):
     _observe(n, s, vc, pa, sn, e, c)
 
 
+def _entry_point(kernel, args):
+    """The compiled function numba's dispatcher chose for these arguments (the types of the
+    step's arguments never change after the first step). Calling it directly skips the
+    per-call type dispatch, which types every field of the NamedTuple arguments in Python:
+    measured ~80 us of a ~160 us single-env step. (Only the dispatcher's own compile is used:
+    an explicit `kernel.compile(signature)` gave a kernel that ignored its actions.)"""
+    sig = tuple(kernel.typeof_pyval(v) for v in args)
+    overload = kernel.overloads.get(sig)
+    return kernel if overload is None else overload.entry_point
+
+
 def _placeholder_path(n_waypoints: int) -> QPMIPath:
     return QPMIPath(np.column_stack([np.arange(n_waypoints) * 10.0, np.zeros((n_waypoints, 2))]))
 
@@ -349,6 +360,11 @@ class AUVBatch:
         self._sum_reward = np.zeros(N)  # sums over a repeated action
         self._sum_terms = np.zeros_like(self.terms)
         self._start_checked = False
+        self._entry = None  # the step kernel's compiled entry point, after the first step
+
+    def __getstate__(self) -> dict:
+        # A compiled entry point does not pickle; a copy finds its own at its first step.
+        return {**self.__dict__, "_entry": None}
 
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
@@ -411,10 +427,26 @@ class AUVBatch:
         sim, e = self.sim, self.arrays
         if self._xi_chunk > 1:
             self._refill_noise()
-        kernel = _step_parallel if self._parallel else _step_serial
-        kernel(a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
-               sim.guidance, self.obstacles, self.sonar, e, self.episode_consts,
-               self.consts)  # fmt: skip
+        args = (
+            a,
+            sim.state,
+            sim.consts,
+            sim.model.coef,
+            sim.model.M_inv,
+            sim.paths.arrays,
+            sim.guidance,
+            self.obstacles,
+            self.sonar,
+            e,
+            self.episode_consts,
+            self.consts,
+        )
+        if self._entry is not None:
+            self._entry(*args)
+        else:  # the first step goes through numba's dispatcher (compiles or loads the cache)
+            kernel = _step_parallel if self._parallel else _step_serial
+            kernel(*args)
+            self._entry = _entry_point(kernel, args)
         return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
 
     def _refill_noise(self) -> None:
