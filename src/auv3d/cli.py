@@ -8,6 +8,18 @@ import sys
 from auv3d import __version__
 
 
+def _positive(**values: int) -> None:
+    for name, v in values.items():
+        if v < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be positive, got {v}")
+
+
+def _non_negative(**values: int) -> None:
+    for name, v in values.items():
+        if v < 0:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {v}")
+
+
 def _demo(args: argparse.Namespace) -> int:
     from auv3d.studies.demo import run_demo
 
@@ -15,11 +27,15 @@ def _demo(args: argparse.Namespace) -> int:
     return 0 if all(r["success"] for r in results.values()) else 1
 
 
-def _bench(args: argparse.Namespace) -> int:
-    from auv3d.studies.bench import run_env_bench
+def _progress(args: argparse.Namespace) -> bool:
+    """Progress bars unless --no-progress or stderr is not a terminal (logs, pipes, CI)."""
+    return not getattr(args, "no_progress", False) and sys.stderr.isatty()
 
-    if args.seconds <= 0:
-        raise ValueError(f"--seconds must be > 0, got {args.seconds}")
+
+def _bench(args: argparse.Namespace) -> int:
+    from auv3d.studies.bench import check_seconds, run_env_bench
+
+    check_seconds(args.seconds)
     sizes = tuple(args.num_envs)
     if any(n < 1 for n in sizes):
         raise ValueError(f"--num-envs must be positive, got {sizes}")
@@ -28,7 +44,8 @@ def _bench(args: argparse.Namespace) -> int:
 
         if args.train_steps < 1:
             raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
-        run_train_bench(tuple(args.preset), args.train_steps, json_path=args.json)
+        run_train_bench(tuple(args.preset), args.train_steps, json_path=args.json,
+                        threads=args.threads)  # fmt: skip
     else:
         run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json)
     return 0
@@ -44,14 +61,15 @@ def _train(args: argparse.Namespace) -> int:
         out = Path(args.resume)
         if not (out / "config.toml").is_file():
             raise ValueError(f"{out}: not a run folder (no config.toml)")
-        given = [a for a in ("lambda_r", "config", "total_steps", "threads") if getattr(args, a)]
+        options = ("lambda_r", "config", "total_steps", "threads", "seed", "preset", "out")
+        given = [a for a in options if getattr(args, a) is not None]
         if given or args.set:
             flags = ", ".join("--" + g.replace("_", "-") for g in given) or "--set"
             raise ValueError(f"--resume continues a run with its own config.toml; drop {flags}")
         cfg = load_toml(TrainConfig, out / "config.toml")
     else:
         cfg = resolve_config(
-            args.preset,
+            args.preset or "default",
             args.config,
             args.set,
             lambda_r=args.lambda_r,
@@ -64,7 +82,7 @@ def _train(args: argparse.Namespace) -> int:
             if args.out
             else Path("runs") / (f"{cfg.preset}_lambda{cfg.env.reward.lambda_r:g}_seed{cfg.seed}")
         )
-    train(cfg, out, resume=bool(args.resume), command=sys.argv, progress=not args.no_progress)
+    train(cfg, out, resume=bool(args.resume), command=sys.argv, progress=_progress(args))
     return 0
 
 
@@ -72,16 +90,21 @@ def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from auv3d.analysis.evaluate import evaluate, load_controller, markdown_table, write_tables
+    from auv3d.common.files import safe_filename
 
+    _positive(episodes=args.episodes)
+    _non_negative(seed=args.seed, save_rollouts=args.save_rollouts)
     policy = load_controller(args.policy)
     results = {}
     out = Path(args.out) if args.out else None
     for sc in args.scenario:
-        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=out is not None)
+        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=out is not None,
+                                     progress=_progress(args))  # fmt: skip
         results[metrics["scenario"]] = metrics
         if out is not None:
+            stem = safe_filename(metrics["scenario"])
             for ro in rollouts[: args.save_rollouts]:
-                ro.save(out / "rollouts" / f"{metrics['scenario']}_{ro.meta['episode']:03d}.npz")
+                ro.save(out / "rollouts" / f"{stem}_{ro.meta['episode']:03d}.npz")
     print(markdown_table(results), end="")
     if out is not None:
         write_tables(results, out)
@@ -113,7 +136,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise ValueError("--train-steps needs --train")
     if args.train_steps is not None and args.train_steps < 1:
         raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
-    reproduce(args.agents, args.out, args.episodes, args.seed, progress=not args.no_progress,
+    reproduce(args.agents, args.out, args.episodes, args.seed, progress=_progress(args),
               heldout=args.heldout, train=args.train, train_steps=args.train_steps,
               readme=args.readme)  # fmt: skip
     return 0
@@ -124,13 +147,19 @@ def _render(args: argparse.Namespace) -> int:
 
     from auv3d.analysis.evaluate import evaluate, load_controller
     from auv3d.analysis.rollout import Rollout
+    from auv3d.envs.config import EnvConfig
     from auv3d.envs.render import render_rollout
+    from auv3d.world.scenarios import ScenarioSource
 
     out = Path(args.out)
     if out.suffix.lower() != ".gif":
         raise ValueError(f"{out}: only .gif output is supported")
+    _positive(every=args.every, fps=args.fps)
+    _non_negative(seed=args.seed)
+    ScenarioSource(args.scenario, EnvConfig().scenario)  # an unknown scenario fails before flying
     policy = load_controller(args.policy)
-    _, rollouts = evaluate(policy, args.scenario, 1, args.seed, record=True)
+    _, rollouts = evaluate(policy, args.scenario, 1, args.seed, record=True,
+                           progress=_progress(args))  # fmt: skip
     saved = rollouts[0].save(out.with_suffix(".npz"))
     ro = Rollout.load(saved)  # animate from the saved file, like every figure
     render_rollout(ro, out, fps=args.fps, every=args.every)
@@ -151,8 +180,23 @@ def _sweep(args: argparse.Namespace) -> int:
 
     rows = run_sweep(args.lambda_r, args.seeds, args.preset, args.set, args.address,
                      args.cpus_per_trial, args.num_envs, args.total_steps or 0, args.storage,
-                     args.name, args.episodes)  # fmt: skip
+                     args.name, args.episodes, threads=args.threads)  # fmt: skip
     return 0 if all(r["status"] == "finished" for r in rows) else 1
+
+
+THREADS_HELP = (
+    "numba (and torch) threads; 0: the CPUs not already busy, from the load "
+    "average (default: %(default)s)"
+)
+
+
+def _add_threads(p: argparse.ArgumentParser, default: int | None = 0, text: str = THREADS_HELP):
+    p.add_argument("--threads", type=int, default=default, metavar="N", help=text)
+
+
+def _add_no_progress(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bars (also off when stderr is not a terminal)")  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -167,19 +211,23 @@ def build_parser() -> argparse.ArgumentParser:
         description="Fly the classical autopilot on test_path and test_path_current; write "
         "rollouts, plots and demo.json. Exit code 1 if a run does not reach the end.",
     )
-    demo.add_argument("--out", default="results", help="output folder (default: results)")
-    demo.set_defaults(func=_demo)
+    demo.add_argument("--out", default="results", help="output folder (default: %(default)s)")
+    demo.set_defaults(func=_demo, out_kind="folder")
 
     tr = sub.add_parser(
         "train",
         help="curriculum training with PPO (Stable-Baselines3)",
         description="Train PPO over the curriculum beginner -> expert on the batched env. "
         "Writes a run folder (config, TensorBoard logs, episodes.csv, checkpoints, the final "
-        "policy). Ctrl-C saves a checkpoint; --resume continues it.",
+        "policy); one run at a time per folder. Ctrl-C or SIGTERM saves a checkpoint; "
+        "--resume continues it (with the run's own settings: no other option goes with it).",
     )
-    tr.add_argument("--lambda-r", type=float, help="reward trade-off lambda_r in [0, 1]")
+    tr.add_argument("--lambda-r", type=float,
+                    help="reward trade-off lambda_r in [0, 1] (default: the preset's)")  # fmt: skip
     tr.add_argument("--seed", type=int, default=None, help="random seed (default: preset's, 0)")
-    tr.add_argument("--preset", default="default", help="default | paper")
+    tr.add_argument("--preset", default=None,
+                    help="default | paper | v1 | smoke (a minute-long check) "
+                    "(default: default)")  # fmt: skip
     tr.add_argument("--config", help="TOML file overriding the preset (TrainConfig keys)")
     tr.add_argument(
         "--set",
@@ -188,37 +236,45 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override any key, e.g. --set ppo.learning_rate=1e-4 (repeatable)",
     )
-    tr.add_argument("--total-steps", type=int, help="scale all stage budgets to this total")
-    tr.add_argument("--threads", type=int, help="numba/torch threads (1: reproducible weights)")
+    tr.add_argument("--total-steps", type=int,
+                    help="scale all stage budgets to add up to this, rounded to whole "
+                    "rollouts (default: the preset's budgets)")  # fmt: skip
+    _add_threads(tr, None, "numba/torch threads; 1: reproducible weights (default: the "
+                 "config's threads, 0: from the machine)")  # fmt: skip
     tr.add_argument("--out", help="run folder (default: runs/<preset>_lambda<l>_seed<s>)")
     tr.add_argument("--resume", metavar="RUN", help="continue the run in this folder")
-    tr.add_argument("--no-progress", action="store_true", help="no progress bars")
-    tr.set_defaults(func=_train)
+    _add_no_progress(tr)
+    tr.set_defaults(func=_train, out_kind="folder")
 
     ev = sub.add_parser(
         "evaluate",
         help="evaluate a policy (or the autopilot) over many episodes",
         description="Run EPISODES episodes per scenario at once (deterministic policy, episode i "
-        "seeded SEED + i) and print success/collision rates with 95%% Wilson intervals, tracking "
+        "seeded SEED + i) and print success/collision rates with 95% Wilson intervals, tracking "
         "errors, clearance, effort and how episodes ended.",
     )
     ev.add_argument("policy", help="policy folder or file, or 'autopilot'")
-    ev.add_argument("--scenario", nargs="+", default=["advanced"], help="names or TOML files")
-    ev.add_argument("--episodes", type=int, default=100)
-    ev.add_argument("--seed", type=int, default=1000)
-    ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here")
+    ev.add_argument("--scenario", nargs="+", default=["advanced"],
+                    help="names or TOML files (default: advanced)")  # fmt: skip
+    ev.add_argument("--episodes", type=int, default=100,
+                    help="episodes per scenario (default: %(default)s)")  # fmt: skip
+    ev.add_argument("--seed", type=int, default=1000,
+                    help="seed of episode 0 (default: %(default)s)")  # fmt: skip
+    ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here (default: none)")
     ev.add_argument(
         "--save-rollouts",
         type=int,
         default=10,
         help="rollout files per scenario with --out (default: %(default)s)",
     )
-    ev.set_defaults(func=_evaluate)
+    _add_threads(ev)
+    _add_no_progress(ev)
+    ev.set_defaults(func=_evaluate, out_kind="folder")
 
     pl = sub.add_parser("plot", help="figures from saved rollout files (.npz)")
     pl.add_argument("rollout", nargs="+", help="rollout .npz files (same scenario for one 3D view)")
-    pl.add_argument("--out", default="figures", help="output folder (default: figures)")
-    pl.set_defaults(func=_plot)
+    pl.add_argument("--out", default="figures", help="output folder (default: %(default)s)")
+    pl.set_defaults(func=_plot, out_kind="folder")
 
     rp = sub.add_parser(
         "reproduce",
@@ -229,9 +285,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--agents", default="agents",
                     help="agents folder: <version>/<name>/ with seeds/ below, or the old flat "
                     "<name>/ (default: agents)")  # fmt: skip
-    rp.add_argument("--out", default="report", help="output folder (default: report)")
-    rp.add_argument("--episodes", type=int, default=100)
-    rp.add_argument("--seed", type=int, default=1000)
+    rp.add_argument("--out", default="report", help="output folder (default: %(default)s)")
+    rp.add_argument("--episodes", type=int, default=100,
+                    help="episodes per agent and level (default: %(default)s)")  # fmt: skip
+    rp.add_argument("--seed", type=int, default=1000,
+                    help="seed of episode 0 (default: %(default)s)")  # fmt: skip
     rp.add_argument("--heldout", default="scenarios/heldout",
                     help="folder of held-out scenario files, one episode per controller each; "
                     "skipped if absent (default: scenarios/heldout)")  # fmt: skip
@@ -244,8 +302,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--readme", default=None, metavar="FILE",
                     help="also rewrite the results section of FILE (between its results "
                     "markers) from this report, e.g. README.md")  # fmt: skip
-    rp.add_argument("--no-progress", action="store_true")
-    rp.set_defaults(func=_reproduce)
+    _add_threads(rp)
+    _add_no_progress(rp)
+    rp.set_defaults(func=_reproduce, out_kind="folder")
 
     rd = sub.add_parser(
         "render",
@@ -254,12 +313,18 @@ def build_parser() -> argparse.ArgumentParser:
         "animate it.",
     )
     rd.add_argument("policy", help="policy folder or file, or 'autopilot'")
-    rd.add_argument("--scenario", default="deadend")
-    rd.add_argument("--seed", type=int, default=1000)
-    rd.add_argument("--out", default="episode.gif", help="output .gif (default: episode.gif)")
-    rd.add_argument("--every", type=int, default=10, help="steps per frame (default: 10)")
-    rd.add_argument("--fps", type=int, default=10)
-    rd.set_defaults(func=_render)
+    rd.add_argument("--scenario", default="deadend",
+                    help="name or TOML file (default: %(default)s)")  # fmt: skip
+    rd.add_argument("--seed", type=int, default=1000,
+                    help="seed of the episode (default: %(default)s)")  # fmt: skip
+    rd.add_argument("--out", default="episode.gif", help="output .gif (default: %(default)s)")
+    rd.add_argument("--every", type=int, default=10,
+                    help="steps per frame (default: %(default)s)")  # fmt: skip
+    rd.add_argument("--fps", type=int, default=10,
+                    help="frames per second of the GIF (default: %(default)s)")  # fmt: skip
+    _add_threads(rd)
+    _add_no_progress(rd)
+    rd.set_defaults(func=_render, out_kind="file")
 
     sw = sub.add_parser(
         "sweep",
@@ -267,17 +332,25 @@ def build_parser() -> argparse.ArgumentParser:
         description="Each trial is one `auv3d train` run with Ray checkpoints, evaluated at the "
         "end; running the same command again resumes unfinished trials. Needs auv3d[cluster].",
     )
-    sw.add_argument("--lambda-r", type=float, nargs="+", default=[0.9, 0.5, 0.1])
-    sw.add_argument("--seeds", type=int, nargs="+", default=[0])
-    sw.add_argument("--preset", default="default")
+    sw.add_argument("--lambda-r", type=float, nargs="+", default=[0.9, 0.5, 0.1],
+                    help="reward trade-offs (default: %(default)s)")  # fmt: skip
+    sw.add_argument("--seeds", type=int, nargs="+", default=[0],
+                    help="seeds (default: %(default)s)")  # fmt: skip
+    sw.add_argument("--preset", default="default", help="training preset (default: %(default)s)")
     sw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a TrainConfig key in every trial")  # fmt: skip
-    sw.add_argument("--total-steps", type=int, help="scale every trial's stage budgets")
+    sw.add_argument("--total-steps", type=int,
+                    help="scale every trial's stage budgets (default: the preset's)")  # fmt: skip
     sw.add_argument("--address", help="Ray cluster address (auto or HOST:PORT); none: local Ray")
-    sw.add_argument("--cpus-per-trial", type=int, default=2)
-    sw.add_argument("--num-envs", type=int, default=64, help="environments per trial")
-    sw.add_argument("--episodes", type=int, default=100, help="evaluation episodes per level")
-    sw.add_argument("--storage", default="sweeps", help="where Ray keeps the experiment")
+    sw.add_argument("--cpus-per-trial", type=int, default=2,
+                    help="CPUs Ray gives each trial (default: %(default)s)")  # fmt: skip
+    _add_threads(sw, None, "numba/torch threads per trial (default: --cpus-per-trial)")
+    sw.add_argument("--num-envs", type=int, default=64,
+                    help="environments per trial (default: %(default)s)")  # fmt: skip
+    sw.add_argument("--episodes", type=int, default=100,
+                    help="evaluation episodes per level (default: %(default)s)")  # fmt: skip
+    sw.add_argument("--storage", default="sweeps",
+                    help="where Ray keeps the experiment (default: %(default)s)")  # fmt: skip
     sw.add_argument("--name", help="experiment name (default: <preset>_sweep)")
     sw.set_defaults(func=_sweep)
 
@@ -292,7 +365,8 @@ def build_parser() -> argparse.ArgumentParser:
         "bench",
         help="environment throughput (env-steps/s), single and batched",
         description="Env-steps/s with random actions for the single Gymnasium env and the "
-        "batched VecEnv, per scenario, with the numba thread count.",
+        "batched VecEnv, per scenario, with the numba thread count and the load average "
+        "(a busy machine is warned about).",
     )
     bench.add_argument(
         "--scenario",
@@ -307,8 +381,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=list(BATCH_SIZES),
         help="batch sizes (default: %(default)s)",
     )
-    bench.add_argument("--seconds", type=float, default=2.0, help="time per measurement")
-    bench.add_argument("--json", help="write the records to this JSON file")
+    bench.add_argument("--seconds", type=float, default=2.0,
+                       help="time per measurement, <= 3600 (default: %(default)s)")  # fmt: skip
+    bench.add_argument("--json", help="write the records to this JSON file (default: none)")
     bench.add_argument(
         "--train",
         action="store_true",
@@ -326,13 +401,31 @@ def build_parser() -> argparse.ArgumentParser:
         default=200_000,
         help="with --train: steps per preset (default: %(default)s)",
     )
+    _add_threads(bench)
     bench.set_defaults(func=_bench)
     return parser
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Output paths fail here, before any work, when a file stands where a folder must be."""
+    from auv3d.common.files import check_output_path
+
+    kind = getattr(args, "out_kind", None)
+    if kind and getattr(args, "out", None):
+        check_output_path(args.out, folder=kind == "folder")
+    for name in ("json", "onnx"):
+        if getattr(args, name, None):
+            check_output_path(getattr(args, name))
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        _check_outputs(args)
+        if args.command not in ("train", "sweep") and hasattr(args, "threads"):
+            from auv3d.common.threads import set_threads
+
+            set_threads(args.threads)
         return args.func(args)
     except (ValueError, FileNotFoundError, OSError, ImportError) as exc:
         print(f"auv3d {args.command}: error: {exc}", file=sys.stderr)

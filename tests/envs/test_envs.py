@@ -231,8 +231,8 @@ _THREADS_SCRIPT = textwrap.dedent(
     import sys
     import numba
     import numpy as np
-    from auv3d.envs.core import AUVBatch
-    n = 16
+    from auv3d.envs.core import PARALLEL_MIN_ENVS, AUVBatch
+    n = PARALLEL_MIN_ENVS
     core = AUVBatch(n, "expert", config=None)
     assert core._parallel
     for i in range(n):

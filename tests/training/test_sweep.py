@@ -80,6 +80,20 @@ def test_bad_sweep_arguments_fail_before_ray_work(tmp_path):
         run_sweep([1.5], [0], storage=tmp_path)
 
 
+def test_every_seed_is_checked_before_ray_starts(tmp_path, monkeypatch):
+    from auv3d.envs.config import ConfigError
+    from auv3d.training import sweep
+
+    def no_ray():
+        raise AssertionError("Ray was started")
+
+    monkeypatch.setattr(sweep, "_need_ray", no_ray)
+    with pytest.raises(ConfigError, match=r"seed=-1: .*seed must be >= 0"):
+        sweep.run_sweep([0.5], [0, 1, -1], storage=tmp_path)
+    with pytest.raises(ValueError, match="--threads must be positive"):
+        sweep.run_sweep([0.5], [0], storage=tmp_path, threads=0)
+
+
 def test_interrupted_sweep_resumes_unfinished_trials(tmp_path):
     """SIGINT the sweep once its first trial has finished; the rerun keeps that trial and
     completes the other (about 40 s: two Ray start-ups)."""

@@ -104,6 +104,7 @@ def evaluate(
     seed: int = 1000,
     config: EnvConfig | None = None,
     record: bool = True,
+    progress: bool = False,
 ) -> tuple[dict, list]:
     """Run `episodes` episodes of `scenario` at once; returns (metrics, rollouts).
 
@@ -111,7 +112,10 @@ def evaluate(
     is evaluated in it, anything else under the defaults.
     `metrics` has at least episodes, success_rate, collision_rate, success_ci95,
     collision_ci95, mean_tracking_error_m; `rollouts` is a list of `Rollout` (empty unless
-    `record`)."""
+    `record`). `progress` shows a bar of decisions (up to the time limit) with the episodes
+    finished."""
+    from tqdm import tqdm
+
     from auv3d.envs.core import AUVBatch
 
     if config is None:  # a policy flies in the environment it was trained in
@@ -155,6 +159,9 @@ def evaluate(
         rec.sonar_step.append(0)
     start = np.ones(N, dtype=bool)
     step = 0
+    limit = -(-core.config.episode.max_steps // core.repeat)
+    bar = tqdm(total=limit, desc=f"evaluate {core.scenario_name}", unit="step",
+               disable=not progress, leave=False, dynamic_ncols=True)  # fmt: skip
     while running.any():
         action, _ = policy.predict(obs, episode_start=start, deterministic=True)
         start[:] = False
@@ -172,6 +179,9 @@ def evaluate(
             summaries[i] = core.info(i, done=True)["episode_summary"]
             end_step[i] = step
         running &= ~done
+        bar.update(1)
+        bar.set_postfix_str(f"{N - int(running.sum())}/{N} episodes done", refresh=False)
+    bar.close()
     metrics = summarise(summaries, core.scenario_name)
     rollouts = []
     if record:

@@ -78,6 +78,13 @@ class Rollout:
     def load(cls, path: str | Path) -> Rollout:
         path = Path(path)
         try:
+            with path.open("rb") as f:
+                magic = f.read(4)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"rollout file not found: {path}") from None
+        if magic != b"PK\x03\x04":  # an .npz is a zip archive; anything else is not ours
+            raise ValueError(f"{path}: not a rollout file (not an .npz archive)")
+        try:
             with np.load(path, allow_pickle=False) as f:
                 data = {k: f[k] for k in f.files}
         except FileNotFoundError:

@@ -46,6 +46,11 @@ __all__ = [
 ]
 
 
+MAX_EPISODE_STEPS = 10_000_000
+"""Longest time limit [steps] (11.6 days of simulated time at h = 0.1 s): the compiled step counts
+in int64 and a noisy current draws one number per step of the limit up front."""
+
+
 @dataclass(frozen=True)
 class EpisodeConfig:
     """When an episode ends and what a collision does (spec §7)."""
@@ -79,8 +84,8 @@ class EpisodeConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)}")
         if not (math.isfinite(self.reward_floor) and self.reward_floor < 0):
             raise ValueError(f"reward_floor must be finite and < 0, got {self.reward_floor}")
-        if self.max_steps < 1:
-            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if not 1 <= self.max_steps <= MAX_EPISODE_STEPS:
+            raise ValueError(f"max_steps must be in [1, {MAX_EPISODE_STEPS}], got {self.max_steps}")
         if not (math.isfinite(self.collision_penalty) and self.collision_penalty <= 0):
             raise ValueError(
                 f"collision_penalty must be finite and <= 0, got {self.collision_penalty}"

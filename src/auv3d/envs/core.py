@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from auv3d.envs.action import residual_command
 from auv3d.envs.config import EnvConfig
@@ -211,10 +211,12 @@ def _step_body(action, fin_cmd, steps, xi, x, fins, integral, V_c, current, v_c_
                                             or stats[n, SHAPED] < c.reward_floor)  # fmt: skip
 
 
-# The same body compiled twice: threads pay off only for larger batches.
+# The same body compiled twice: threads pay off only for larger batches, and only with more
+# than one thread (benchmarks/bench_threads.py: on 2 cores the parallel kernel never won
+# below 64 envs, idle or busy).
 _step_parallel = njit(cache=True, parallel=True)(_step_body)
 _step_serial = njit(cache=True)(_step_body)
-PARALLEL_MIN_ENVS = 16
+PARALLEL_MIN_ENVS = 64
 
 
 @njit(cache=True)
@@ -376,7 +378,7 @@ class AUVBatch:
         a = self.check_actions(actions)
         sim = self.sim
         pb = sim.paths
-        kernel = _step_parallel if self._parallel else _step_serial
+        kernel = _step_parallel if self._parallel and get_num_threads() > 1 else _step_serial
         kernel(a, self._fin_cmd, self.steps, self.xi, sim.x, sim.fins, sim.integral, sim.V_c,
                sim.current, sim.v_c_n, sim.tau, sim.v_n, sim.finite, sim._work, pb.knots, pb.qc,
                pb.qb, pb.qa, pb.n, pb.end, pb.length, sim.track, self.centers, self.radii,

@@ -2,22 +2,33 @@
 
 Figures are env-steps per second of wall time, including auto-resets, with the thread count
 numba uses; the single env of each scenario is the baseline its batched figures are divided by.
+Each figure has the 1-minute load average beside it, and a busy machine (other work on at least
+one of the CPUs this process may use) is warned about: its figures are not idle figures.
 """
 
 from __future__ import annotations
 
 import json
-import os
+import math
 import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
+from auv3d.common.threads import available_cpus, busy_cpus, load_average, machine_line
+
 __all__ = ["run_env_bench", "run_train_bench"]
 
 BENCH_SCENARIOS = ("beginner", "advanced", "expert", "deadend")
 BATCH_SIZES = (64, 1024)
+MAX_SECONDS = 3600.0
+
+
+def check_seconds(seconds: float) -> None:
+    """Time per measurement: finite, > 0 and at most an hour (inf would never end)."""
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_SECONDS):
+        raise ValueError(f"--seconds must be in (0, {MAX_SECONDS:g}], got {seconds}")
 
 
 def _single(scenario: str, seconds: float) -> float:
@@ -53,24 +64,47 @@ def _batched(scenario: str, num_envs: int, seconds: float) -> float:
     return n * num_envs / (time.perf_counter() - t0)
 
 
+def busy_warning() -> str | None:
+    """A warning line when other work keeps at least one of our CPUs busy, else None."""
+    load = load_average()
+    busy = busy_cpus(load)
+    if not busy:
+        return None
+    return (f"warning: the machine is busy (load average {load:.2f} on {available_cpus()} "
+            f"CPUs): figures are lower than on an idle machine")  # fmt: skip
+
+
+def _load() -> float:
+    load = load_average()
+    return float("nan") if load is None else load
+
+
 def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: float = 2.0,
                   json_path: str | Path | None = None, echo=print) -> list[dict]:  # fmt: skip
     import numba
 
+    check_seconds(seconds)
     threads = numba.get_num_threads()
-    echo(f"machine: {platform.machine()}, {os.cpu_count()} CPUs; numba threads: {threads}")
-    echo(f"{'scenario':12s} {'mode':8s} {'num_envs':>8s} {'env-steps/s':>14s} {'x single':>9s}")
+    echo(f"machine: {platform.machine()}, {machine_line()}")
+    if (warning := busy_warning()) is not None:
+        echo(warning)
+    echo(f"{'scenario':12s} {'mode':8s} {'num_envs':>8s} {'env-steps/s':>14s} {'x single':>9s} "
+         f"{'load':>6s}")  # fmt: skip
     records = []
     for sc in scenarios:
         single = _single(sc, seconds)
+        load = _load()
         records.append({"scenario": sc, "mode": "single", "num_envs": 1, "steps_per_s": single,
-                        "threads": threads})  # fmt: skip
-        echo(f"{sc:12s} {'single':8s} {1:8d} {single:14,.0f} {1.0:9.1f}")
+                        "threads": threads, "load_average": load})  # fmt: skip
+        echo(f"{sc:12s} {'single':8s} {1:8d} {single:14,.0f} {1.0:9.1f} {load:6.2f}")
         for N in batch_sizes:
             rate = _batched(sc, N, seconds)
+            load = _load()
             records.append({"scenario": sc, "mode": "batched", "num_envs": N,
-                            "steps_per_s": rate, "threads": threads})  # fmt: skip
-            echo(f"{sc:12s} {'batched':8s} {N:8d} {rate:14,.0f} {rate / single:9.1f}")
+                            "steps_per_s": rate, "threads": threads,
+                            "load_average": load})  # fmt: skip
+            echo(f"{sc:12s} {'batched':8s} {N:8d} {rate:14,.0f} {rate / single:9.1f} "
+                 f"{load:6.2f}")  # fmt: skip
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
@@ -79,7 +113,8 @@ def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: f
 
 
 def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: int = 20_000,
-                    json_path: str | Path | None = None, echo=print) -> list[dict]:  # fmt: skip
+                    json_path: str | Path | None = None, echo=print,
+                    threads: int = 0) -> list[dict]:  # fmt: skip
     """End-to-end training throughput (env steps incl. PPO updates per second of wall time).
 
     Each preset trains a warm-up stage, then `steps` more on `beginner` through
@@ -87,26 +122,28 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
     set-up excluded)."""
     import tempfile
 
-    import numba
     import torch
 
     from auv3d.training.train import resolve_config, train
 
-    echo(f"machine: {platform.machine()}, {os.cpu_count()} CPUs; numba threads "
-         f"{numba.get_num_threads()}, torch threads {torch.get_num_threads()}")  # fmt: skip
+    echo(f"machine: {platform.machine()}, {machine_line()}; torch threads "
+         f"{torch.get_num_threads()}")  # fmt: skip
+    if (warning := busy_warning()) is not None:
+        echo(warning)
     records = []
     for preset in presets:
         stages = [
             'curriculum.stages=["beginner", "beginner"]',
             f"curriculum.steps=[{warmup}, {steps}]",
         ]
-        cfg = resolve_config(preset, overrides=stages)
+        cfg = resolve_config(preset, overrides=stages, threads=threads)
         with tempfile.TemporaryDirectory() as tmp:
             state = train(cfg, Path(tmp) / "run", echo=lambda *a: None, progress=False)
         stage = state["stages"][1]
         rate = stage["steps"] / stage["wall_time_s"]
         rec = {"preset": preset, "env_steps_per_s": rate, "num_envs": cfg.num_envs,
-               "threads": torch.get_num_threads(), "steps": stage["steps"]}  # fmt: skip
+               "threads": torch.get_num_threads(), "steps": stage["steps"],
+               "load_average": _load()}  # fmt: skip
         records.append(rec)
         echo(f"{preset:8s} num_envs {cfg.num_envs:4d}  {rate:10,.0f} env-steps/s "
              f"({stage['steps']:,} steps in {stage['wall_time_s']:.1f} s)")  # fmt: skip

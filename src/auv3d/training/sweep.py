@@ -30,6 +30,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from auv3d.common.files import safe_filename
+
 __all__ = ["run_sweep"]
 
 EVAL_SCENARIOS = ("intermediate", "proficient", "advanced", "expert")
@@ -110,9 +112,11 @@ def _trial(config: dict) -> None:
 def run_sweep(lambdas, seeds, preset: str = "default", overrides=(), address: str | None = None,
               cpus_per_trial: int = 2, num_envs: int = 64, total_steps: int = 0,
               storage: str | Path = "sweeps", name: str | None = None, episodes: int = 100,
-              echo=print) -> list[dict]:  # fmt: skip
-    """Run or resume a sweep; returns one row per trial (see the module docstring)."""
-    ray, tune = _need_ray()
+              echo=print, threads: int | None = None) -> list[dict]:  # fmt: skip
+    """Run or resume a sweep; returns one row per trial (see the module docstring).
+
+    `threads`: numba/torch threads per trial (default: `cpus_per_trial`). Every trial's
+    configuration is resolved before Ray starts, so a bad seed or key fails at once."""
     from auv3d.training.train import resolve_config
 
     lambdas, seeds = [float(v) for v in lambdas], [int(s) for s in seeds]
@@ -120,11 +124,21 @@ def run_sweep(lambdas, seeds, preset: str = "default", overrides=(), address: st
         raise ValueError("a sweep needs at least one --lambda-r and one --seeds value")
     if cpus_per_trial < 1 or num_envs < 1 or episodes < 1:
         raise ValueError("--cpus-per-trial, --num-envs and --episodes must be positive")
+    if threads is None:
+        threads = cpus_per_trial
+    if threads < 1:
+        raise ValueError(f"--threads must be positive, got {threads}")
     for lam in lambdas:  # every trial's config must resolve before anything starts
-        resolve_config(preset, None, list(overrides), lambda_r=lam, seed=seeds[0],
-                       num_envs=num_envs, total_steps=total_steps or None)  # fmt: skip
+        for seed in seeds:
+            try:
+                resolve_config(preset, None, list(overrides), lambda_r=lam, seed=seed,
+                               num_envs=num_envs, threads=threads,
+                               total_steps=total_steps or None)  # fmt: skip
+            except ValueError as exc:
+                raise type(exc)(f"trial lambda_r={lam:g}, seed={seed}: {exc}") from None
+    ray, tune = _need_ray()
     storage = Path(storage).resolve()
-    name = name or f"{preset}_sweep"
+    name = safe_filename(name or f"{preset}_sweep")
     exp_dir = storage / name
     if not ray.is_initialized():
         if address:
@@ -137,7 +151,7 @@ def run_sweep(lambdas, seeds, preset: str = "default", overrides=(), address: st
         "seed": tune.grid_search(seeds),
         "preset": preset,
         "overrides": list(overrides),
-        "threads": cpus_per_trial,
+        "threads": threads,
         "num_envs": num_envs,
         "total_steps": total_steps,
         "episodes": episodes,

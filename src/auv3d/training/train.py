@@ -39,6 +39,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from auv3d import __version__
+from auv3d.common.threads import set_threads
 from auv3d.envs.config import (
     ConfigError,
     EnvConfig,
@@ -182,7 +183,8 @@ class TrainConfig:
     num_envs: int = 64
     """Environments in the batched VecEnv."""
     threads: int = 0
-    """Threads for numba and torch; 0 = all cores. 1 makes a run bit-reproducible."""
+    """Threads for numba and torch; 0 = from the machine (its CPUs not already busy, see
+    `auv3d.common.threads`). 1 makes a run bit-reproducible."""
     total_steps: int = 0
     """If > 0, scale every stage's budget so that they add up to this."""
     checkpoint_every: int = 200_000
@@ -342,15 +344,6 @@ class LinearSchedule:
     def __call__(self, progress_remaining: float) -> float:
         done = min(max((1.0 - progress_remaining) * self.ratio, 0.0), 1.0)
         return self.lr0 + (self.lr_end - self.lr0) * done
-
-
-def _set_threads(threads: int) -> None:
-    import numba
-    import torch
-
-    n = threads or os.cpu_count() or 1
-    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
-    torch.set_num_threads(n)
 
 
 def _make_callback(run: TrainRun, stage: int, budget: int, stage_start: int):
@@ -557,7 +550,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
     if state.get("finished"):
         echo(f"{out}: the run is already finished")
         return state
-    _set_threads(cfg.threads)
+    set_threads(cfg.threads, torch=True)
     budgets = run.budgets
     cur = cfg.curriculum
     last = out / "checkpoints" / "last.zip"

@@ -1,0 +1,107 @@
+"""Threads for numba and torch: one place that decides how many, from `--threads` or the machine.
+
+Every command that computes calls `set_threads(args.threads)` once, before its first
+compiled call. The default (``--threads 0``) is the number of CPUs this process may use
+(`os.sched_getaffinity`) minus the ones other work already keeps busy (the 1-minute load
+average, rounded), at least 1: on a machine whose cores are taken, numba's extra threads
+would only wait for a core and slow every batched step down (measured in
+`benchmarks/bench_threads.py`; the README's benchmark table has the figures).
+
+Threading layer: numba's ``workqueue`` unless the user chose one with
+``NUMBA_THREADING_LAYER``. It needs no extra library, and on a loaded machine it measured as
+fast as OpenMP (``omp``, libgomp) while being picked the same way everywhere; ``tbb`` needs the
+`tbb` wheel, which the project does not install.
+"""
+
+from __future__ import annotations
+
+import os
+
+__all__ = [
+    "available_cpus",
+    "busy_cpus",
+    "default_threads",
+    "load_average",
+    "machine_line",
+    "set_threads",
+    "threading_layer",
+]
+
+DEFAULT_LAYER = "workqueue"
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask; all CPUs where that is unknown)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def load_average() -> float | None:
+    """The 1-minute load average, or None where the system has none."""
+    try:
+        return os.getloadavg()[0]
+    except (AttributeError, OSError):  # pragma: no cover - not Unix
+        return None
+
+
+def busy_cpus(load: float | None = None) -> int:
+    """How many of the available CPUs other work keeps busy (load average, rounded)."""
+    load = load_average() if load is None else load
+    if load is None:
+        return 0
+    return min(int(round(load)), available_cpus())
+
+
+def default_threads(load: float | None = None) -> int:
+    """Threads worth starting now: available CPUs minus busy ones, at least 1."""
+    return max(available_cpus() - busy_cpus(load), 1)
+
+
+def _choose_layer() -> None:
+    """Set numba's threading layer before its thread pool starts (a no-op afterwards)."""
+    import numba
+
+    if not os.environ.get("NUMBA_THREADING_LAYER"):
+        numba.config.THREADING_LAYER = DEFAULT_LAYER
+
+
+def set_threads(threads: int | None = 0, torch: bool = False) -> int:
+    """Use `threads` numba threads (and torch threads with `torch=True`); 0 or None: the
+    machine's `default_threads()`. Returns the number numba uses (at most the pool size it
+    started with, ``NUMBA_NUM_THREADS``)."""
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)):
+        raise ValueError(f"--threads must be an integer, got {threads!r}")
+    if threads is not None and threads < 0:
+        raise ValueError(f"--threads must be >= 0 (0: from the machine), got {threads}")
+    import numba
+
+    _choose_layer()
+    n = threads or default_threads()
+    used = min(n, numba.config.NUMBA_NUM_THREADS)
+    numba.set_num_threads(used)
+    if torch:
+        import torch as _torch
+
+        _torch.set_num_threads(n)
+    return used
+
+
+def threading_layer() -> str:
+    """The threading layer numba runs (starting its pool if needed)."""
+    from numba.np.ufunc import parallel
+
+    _choose_layer()
+    parallel._launch_threads()
+    return parallel.threading_layer()
+
+
+def machine_line() -> str:
+    """One line for reports: CPUs, load, numba threads and layer."""
+    import numba
+
+    load = load_average()
+    load_s = "unknown" if load is None else f"{load:.2f}"
+    return (f"{available_cpus()} CPUs (of {os.cpu_count()}), load average {load_s}; numba "
+            f"threads {numba.get_num_threads()} ({threading_layer()})")  # fmt: skip
