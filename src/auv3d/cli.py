@@ -430,9 +430,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, OSError, ImportError) as exc:
         print(f"auv3d {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"auv3d {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM during training (exit code 143)
+        code = getattr(exc, "exit_code", 130)
+        print(f"auv3d {args.command}: {'terminated' if code == 143 else 'interrupted'}",
+              file=sys.stderr)  # fmt: skip
+        return code
 
 
 if __name__ == "__main__":

@@ -145,17 +145,45 @@ def test_set_parses_toml_values():
 
 
 def test_total_steps_scales_budgets_proportionally():
+    """Budgets are whole rollouts (what SB3 trains) adding up to total_steps rounded once."""
     cfg = resolve_config("paper", total_steps=300_000)  # rollout = 4 * 1024 = 4096
-    assert cfg.stage_budgets() == [30_000, 45_000, 60_000, 75_000, 90_000]
-    assert resolve_config("paper", total_steps=6_000_000).stage_budgets() == [
-        600_000, 900_000, 1_200_000, 1_500_000, 1_800_000,
-    ]  # fmt: skip
+    budgets = cfg.stage_budgets()
+    assert budgets == [32_768, 45_056, 61_440, 73_728, 86_016]
+    assert sum(budgets) == round(300_000 / 4096) * 4096 == 299_008
+    assert all(b % 4096 == 0 for b in budgets)
+    wanted = [30_000, 45_000, 60_000, 75_000, 90_000]
+    assert all(abs(b - w) <= 4096 for b, w in zip(budgets, wanted, strict=True))
+    big = resolve_config("paper", total_steps=6_000_000).stage_budgets()
+    assert sum(big) == round(6_000_000 / 4096) * 4096
     # every stage gets at least one rollout
     assert resolve_config("paper", total_steps=1000).stage_budgets() == [4096] * 5
     # 0 = the configured budgets
     assert resolve_config("paper", total_steps=0).stage_budgets() == list(
         resolve_config("paper").curriculum.steps
     )
+
+
+@pytest.mark.parametrize(("total", "expected"), [(60_000, 81_920), (20_000, 81_920),
+                                                 (200_000, 196_608)])  # fmt: skip
+def test_total_steps_is_honoured_and_the_rounding_said(tmp_path, total, expected):
+    """The issue's cases: --total-steps 60000 ran 98,304 steps (each stage rounded up twice);
+    now the budgets add up to the total in whole rollouts of 16,384, one per stage at least."""
+    from auv3d.training.train import _stage_notes
+
+    cfg = resolve_config("default", total_steps=total)
+    assert sum(cfg.stage_budgets()) == expected
+    notes = _stage_notes(cfg, cfg.stage_budgets())
+    assert any(f"total_steps {total:,} -> {expected:,}" in n for n in notes)
+
+
+def test_short_stages_are_warned_about():
+    from auv3d.training.train import _stage_notes
+
+    cfg = tiny(steps=(1024,))  # 8 envs x 128 steps, 100-step episodes: fine
+    assert not [n for n in _stage_notes(cfg, cfg.stage_budgets()) if "warning" in n]
+    cfg = tiny(steps=(1024,), extra=["env.episode.max_steps=4000"])
+    (note,) = _stage_notes(cfg, cfg.stage_budgets())
+    assert "stage 1 beginner" in note and "128 steps" in note and "4,000-step" in note
 
 
 def test_dump_toml_round_trips_a_train_config(tmp_path):
@@ -321,8 +349,8 @@ def test_adaptive_rule_promotes_after_window(tmp_path):
     assert [s["success_rate"] for s in stages] == [1.0, 1.0]
     assert state["summary"]["total_steps"] == 48
     out = tmp_path / "r"
-    assert (out / "checkpoints" / "stage0_beginner.zip").is_file()
-    assert (out / "checkpoints" / "stage1_intermediate.zip").is_file()
+    assert (out / "checkpoints" / "stage1_beginner.zip").is_file()
+    assert (out / "checkpoints" / "stage2_intermediate.zip").is_file()
     rows = (out / "episodes.csv").read_text().splitlines()[1:]
     assert len(rows) == 48  # 8 envs x 3 steps x 2 stages
 
@@ -395,8 +423,9 @@ def test_interrupt_during_learning_checkpoints_and_resumes(tmp_path, monkeypatch
             train(cfg, out, echo=msgs.append, progress=False)
     state = read_state(out)
     assert not state["finished"]
-    assert state["stage"] == 0 and state["stage_start"] == 0
-    assert 0 < state["num_timesteps"] < 1024
+    assert state["stage"] == 1 and state["stage_start"] == 0
+    # interrupted 800 steps in, during the second rollout: only the first was trained on
+    assert state["num_timesteps"] == ROLLOUT
     assert (out / "checkpoints" / "last.zip").is_file()
     assert not (out / "policy").exists()
     assert any("checkpoint saved" in m and "--resume" in m for m in msgs)
@@ -404,8 +433,8 @@ def test_interrupt_during_learning_checkpoints_and_resumes(tmp_path, monkeypatch
     final, msgs = run(cfg, out, resume=True)
     assert any(m.startswith("resuming") for m in msgs)
     steps = [s["steps"] for s in final["summary"]["stages"]]
-    # stage 0 resumes mid-rollout: it ends within one rollout past its budget
-    assert 1024 <= steps[0] < 1024 + ROLLOUT and steps[1] == 1024
+    # the untrained part of the cut rollout is not counted: the stage ends on its budget
+    assert steps == [1024, 1024]
     assert final["summary"]["total_steps"] == sum(steps)
     assert load_policy(out / "policy").meta["training"]["total_steps"] == sum(steps)
 
@@ -423,11 +452,11 @@ def test_interrupt_between_stages_keeps_the_finished_stage(tmp_path, monkeypatch
             run(cfg, out)
     state = read_state(out)
     assert [s["end"] for s in state["stages"]] == ["promoted"]
-    assert state["stage"] == 1, "the interrupt checkpoint sent the run back to stage 0"
+    assert state["stage"] == 2, "the interrupt checkpoint sent the run back to stage 1"
     final, _ = run(cfg, out, resume=True)
     stages = final["summary"]["stages"]
     assert [(s["stage"], s["steps"], s["end"]) for s in stages] == [
-        (0, 24, "promoted"), (1, 24, "promoted"),
+        (1, 24, "promoted"), (2, 24, "promoted"),
     ]  # fmt: skip
 
 
@@ -445,3 +474,137 @@ def test_interrupt_while_resuming_before_training(tmp_path, monkeypatch):
             run(cfg, out, resume=True)
     final, _ = run(cfg, out, resume=True)
     assert final["summary"]["total_steps"] == 2048
+
+
+# --------------------------------------------------------------------------------------------
+# Data safety: one run per folder, episodes.csv on resume, state.json, NaN
+# --------------------------------------------------------------------------------------------
+
+
+def test_a_locked_folder_is_refused_and_a_stale_lock_taken_over(tmp_path):
+    from auv3d.training.train import TrainRun
+
+    out = tmp_path / "r"
+    cfg = tiny()
+    holder = TrainRun(cfg, out)
+    holder.lock()  # another run holds the folder (flock: separate open files conflict)
+    try:
+        with pytest.raises(ValueError, match=r"in use by another run \(process \d+ on "):
+            run(cfg, out)
+        assert sorted(p.name for p in out.iterdir()) == [".lock"], "the refused run wrote"
+    finally:
+        holder.unlock()
+    # what kill -9 leaves: the lock file with a dead run's PID, but no lock held
+    (out / ".lock").write_text("process 999999999 on elsewhere\n")
+    state, _ = run(cfg, out)
+    assert state["finished"]
+
+
+def test_a_non_empty_folder_that_is_not_a_run_is_refused(tmp_path):
+    out = tmp_path / "thesis"
+    out.mkdir()
+    (out / "chapter1.tex").write_text("x")
+    with pytest.raises(ValueError, match="not empty and not a run folder .*chapter1.tex"):
+        run(tiny(), out)
+    assert sorted(p.name for p in out.iterdir()) == [".lock", "chapter1.tex"]
+
+
+def test_resume_drops_episodes_logged_after_the_checkpoint(tmp_path):
+    import csv
+
+    out = tmp_path / "r"
+    cfg = tiny(("beginner",), (2048,), ["checkpoint_every=512"])
+    run(cfg, out)
+    # as if the run had died after logging episodes beyond its last checkpoint
+    state = read_state(out)
+    state.update(finished=False, stage=1, stage_start=0, num_timesteps=1024)
+    (out / "state.json").write_text(json.dumps(state))
+    from stable_baselines3 import PPO
+
+    model = PPO.load(out / "checkpoints" / "last.zip", device="cpu")
+    model.num_timesteps = 1024
+    model.save(out / "checkpoints" / "last.zip")
+    with (out / "episodes.csv").open() as f:
+        before = [int(r["timesteps"]) for r in csv.DictReader(f)]
+    assert max(before) > 1024
+    _, msgs = run(cfg, out, resume=True)
+    assert any("dropped" in m and "after the checkpoint" in m for m in msgs)
+    with (out / "episodes.csv").open() as f:
+        after = [int(r["timesteps"]) for r in csv.DictReader(f)]
+    assert after == sorted(after), "timesteps went backwards: rows were logged twice"
+    assert after[: sum(t <= 1024 for t in before)] == [t for t in before if t <= 1024]
+
+
+@pytest.mark.parametrize(
+    ("state", "pattern"),
+    [
+        ({"stage": 99, "stage_start": 0}, r"stage 99 is not one of this run's stages 1\.\.1"),
+        ({"stage": "x", "stage_start": 0}, "stage 'x' is not one of"),
+        ({"stage": 1, "stage_start": -4}, "stage_start must be a count >= 0"),
+        ([1, 2], "not a JSON object"),
+    ],
+)
+def test_a_bad_state_file_is_one_clear_error(tmp_path, state, pattern):
+    out = tmp_path / "r"
+    run(tiny(), out)
+    if isinstance(state, dict):
+        state = {**state, "stage_numbers_from": 1}
+    (out / "state.json").write_text(json.dumps(state))
+    with pytest.raises(ValueError, match=pattern):
+        run(tiny(), out, resume=True)
+
+
+def test_state_files_of_older_runs_count_stages_from_0(tmp_path):
+    """state.json written before stages were numbered from 1 is read as such."""
+    from auv3d.training.train import TrainRun
+
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "state.json").write_text(json.dumps(
+        {"stage": 1, "stage_start": 1024, "finished": False,
+         "stages": [{"stage": 0, "scenario": "beginner", "steps": 1024, "end": "budget"}]}
+    ))  # fmt: skip
+    state = TrainRun(tiny(("beginner", "intermediate"), (1024, 1024)), out).read_state()
+    assert state["stage"] == 2 and [s["stage"] for s in state["stages"]] == [1]
+
+
+@pytest.mark.parametrize("key", ["ent_coef", "vf_coef", "max_grad_norm", "log_std_init",
+                                 "clip_range", "learning_rate", "gamma"])  # fmt: skip
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_nan_and_inf_are_refused_for_every_float(key, value):
+    with pytest.raises(ConfigError, match=f"ppo.{key}: expected a finite number, got {value}"):
+        resolve_config("default", None, [f"ppo.{key}={value}"])
+
+
+@pytest.mark.parametrize("key", ["ent_coef", "vf_coef", "max_grad_norm", "clip_range"])
+def test_nan_is_refused_when_built_directly(key):
+    with pytest.raises(ValueError, match=f"{key} must be finite"):
+        PPOConfig(**{key: float("nan")})
+
+
+def test_nan_in_env_and_curriculum_tables_too():
+    for item in ["env.reward.lambda_r=nan", "curriculum.threshold=nan", "normalize.clip_obs=nan",
+                 "env.episode.safety_radius=inf"]:  # fmt: skip
+        with pytest.raises(ConfigError, match="expected a finite number"):
+            resolve_config("default", None, [item])
+
+
+def test_huge_integers_are_config_errors():
+    with pytest.raises(ConfigError, match=r"env.episode: max_steps must be in \[1, 10000000\]"):
+        resolve_config("default", None, ["env.episode.max_steps=9223372036854775807"])
+    from auv3d.envs.config import EnvConfig, from_dict
+
+    with pytest.raises(ConfigError, match="does not fit in a 64-bit integer"):
+        from_dict(EnvConfig, {"episode": {"max_steps": 2**70}})
+
+
+def test_smoke_preset_finishes_episodes_in_every_stage(tmp_path):
+    cfg = resolve_config("smoke")
+    assert cfg.preset == "smoke" and sum(cfg.stage_budgets()) <= 8192
+    from auv3d.training.train import _stage_notes
+
+    assert not [n for n in _stage_notes(cfg, cfg.stage_budgets()) if "warning" in n]
+    state, msgs = run(cfg, tmp_path / "r")
+    assert state["finished"]
+    assert all(s.get("success_rate") is not None for s in state["summary"]["stages"])
+    assert not any("no finished episode" in m for m in msgs)

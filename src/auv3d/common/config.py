@@ -2,7 +2,10 @@
 
 Each concept owns its dataclass and validates its own ranges in ``__post_init__``; `from_dict`
 fills any tree of them and turns every problem into one `ConfigError` line naming the file and
-the dotted key. `read_toml` / `dump_toml` are the package's only TOML reader and writer.
+the dotted key. The converter itself refuses, for every field, NaN and infinite floats (no
+field gives them a meaning) and integers beyond 64 bits, so no range check can be fooled by a
+NaN that compares false with everything. `read_toml` / `dump_toml` are the package's only
+TOML reader and writer.
 """
 
 from __future__ import annotations
@@ -71,11 +74,19 @@ def _convert(tp, value, where: str):
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        if not -(2**63) <= value < 2**63:  # what TOML and the compiled kernels can hold
+            raise ConfigError(f"{where}: {value} does not fit in a 64-bit integer")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
-        return float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise ConfigError(f"{where}: {value} is too large for a float") from None
+        if not math.isfinite(value):  # no field of the package means anything by nan or inf
+            raise ConfigError(f"{where}: expected a finite number, got {value}")
+        return value
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"{where}: expected a string, got {value!r}")
@@ -110,9 +121,13 @@ def read_toml(path: str | Path) -> dict:
     """The tables of a TOML file; a missing or malformed file is a `ConfigError` naming it."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, not a TOML file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a TOML file (not UTF-8 text: byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
 

@@ -64,6 +64,8 @@ def _trial(config: dict) -> None:
                 shutil.rmtree(run_dir)
             shutil.copytree(d, run_dir)
         resume = True
+    elif run_dir.exists():  # restarted before its first checkpoint: start that trial afresh
+        shutil.rmtree(run_dir)
     cfg = resolve_config(config["preset"], None, list(config["overrides"]),
                          lambda_r=config["lambda_r"], seed=config["seed"],
                          threads=config["threads"], num_envs=config["num_envs"],

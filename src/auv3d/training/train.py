@@ -8,9 +8,19 @@ A run folder holds: ``config.toml`` (the resolved `TrainConfig`), ``meta.json`` 
 version, git revision, command), ``tb/`` (TensorBoard: SB3's losses and episode reward, plus
 ``episode/success_rate``, ``collision_rate``, ``mean_tracking_error_m`` and the stage),
 ``episodes.csv`` (one row per finished episode), ``checkpoints/`` (``last.zip`` every
-`checkpoint_every` steps and at Ctrl-C, ``stage<k>_<name>.zip`` at each stage's end, written
-to a temporary file and renamed), ``state.json`` (stage and step counters) and ``policy/``
-(the final actor in the no-pickle format of `auv3d.policies.policy`).
+`checkpoint_every` steps and at Ctrl-C or SIGTERM, ``stage<k>_<name>.zip`` at each stage's end,
+written to a temporary file and renamed), ``state.json`` (stage and step counters), ``policy/``
+(the final actor in the no-pickle format of `auv3d.policies.policy`) and ``.lock``.
+
+Stages are numbered from 1 everywhere a person reads them: the console ("stage 1/5"),
+episodes.csv, TensorBoard's ``curriculum/stage``, state.json and the checkpoint names.
+
+One run at a time per folder: ``.lock`` is held (``flock``) while a run trains, with its PID
+and host in it for the message; the kernel drops the lock when the process ends, even by
+``kill -9``, so a lock left by a dead run is stale and simply taken over. A new run refuses a
+folder that is not empty. On resume, episodes.csv is cut back to the checkpoint's step count,
+and an interrupt (Ctrl-C, or SIGTERM from a scheduler) checkpoints only the steps the model
+has been updated on.
 
 Promotion: ``fixed`` trains each stage for its step budget; ``adaptive`` promotes as soon as
 the success rate over the last `window` episodes reaches `threshold`, at most the budget.
@@ -23,10 +33,14 @@ import dataclasses
 import json
 import math
 import os
+import signal
+import socket
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,6 +53,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from auv3d import __version__
+from auv3d.common.files import safe_filename
 from auv3d.common.threads import set_threads
 from auv3d.envs.config import (
     ConfigError,
@@ -61,7 +76,7 @@ __all__ = [
 ]
 
 PRESET_DIR = Path(__file__).parents[1] / "presets"
-PRESETS = ("default", "paper", "v1")
+PRESETS = ("default", "paper", "v1", "smoke")
 
 
 @dataclass(frozen=True)
@@ -102,10 +117,14 @@ class PPOConfig:
         for name in ("gamma", "gae_lambda"):
             if not 0 < getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
-        if not self.clip_range > 0:
-            raise ValueError(f"clip_range must be > 0, got {self.clip_range}")
-        if self.ent_coef < 0 or self.vf_coef < 0 or self.max_grad_norm <= 0:
-            raise ValueError("ent_coef, vf_coef >= 0 and max_grad_norm > 0 required")
+        # written so that NaN fails too (it compares false with everything)
+        if not (math.isfinite(self.clip_range) and self.clip_range > 0):
+            raise ValueError(f"clip_range must be finite and > 0, got {self.clip_range}")
+        for name in ("ent_coef", "vf_coef"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)}")
+        if not (math.isfinite(self.max_grad_norm) and self.max_grad_norm > 0):
+            raise ValueError(f"max_grad_norm must be finite and > 0, got {self.max_grad_norm}")
         if not self.net_arch or any(h < 1 for h in self.net_arch):
             raise ValueError(
                 f"net_arch must be a non-empty list of positive sizes, got {self.net_arch}"
@@ -116,7 +135,7 @@ class PPOConfig:
             raise ValueError(
                 f"lr_schedule must be 'constant' or 'linear', got {self.lr_schedule!r}"
             )
-        if not 0.0 <= self.lr_final_fraction <= 1.0:
+        if not 0.0 <= self.lr_final_fraction <= 1.0:  # NaN fails here too
             raise ValueError(f"lr_final_fraction must be in [0, 1], got {self.lr_final_fraction}")
         if not math.isfinite(self.log_std_init):
             raise ValueError(f"log_std_init must be finite, got {self.log_std_init}")
@@ -170,7 +189,7 @@ class CurriculumConfig:
             raise ValueError(f"curriculum.steps must be positive, got {list(self.steps)}")
         if self.rule not in ("fixed", "adaptive"):
             raise ValueError(f"curriculum.rule must be 'fixed' or 'adaptive', got {self.rule!r}")
-        if self.window < 1 or not 0 < self.threshold <= 1:
+        if self.window < 1 or not 0 < self.threshold <= 1:  # NaN fails too
             raise ValueError("curriculum.window >= 1 and 0 < threshold <= 1 required")
 
 
@@ -206,14 +225,28 @@ class TrainConfig:
         if self.seed < 0:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
 
+    @property
+    def rollout(self) -> int:
+        """Env-steps per PPO update (n_steps x num_envs): the unit a stage trains in."""
+        return self.ppo.n_steps * self.num_envs
+
     def stage_budgets(self) -> list[int]:
-        """Step budget per stage, scaled to `total_steps` when set (each at least one rollout)."""
+        """Step budget per stage. With `total_steps`, the budgets are whole rollouts in
+        proportion to `curriculum.steps` that add up to `total_steps` rounded once to whole
+        rollouts (at least one rollout per stage), so that the run trains what was asked."""
         steps = list(self.curriculum.steps)
-        rollout = self.ppo.n_steps * self.num_envs
-        if self.total_steps:
-            scale = self.total_steps / sum(steps)
-            steps = [max(rollout, round(s * scale)) for s in steps]
-        return steps
+        if not self.total_steps:
+            return steps
+        rollout = self.rollout
+        n = len(steps)
+        total = max(round(self.total_steps / rollout), n)
+        # one rollout each, the rest shared in proportion (largest remainders get the leftovers)
+        quotas = [(total - n) * s / sum(steps) for s in steps]
+        counts = [1 + math.floor(q) for q in quotas]
+        order = sorted(range(n), key=lambda i: (math.floor(quotas[i]) - quotas[i], i))
+        for i in order[: total - sum(counts)]:
+            counts[i] += 1
+        return [c * rollout for c in counts]
 
 
 # --------------------------------------------------------------------------------------------
@@ -312,6 +345,32 @@ def _save_model_atomic(model, path: Path) -> None:
 
 
 _RMS_FIELDS = ("mean", "var", "count")
+LOCK_NAME = ".lock"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what SLURM and other schedulers send before killing a job), handled like Ctrl-C:
+    a checkpoint, then exit code 143."""
+
+    exit_code = 143
+
+
+@contextmanager
+def _sigterm_interrupts():
+    """While training, SIGTERM raises `Terminated` (main thread only: Ray runs trials in
+    other threads, where Python cannot install signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _save_normalize_atomic(vec_normalize, path: Path) -> None:
@@ -347,7 +406,8 @@ class LinearSchedule:
 
 
 def _make_callback(run: TrainRun, stage: int, budget: int, stage_start: int):
-    """The SB3 callback of one stage (built here so that `auv3d` imports without torch)."""
+    """The SB3 callback of stage number `stage` (from 1; built here so that `auv3d` imports
+    without torch)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class RunCallback(BaseCallback):
@@ -359,6 +419,7 @@ def _make_callback(run: TrainRun, stage: int, budget: int, stage_start: int):
 
         def _on_rollout_start(self) -> None:
             # Here the model has been updated on every rollout counted so far: a clean point
+            run.trained_steps = self.num_timesteps
             if self.num_timesteps - run.last_checkpoint >= run.cfg.checkpoint_every:
                 run.checkpoint(self.model, stage, stage_start)
 
@@ -384,6 +445,12 @@ def _make_callback(run: TrainRun, stage: int, budget: int, stage_start: int):
             for k, v in stats.items():
                 self.logger.record(f"episode/{k}", v)
             self.logger.record("curriculum/stage", stage)
+            # One success rate in TensorBoard: episode/success_rate (this stage's last 100
+            # episodes). SB3 would also log rollout/success_rate from `is_success` over the
+            # last 100 episodes of any stage; emptying its buffer here, before it logs, keeps
+            # the two from disagreeing.
+            if self.model.ep_success_buffer is not None:
+                self.model.ep_success_buffer.clear()
             run.progress(done_steps, budget, stats)
 
     return RunCallback()
@@ -407,6 +474,65 @@ class TrainRun:
         self.vec_normalize = None
 
     # -- files -------------------------------------------------------------------------------
+    def lock(self) -> None:
+        """Hold ``out/.lock`` for this process, or raise ValueError naming the run that does."""
+        import fcntl
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        f = (self.out / LOCK_NAME).open("a+")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            owner = f.read().strip() or "unknown"
+            f.close()
+            raise ValueError(f"{self.out} is in use by another run ({owner}); wait for it to "
+                             "end or choose another --out") from None  # fmt: skip
+        f.seek(0)
+        f.truncate()
+        f.write(f"process {os.getpid()} on {socket.gethostname()}\n")
+        f.flush()
+        self._lock_file = f
+
+    def unlock(self) -> None:
+        f = getattr(self, "_lock_file", None)
+        if f is not None:
+            f.close()  # releases the flock; the file stays (removing it would race)
+            self._lock_file = None
+
+    def check_new_folder(self) -> None:
+        """A new run goes into an empty (or new) folder only."""
+        if (self.out / "state.json").exists() or (self.out / "config.toml").exists():
+            raise ValueError(f"{self.out} already holds a run; use --resume {self.out} or "
+                             "another --out")  # fmt: skip
+        others = sorted(p.name for p in self.out.iterdir() if p.name != LOCK_NAME)
+        if others:
+            raise ValueError(f"{self.out} is not empty and not a run folder (it has "
+                             f"{', '.join(others[:3])}{', ...' if len(others) > 3 else ''}); "
+                             "choose a new or empty --out")  # fmt: skip
+
+    def truncate_episodes(self, timesteps: int) -> int:
+        """Drop episodes.csv rows logged after `timesteps` (the checkpoint resumed from), so
+        that a resumed run does not log them twice; returns how many were dropped."""
+        path = self.out / "episodes.csv"
+        if not path.exists():
+            return 0
+        with path.open(newline="") as f:
+            rows = list(csv.reader(f))
+        if not rows:
+            return 0
+        col = rows[0].index("timesteps")
+        keep = [
+            r for r in rows[1:] if len(r) > col and r[col].isdigit() and int(r[col]) <= timesteps
+        ]
+        dropped = len(rows) - 1 - len(keep)
+        if dropped:
+            tmp = path.with_name(path.name + ".tmp")
+            with tmp.open("w", newline="") as f:
+                csv.writer(f).writerows([rows[0], *keep])
+            os.replace(tmp, path)
+        return dropped
+
     def init_folder(self, command: list[str]) -> None:
         self.ckpt_dir.mkdir(parents=True, exist_ok=True)
         _write_atomic(self.out / "config.toml", dump_toml(dataclasses.asdict(self.cfg)))
@@ -421,17 +547,39 @@ class TrainRun:
         _write_atomic(self.out / "meta.json", json.dumps(meta, indent=2) + "\n")
 
     def read_state(self) -> dict:
+        """state.json with stages numbered from 1 (`stage` is the next stage to train; one
+        past the last when all are done)."""
         try:
-            return json.loads(self.state_path.read_text())
+            state = json.loads(self.state_path.read_text())
         except FileNotFoundError:
-            return {"stage": 0, "stage_start": 0, "finished": False, "stages": []}
-        except json.JSONDecodeError as exc:
+            return {"stage": 1, "stage_start": 0, "finished": False, "stages": [],
+                    "stage_numbers_from": 1}  # fmt: skip
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ValueError(f"{self.state_path}: corrupt state file ({exc})") from None
+        if not isinstance(state, dict):
+            raise ValueError(f"{self.state_path}: corrupt state file (not a JSON object)")
+        if state.get("stage_numbers_from") != 1:  # written before stages counted from 1
+            state["stage"] = int(state.get("stage", 0)) + 1
+            for st in state.get("stages", []):
+                st["stage"] = int(st["stage"]) + 1
+            state["stage_numbers_from"] = 1
+        n = len(self.cfg.curriculum.stages)
+        stage = state.get("stage")
+        if isinstance(stage, bool) or not isinstance(stage, int) or not 1 <= stage <= n + 1:
+            raise ValueError(f"{self.state_path}: stage {stage!r} is not one of this run's "
+                             f"stages 1..{n} (or {n + 1}: all done)")  # fmt: skip
+        for key in ("stage_start", "num_timesteps"):
+            v = state.get(key, 0)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{self.state_path}: {key} must be a count >= 0, got {v!r}")
+        return state
 
     def write_state(self, state: dict) -> None:
         _write_atomic(self.state_path, json.dumps(state, indent=2) + "\n")
 
     def checkpoint(self, model, stage: int, stage_start: int, name: str = "last") -> None:
+        """Save the model (and normalisation) and record `stage` (numbered from 1) as the
+        stage to go on with."""
         if self.vec_normalize is not None:  # the statistics first: a checkpoint needs both
             _save_normalize_atomic(self.vec_normalize, self.ckpt_dir / "normalize.npz")
         _save_model_atomic(model, self.ckpt_dir / f"{name}.zip")
@@ -530,22 +678,53 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
     """Run (or resume) the curriculum; returns a summary dict (also in state.json).
 
     `on_checkpoint(state: dict, run_dir: Path)`, if given, is called after every checkpoint
-    (periodic, stage end, Ctrl-C) with the new state; `auv3d sweep` reports to Ray Tune there."""
+    (periodic, stage end, Ctrl-C) with the new state; `auv3d sweep` reports to Ray Tune there.
+    The folder is locked for the run's duration (one run at a time)."""
+    check_stages(cfg)
+    out = Path(out)
+    run = TrainRun(cfg, out, echo)
+    run.lock()
+    try:
+        with _sigterm_interrupts():
+            return _train_locked(run, resume, command, progress, on_checkpoint)
+    finally:
+        run.unlock()
+
+
+def _stage_notes(cfg: TrainConfig, budgets: list[int]) -> list[str]:
+    """What a person should know before a run starts: how --total-steps was rounded, and
+    stages too short for an episode to end by the time limit."""
+    notes = []
+    if cfg.total_steps and sum(budgets) != cfg.total_steps:
+        notes.append(f"total_steps {cfg.total_steps:,} -> {sum(budgets):,}: stages train in "
+                     f"whole rollouts of {cfg.rollout:,} steps (n_steps {cfg.ppo.n_steps} x "
+                     f"{cfg.num_envs} envs), at least one per stage")  # fmt: skip
+    limit = -(-cfg.env.episode.max_steps // cfg.env.action.repeat)  # decisions per episode
+    for k, (name, budget) in enumerate(zip(cfg.curriculum.stages, budgets, strict=True)):
+        per_env = -(-budget // cfg.rollout) * cfg.ppo.n_steps
+        if per_env < limit:
+            notes.append(f"warning: stage {k + 1} {Path(name).stem} gives each environment "
+                         f"{per_env:,} steps, fewer than the {limit:,}-step time limit: "
+                         "episodes end there only by success, collision or the reward "
+                         "floor")  # fmt: skip
+    return notes
+
+
+def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_checkpoint) -> dict:
     from stable_baselines3 import PPO
     from tqdm import tqdm
 
     from auv3d.envs.vec_env import AUVVecEnv
     from auv3d.policies.policy import export_policy
 
-    check_stages(cfg)
-    out = Path(out)
-    run = TrainRun(cfg, out, echo)
+    cfg, out, echo = run.cfg, run.out, run.echo
     run.model = None
     run.on_checkpoint = on_checkpoint
     if not resume:
-        if (out / "state.json").exists():
-            raise ValueError(f"{out} already holds a run; use --resume {out} or another --out")
+        run.check_new_folder()
         run.init_folder(command or [])
+    elif not (out / "config.toml").is_file():
+        raise ValueError(f"{out}: not a run folder (no config.toml)")
     state = run.read_state()
     if state.get("finished"):
         echo(f"{out}: the run is already finished")
@@ -553,22 +732,32 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
     set_threads(cfg.threads, torch=True)
     budgets = run.budgets
     cur = cfg.curriculum
+    n_stages = len(cur.stages)
+    if not resume:
+        for note in _stage_notes(cfg, budgets):
+            echo(note)
     last = out / "checkpoints" / "last.zip"
     tb_dir = out / "tb"
-    start_stage = int(state["stage"])
+    start_stage = state["stage"] - 1  # index of the stage to go on with
     stage_start = int(state["stage_start"])
     model = None
     if resume and last.exists():
         model = PPO.load(last, device="cpu")  # includes the optimiser state
         model.tensorboard_log = str(tb_dir)
-        echo(f"resuming {out} at stage {start_stage} ({cur.stages[start_stage]}), "
-             f"{model.num_timesteps:,} steps done")  # fmt: skip
-    run.last_checkpoint = model.num_timesteps if model is not None else 0
+        if start_stage < n_stages:
+            echo(f"resuming {out} at stage {start_stage + 1}/{n_stages} "
+                 f"({cur.stages[start_stage]}), {model.num_timesteps:,} steps done")  # fmt: skip
+    done_steps = model.num_timesteps if model is not None else 0
+    if resume and (dropped := run.truncate_episodes(done_steps)):
+        echo(f"episodes.csv: dropped {dropped} episodes logged after the checkpoint")
+    run.last_checkpoint = done_steps
+    run.trained_steps = done_steps
     t0 = time.perf_counter()
     run.stage = start_stage
     try:
-        for k in range(start_stage, len(cur.stages)):
+        for k in range(start_stage, n_stages):
             name = cur.stages[k]
+            number = k + 1
             # Stage bookkeeping first: an interrupt from here on checkpoints this stage
             run.stage = k
             if k != start_stage:
@@ -586,37 +775,40 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
             remaining = budgets[k] - (model.num_timesteps - stage_start)
             run.steps_at_start = model.num_timesteps
             run.t_start = time.perf_counter()
-            callback = _make_callback(run, k, budgets[k], stage_start)
+            callback = _make_callback(run, number, budgets[k], stage_start)
             if cfg.ppo.lr_schedule == "linear":
                 model.lr_schedule = LinearSchedule(
                     cfg.ppo.learning_rate, cfg.ppo.learning_rate * cfg.ppo.lr_final_fraction,
                     model.num_timesteps + max(remaining, 0), sum(budgets),
                 )  # fmt: skip
             run.bar = tqdm(total=budgets[k], initial=model.num_timesteps - stage_start,
-                           desc=f"stage {k + 1}/{len(cur.stages)} {Path(name).stem}",
+                           desc=f"stage {number}/{n_stages} {Path(name).stem}",
                            unit="step", disable=not progress, dynamic_ncols=True,
                            mininterval=1.0)  # fmt: skip
             t_stage = time.perf_counter()
             if remaining > 0:
                 model.learn(remaining, callback=callback, reset_num_timesteps=False,
                             tb_log_name="ppo")  # fmt: skip
+            run.trained_steps = model.num_timesteps  # learn() ends after its last update
             run.bar.close()
             run.bar = None
             steps = model.num_timesteps - stage_start
             stats = run.recent_stats(callback.recent)
             reason = "promoted" if callback.promoted else "budget"
+            per_env = steps // cfg.num_envs
             result = (
                 f"success {stats['success_rate']:.2f}, collision {stats['collision_rate']:.2f}, "
                 f"tracking error {stats['mean_tracking_error_m']:.2f} m"
                 if stats
-                else "no finished episode"
+                else f"no finished episode ({per_env:,} steps per environment; give the stage "
+                "more steps, e.g. --total-steps, or try --preset smoke)"
             )
-            echo(f"stage {k + 1}/{len(cur.stages)} {Path(name).stem}: {steps:,} steps in "
+            echo(f"stage {number}/{n_stages} {Path(name).stem}: {steps:,} steps in "
                  f"{time.perf_counter() - t_stage:.0f} s ({reason}); {result}")  # fmt: skip
             state = run.read_state()
-            state["stages"] = [s for s in state.get("stages", []) if s["stage"] != k] + [
+            state["stages"] = [s for s in state.get("stages", []) if s["stage"] != number] + [
                 {
-                    "stage": k,
+                    "stage": number,
                     "scenario": name,
                     "steps": int(steps),
                     "end": reason,
@@ -625,13 +817,16 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, echo=print,
                 }  # fmt: skip
             ]
             run.write_state(state)
-            run.checkpoint(model, k + 1, model.num_timesteps, name=f"stage{k}_{Path(name).stem}")
+            ckpt_name = f"stage{number}_{safe_filename(Path(name).stem)}"
+            run.checkpoint(model, number + 1, model.num_timesteps, name=ckpt_name)
             env.close()
     except KeyboardInterrupt:
         if run.bar is not None:
             run.bar.close()
         if model is not None:
-            run.checkpoint(model, run.stage, stage_start)
+            # count only what the model was updated on: a rollout cut short is not trained
+            model.num_timesteps = min(int(model.num_timesteps), int(run.trained_steps))
+            run.checkpoint(model, run.stage + 1, stage_start)
             echo(f"interrupted: checkpoint saved at {model.num_timesteps:,} steps; "
                  f"continue with: auv3d train --resume {out}")  # fmt: skip
         raise
