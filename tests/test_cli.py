@@ -129,12 +129,12 @@ def test_e2e_state_and_stage_switches(e2e):
     state = state_of(out)
     assert state["finished"] is True
     stages = state["summary"]["stages"]
-    assert [(s["stage"], s["scenario"]) for s in stages] == [(0, "beginner"), (1, "intermediate")]
+    assert [(s["stage"], s["scenario"]) for s in stages] == [(1, "beginner"), (2, "intermediate")]
     assert [s["steps"] for s in stages] == [2048, 2048]
     assert all(s["end"] == "budget" for s in stages)
     assert state["summary"]["total_steps"] == 4096
     assert state["summary"]["seed"] == 7 and state["summary"]["lambda_r"] == 0.3
-    assert state["stage"] == 2
+    assert state["stage"] == 3  # numbered from 1: one past the last stage
     assert "stage 1/2 beginner" in proc.stdout and "stage 2/2 intermediate" in proc.stdout
 
 
@@ -142,10 +142,10 @@ def test_e2e_checkpoints(e2e):
     out, _ = e2e
     ckpt = out / "checkpoints"
     assert sorted(p.name for p in ckpt.iterdir()) == [
-        "last.zip", "stage0_beginner.zip", "stage1_intermediate.zip",
+        "last.zip", "stage1_beginner.zip", "stage2_intermediate.zip",
     ]  # fmt: skip
-    assert zip_timesteps(ckpt / "stage0_beginner.zip") == 2048
-    assert zip_timesteps(ckpt / "stage1_intermediate.zip") == 4096
+    assert zip_timesteps(ckpt / "stage1_beginner.zip") == 2048
+    assert zip_timesteps(ckpt / "stage2_intermediate.zip") == 4096
     assert zip_timesteps(ckpt / "last.zip") == 4096
 
 
@@ -157,7 +157,7 @@ def test_e2e_episodes_csv(e2e):
         rows = list(csv.DictReader(f))
     # 2048 steps = 256 per env per stage: two 100-step episodes (or more, if they end earlier)
     assert len(rows) >= 2 * 8 * 2
-    assert {r["stage"] for r in rows} == {"0", "1"}
+    assert {r["stage"] for r in rows} == {"1", "2"}  # as the console numbers them
     assert {r["scenario"] for r in rows} == {"beginner", "intermediate"}
     assert all(1 <= int(r["steps"]) <= 100 for r in rows)
     assert all(math.isfinite(float(r["return"])) for r in rows)
@@ -182,9 +182,10 @@ def test_e2e_tensorboard_has_finite_losses(e2e):
         assert len(values) >= 2, tag
         assert all(math.isfinite(v) for v in values), (tag, values)
     stage = {(e.step, e.value) for e in scalars["curriculum/stage"]}
-    assert {v for _, v in stage} == {0.0, 1.0}
-    assert all(v == (0.0 if step <= 2048 else 1.0) for step, v in stage)
+    assert {v for _, v in stage} == {1.0, 2.0}
+    assert all(v == (1.0 if step <= 2048 else 2.0) for step, v in stage)
     assert "episode/success_rate" in scalars and "episode/mean_tracking_error_m" in scalars
+    assert "rollout/success_rate" not in scalars  # one success rate, not two that disagree
 
 
 def test_e2e_policy(e2e):
@@ -209,12 +210,16 @@ def test_e2e_policy_matches_final_checkpoint(e2e):
 
 def test_existing_run_is_refused(e2e, capsys):
     out, _ = e2e
-    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def files():  # .lock names whichever process held the folder last
+        return {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != ".lock"}
+
+    before = files()
     rc = main(["train", "--seed", "7", "--no-progress", "--out", str(out), *TWO_STAGES])
     err = capsys.readouterr().err
     assert rc == 2
     assert "already holds a run" in err and "--resume" in err
-    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert files() == before
 
 
 def test_resume_refuses_new_settings(e2e, capsys):
@@ -266,7 +271,7 @@ def test_resume_after_sigkill_reaches_the_same_total(tmp_path):
     # an uninterrupted run: ceil(budget / rollout) rollouts per stage = 2 x 8192
     assert [s["steps"] for s in state["summary"]["stages"]] == [8192, 8192]
     assert state["summary"]["total_steps"] == 16384
-    assert zip_timesteps(out / "checkpoints" / "stage0_beginner.zip") == 8192
+    assert zip_timesteps(out / "checkpoints" / "stage1_beginner.zip") == 8192
     assert_policy_acts(out / "policy")
 
 
@@ -286,8 +291,8 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
     assert "checkpoint saved" in stdout and f"--resume {out}" in stdout
     state = state_of(out)
     assert not state["finished"]
-    assert state["stage"] == 0
-    assert state["num_timesteps"] > 0
+    assert state["stage"] == 1
+    assert state["num_timesteps"] > 0 and state["num_timesteps"] % ROLLOUT == 0
     assert zip_timesteps(out / "checkpoints" / "last.zip") == state["num_timesteps"]
     interrupted_at = state["num_timesteps"]
 
@@ -297,8 +302,8 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
     state = state_of(out)
     assert state["finished"] is True
     steps = [s["steps"] for s in state["summary"]["stages"]]
-    # the interrupted stage resumes mid-rollout: within one rollout past its budget
-    assert all(8192 <= s < 8192 + ROLLOUT for s in steps)
+    # only trained steps were counted at the interrupt: each stage ends on its budget
+    assert steps == [8192, 8192]
     assert state["summary"]["total_steps"] == sum(steps) >= 16384
     assert_policy_acts(out / "policy")
 
@@ -395,3 +400,177 @@ def test_train_help():
     for flag in ("--lambda-r", "--seed", "--preset", "--config", "--set", "--total-steps",
                  "--threads", "--out", "--resume", "--no-progress"):  # fmt: skip
         assert flag in proc.stdout
+
+
+# --------------------------------------------------------------------------------------------
+# Hardening (issue 10): one run per folder, SIGTERM, bad input as one line, help, __main__
+# --------------------------------------------------------------------------------------------
+
+
+def one_line_error(proc_or_err: str, pattern: str) -> None:
+    err = proc_or_err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "Traceback" not in err
+    assert re.search(pattern, err), err
+
+
+def test_a_second_run_into_a_busy_folder_is_refused(tmp_path):
+    """The issue's case: two `train --out R` at once both exited 0 and interleaved their
+    files. The second is refused while the first trains; the first is untouched."""
+    out = tmp_path / "R"
+    first = start("train", "--no-progress", "--out", str(out), "--lambda-r", "0.5", *LONG,
+                  cwd=tmp_path)  # fmt: skip
+    wait_for(out / "config.toml", first)
+    config_before = (out / "config.toml").read_text()
+    second = cli("train", "--no-progress", "--out", str(out), "--lambda-r", "0.9", "--seed",
+                 "2", *LONG, cwd=tmp_path)  # fmt: skip
+    first.send_signal(signal.SIGKILL)
+    first.communicate(timeout=30)
+    assert second.returncode == 2
+    one_line_error(second.stderr, rf"in use by another run \(process {first.pid} on ")
+    assert (out / "config.toml").read_text() == config_before
+    # after kill -9 the lock is stale: --resume takes the folder over and finishes
+    resumed = cli("train", "--resume", str(out), "--no-progress", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    with (out / "episodes.csv").open() as f:
+        import csv
+
+        timesteps = [int(r["timesteps"]) for r in csv.DictReader(f)]
+    assert timesteps == sorted(timesteps), "episodes logged twice after the resume"
+
+
+def test_sigterm_saves_a_checkpoint_of_trained_steps_and_resume_finishes(tmp_path):
+    out = tmp_path / "run"
+    proc = start("train", "--no-progress", "--out", str(out), *LONG,
+                 "--set", "checkpoint_every=1000000", cwd=tmp_path)  # fmt: skip
+    wait_for(out / "episodes.csv", proc)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stdout + stderr
+    assert "terminated" in stderr and "Traceback" not in stderr
+    assert "checkpoint saved" in stdout
+    done = state_of(out)["num_timesteps"]
+    assert done % ROLLOUT == 0, "a rollout cut short was counted as trained"
+    assert zip_timesteps(out / "checkpoints" / "last.zip") == done
+    resumed = cli("train", "--resume", str(out), "--no-progress", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    steps = [s["steps"] for s in state_of(out)["summary"]["stages"]]
+    assert steps == [8192, 8192]
+
+
+@pytest.mark.parametrize("flag", [["--seed", "3"], ["--preset", "paper"], ["--out", "x"]])
+def test_resume_refuses_options_it_would_ignore(e2e, capsys, flag):
+    out, _ = e2e
+    rc = main(["train", "--resume", str(out), *flag])
+    assert rc == 2
+    one_line_error(capsys.readouterr().err, f"drop {flag[0]}")
+
+
+def test_total_steps_rounding_is_said(tmp_path):
+    proc = cli("train", "--no-progress", "--out", str(tmp_path / "r"), *TINY,
+               "--set", "curriculum.steps=[2048,2048]", "--total-steps", "3000",
+               cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "total_steps 3,000 -> 3,072: stages train in whole rollouts of 512" in proc.stdout
+    assert state_of(tmp_path / "r")["summary"]["total_steps"] == 3072
+
+
+def test_python_dash_m_auv3d_runs_the_cli(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "auv3d", "--version"], capture_output=True,
+                          text=True, timeout=60, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip() == f"auv3d {auv3d.__version__}"
+    proc = subprocess.run([sys.executable, "-m", "auv3d", "bench", "--seconds", "nan"],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2
+    one_line_error(proc.stderr, r"--seconds must be in \(0, 3600\], got nan")
+
+
+def test_every_option_has_help_with_its_default():
+    from auv3d.cli import build_parser
+
+    parser = build_parser()
+    sub = next(
+        a for a in parser._actions if isinstance(a, __import__("argparse")._SubParsersAction)
+    )
+    for name, p in sub.choices.items():
+        text = p.format_help()
+        assert "%%" not in text, name
+        for action in p._actions:
+            if action.option_strings and action.dest != "help":
+                assert action.help, f"{name} {action.option_strings[0]} has no help"
+                takes_value = action.nargs != 0
+                if takes_value and action.default not in (None, [], False) and not action.required:
+                    assert "default" in action.help, f"{name} {action.option_strings[0]}"
+    assert "95% Wilson" in sub.choices["evaluate"].format_help()
+
+
+@pytest.mark.parametrize(
+    ("args", "pattern"),
+    [
+        (["bench", "--seconds", "inf"], r"--seconds must be in \(0, 3600\], got inf"),
+        (["bench", "--seconds", "nan"], r"--seconds must be in \(0, 3600\], got nan"),
+        (["bench", "--threads", "-2"], r"--threads must be >= 0"),
+        (["render", "autopilot", "--every", "0"], "--every must be positive, got 0"),
+        (["render", "autopilot", "--fps", "-1"], "--fps must be positive"),
+        (["render", "autopilot", "--scenario", "nowhere"], "unknown scenario 'nowhere'"),
+        (["render", "autopilot", "--out", "x.mp4"], "only .gif output"),
+        (["evaluate", "autopilot", "--episodes", "0"], "--episodes must be positive"),
+        (["evaluate", "autopilot", "--seed", "-1"], "--seed must be >= 0"),
+    ],
+)
+def test_bad_arguments_are_one_line_before_any_work(tmp_path, capsys, monkeypatch, args,
+                                                     pattern):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    import auv3d.analysis.evaluate as ev
+
+    monkeypatch.setattr(ev, "evaluate", lambda *a, **k: pytest.fail("flew before checking"))
+    assert main(args) == 2
+    one_line_error(capsys.readouterr().err, pattern)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_file_where_an_output_folder_should_be(tmp_path, capsys):
+    (tmp_path / "blocker").write_text("x")
+    for args in (["evaluate", "autopilot", "--out", str(tmp_path / "blocker" / "ev")],
+                 ["render", "autopilot", "--out", str(tmp_path / "blocker" / "a.gif")],
+                 ["bench", "--json", str(tmp_path / "blocker" / "b.json")],
+                 ["train", "--out", str(tmp_path / "blocker")]):  # fmt: skip
+        assert main(args) == 2
+        one_line_error(capsys.readouterr().err, "blocker is a file, not a folder")
+
+
+def test_binary_toml_and_random_rollout_bytes(tmp_path, capsys):
+    (tmp_path / "bin.toml").write_bytes(bytes(range(256)))
+    assert main(["train", "--config", str(tmp_path / "bin.toml"), "--out", str(tmp_path / "r")])
+    one_line_error(capsys.readouterr().err, r"bin.toml: not a TOML file \(not UTF-8 text")
+    (tmp_path / "noise.npz").write_bytes(np.random.default_rng(0).bytes(4096))
+    assert main(["plot", str(tmp_path / "noise.npz"), "--out", str(tmp_path / "f")]) == 2
+    err = capsys.readouterr().err
+    one_line_error(err, r"noise.npz: not a rollout file \(not an .npz archive\)")
+    assert "pickled" not in err
+
+
+def test_a_scenario_name_cannot_write_outside_out(tmp_path, capsys):
+    sc = tmp_path / "sc.toml"
+    sc.write_text('name = "../../escape/y"\nwaypoints = [[0, 0, 0], [20, 0, 0], [40, 0, 0]]\n')
+    out = tmp_path / "a" / "b" / "ev"
+    rc = main(["evaluate", "autopilot", "--scenario", str(sc), "--episodes", "1", "--out",
+               str(out), "--no-progress"])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
+    assert not (tmp_path / "a" / "escape").exists() and not (tmp_path / "escape").exists()
+    assert [p.name for p in (out / "rollouts").iterdir()] == ["escape_y_000.npz"]
+
+
+def test_render_before_reset_is_a_clear_error():
+    from gymnasium.error import ResetNeeded
+
+    from auv3d.envs.gym_env import PathColav3dEnv
+
+    with pytest.raises(ResetNeeded, match="call reset"):
+        PathColav3dEnv(render_mode="rgb_array").render()
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "7", 2**70, True])
+def test_bad_make_vec_seeds_are_one_clear_error(seed):
+    with pytest.raises(ValueError, match=r"seed must be None or an integer in \[0, 2\*\*63"):
+        auv3d.make_vec(2, seed=seed)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from auv3d.envs.config import EnvConfig
 from auv3d.envs.core import AUVBatch
@@ -151,6 +152,8 @@ class PathColav3dEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        if not self._trail:
+            raise ResetNeeded("render() needs an episode: call reset() first")
         from auv3d.envs.render import render_frame
 
         sc = self.core.scenarios[0]

@@ -56,6 +56,16 @@ class AUVVecEnv(VecEnv):
             self.seed(seed)
 
     # -- VecEnv API ---------------------------------------------------------------------------
+    def seed(self, seed: int | None = None):
+        """Seed env i with ``seed + i`` at the next reset (None: fresh random seeds)."""
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+            or not 0 <= seed <= 2**63 - 1 - self.num_envs
+        ):  # fmt: skip
+            raise ValueError(f"seed must be None or an integer in [0, 2**63 - num_envs), "
+                             f"got {seed!r}")  # fmt: skip
+        return super().seed(None if seed is None else int(seed))
+
     def reset(self):
         for i in range(self.num_envs):
             if self._seeds[i] is not None:
