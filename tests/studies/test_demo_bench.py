@@ -51,3 +51,28 @@ def test_train_bench_json_record(tmp_path):
 def test_bench_bad_arguments(capsys):
     assert main(["bench", "--seconds", "0"]) == 2
     assert "--seconds" in capsys.readouterr().err
+
+
+def test_bench_reports_the_load_and_warns_when_busy(tmp_path, capsys, monkeypatch):
+    import numba
+
+    from auv3d.common import threads
+    from auv3d.studies import bench
+
+    before = numba.get_num_threads()
+    path = tmp_path / "bench.json"
+    monkeypatch.setattr(threads, "available_cpus", lambda: 2)
+    monkeypatch.setattr(bench, "available_cpus", lambda: 2)
+    for load, busy in ((0.1, False), (1.7, True)):
+        monkeypatch.setattr(threads, "load_average", lambda load=load: load)
+        monkeypatch.setattr(bench, "load_average", lambda load=load: load)
+        try:
+            assert main(["bench", "--scenario", "beginner", "--num-envs", "4", "--seconds",
+                         "0.1", "--threads", "1", "--json", str(path)]) == 0  # fmt: skip
+        finally:
+            numba.set_num_threads(before)
+        out = capsys.readouterr().out
+        assert f"load average {load:.2f}" in out
+        assert ("warning: the machine is busy (load average 1.70 on 2 CPUs)" in out) == busy
+        records = json.loads(path.read_text())
+        assert all(r["load_average"] == load and r["threads"] == 1 for r in records)

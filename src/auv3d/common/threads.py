@@ -7,10 +7,13 @@ average, rounded), at least 1: on a machine whose cores are taken, numba's extra
 would only wait for a core and slow every batched step down (measured in
 `benchmarks/bench_threads.py`; the README's benchmark table has the figures).
 
-Threading layer: numba's ``workqueue`` unless the user chose one with
-``NUMBA_THREADING_LAYER``. It needs no extra library, and on a loaded machine it measured as
-fast as OpenMP (``omp``, libgomp) while being picked the same way everywhere; ``tbb`` needs the
-`tbb` wheel, which the project does not install.
+Threading layer: numba's own order (tbb, then omp, then workqueue), or the user's
+``NUMBA_THREADING_LAYER``. tbb needs the `tbb` wheel, which the project does not install, so
+on Linux this is ``omp`` (libgomp, part of the GCC runtime). Measured under load
+(`benchmarks/bench_threads.py`, 2 CPUs, one kept busy), omp and workqueue were within the
+machine's noise of each other; omp is kept because it is thread-safe, while workqueue aborts
+the process when two Python threads launch parallel kernels at once. What decides speed on a
+busy machine is the thread count, set here.
 """
 
 from __future__ import annotations
@@ -26,9 +29,6 @@ __all__ = [
     "set_threads",
     "threading_layer",
 ]
-
-DEFAULT_LAYER = "workqueue"
-
 
 def available_cpus() -> int:
     """CPUs this process may run on (its affinity mask; all CPUs where that is unknown)."""
@@ -59,14 +59,6 @@ def default_threads(load: float | None = None) -> int:
     return max(available_cpus() - busy_cpus(load), 1)
 
 
-def _choose_layer() -> None:
-    """Set numba's threading layer before its thread pool starts (a no-op afterwards)."""
-    import numba
-
-    if not os.environ.get("NUMBA_THREADING_LAYER"):
-        numba.config.THREADING_LAYER = DEFAULT_LAYER
-
-
 def set_threads(threads: int | None = 0, torch: bool = False) -> int:
     """Use `threads` numba threads (and torch threads with `torch=True`); 0 or None: the
     machine's `default_threads()`. Returns the number numba uses (at most the pool size it
@@ -77,7 +69,6 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
         raise ValueError(f"--threads must be >= 0 (0: from the machine), got {threads}")
     import numba
 
-    _choose_layer()
     n = threads or default_threads()
     used = min(n, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(used)
@@ -92,7 +83,6 @@ def threading_layer() -> str:
     """The threading layer numba runs (starting its pool if needed)."""
     from numba.np.ufunc import parallel
 
-    _choose_layer()
     parallel._launch_threads()
     return parallel.threading_layer()
 
