@@ -140,3 +140,17 @@ def test_cli_render_writes_an_animation(tmp_path):
         assert frame.std() > 5  # not a blank image
     assert Rollout.load(out.with_suffix(".npz")).meta["end_reason"] == "collision"
     assert main(["render", "autopilot", "--out", str(tmp_path / "x.mp4")]) == 2
+
+
+def test_evaluate_progress_bar_counts_finished_episodes(capsys):
+    from auv3d.analysis.evaluate import AutopilotPolicy
+    from auv3d.envs.config import EnvConfig as Cfg
+    from auv3d.envs.config import default_env_config, env_dict, from_dict
+
+    cfg = from_dict(Cfg, env_dict({"episode": {"max_steps": 30}}))
+    assert default_env_config("v0").episode.max_steps == 4000
+    evaluate(AutopilotPolicy(2), "beginner", 2, 0, config=cfg, record=False, progress=True)
+    err = capsys.readouterr().err
+    assert "evaluate beginner" in err and "2/2 episodes done" in err
+    evaluate(AutopilotPolicy(2), "beginner", 2, 0, config=cfg, record=False)
+    assert capsys.readouterr().err == ""

@@ -161,7 +161,7 @@ def evaluate(
     step = 0
     limit = -(-core.config.episode.max_steps // core.repeat)
     bar = tqdm(total=limit, desc=f"evaluate {core.scenario_name}", unit="step",
-               disable=not progress, leave=False, dynamic_ncols=True)  # fmt: skip
+               disable=not progress, dynamic_ncols=True)  # fmt: skip
     while running.any():
         action, _ = policy.predict(obs, episode_start=start, deterministic=True)
         start[:] = False
@@ -181,6 +181,7 @@ def evaluate(
         running &= ~done
         bar.update(1)
         bar.set_postfix_str(f"{N - int(running.sum())}/{N} episodes done", refresh=False)
+    bar.set_postfix_str(f"{N}/{N} episodes done")  # shown once more, as it ended
     bar.close()
     metrics = summarise(summaries, core.scenario_name)
     rollouts = []

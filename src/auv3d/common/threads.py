@@ -30,6 +30,7 @@ __all__ = [
     "threading_layer",
 ]
 
+
 def available_cpus() -> int:
     """CPUs this process may run on (its affinity mask; all CPUs where that is unknown)."""
     try:
