@@ -543,6 +543,8 @@ def test_binary_toml_and_random_rollout_bytes(tmp_path, capsys):
     (tmp_path / "bin.toml").write_bytes(bytes(range(256)))
     assert main(["train", "--config", str(tmp_path / "bin.toml"), "--out", str(tmp_path / "r")])
     one_line_error(capsys.readouterr().err, r"bin.toml: not a TOML file \(not UTF-8 text")
+    assert main(["evaluate", "autopilot", "--scenario", str(tmp_path / "bin.toml")]) == 2
+    one_line_error(capsys.readouterr().err, r"bin.toml: not a TOML file \(not UTF-8 text")
     (tmp_path / "noise.npz").write_bytes(np.random.default_rng(0).bytes(4096))
     assert main(["plot", str(tmp_path / "noise.npz"), "--out", str(tmp_path / "f")]) == 2
     err = capsys.readouterr().err

@@ -411,6 +411,8 @@ def load_scenario_file(path: str | Path) -> Scenario:
         raise FileNotFoundError(f"scenario file not found: {path}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a TOML file (not UTF-8 text: byte {exc.start})") from None
     try:
         return _scenario_from_dict(data, path.stem)
     except ValueError as exc:
