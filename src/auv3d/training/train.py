@@ -700,13 +700,17 @@ def _stage_notes(cfg: TrainConfig, budgets: list[int]) -> list[str]:
                      f"whole rollouts of {cfg.rollout:,} steps (n_steps {cfg.ppo.n_steps} x "
                      f"{cfg.num_envs} envs), at least one per stage")  # fmt: skip
     limit = -(-cfg.env.episode.max_steps // cfg.env.action.repeat)  # decisions per episode
+    short = []
     for k, (name, budget) in enumerate(zip(cfg.curriculum.stages, budgets, strict=True)):
         per_env = -(-budget // cfg.rollout) * cfg.ppo.n_steps
         if per_env < limit:
-            notes.append(f"warning: stage {k + 1} {Path(name).stem} gives each environment "
-                         f"{per_env:,} steps, fewer than the {limit:,}-step time limit: "
-                         "episodes end there only by success, collision or the reward "
-                         "floor")  # fmt: skip
+            short.append((f"{k + 1} {Path(name).stem}", per_env))
+    if short:
+        notes.append(f"warning: stage {', '.join(n for n, _ in short)} "
+                     f"give{'s' if len(short) == 1 else ''} each environment "
+                     f"{min(p for _, p in short):,} steps or fewer, under the {limit:,}-step "
+                     "time limit: episodes end there only by success, collision or the reward "
+                     "floor (more: --total-steps; a quick check: --preset smoke)")  # fmt: skip
     return notes
 
 
