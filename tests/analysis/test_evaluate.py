@@ -121,7 +121,7 @@ def test_cli_clear_errors(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     assert main(["plot", str(bad)]) == 2
-    assert "not a readable rollout" in capsys.readouterr().err
+    assert "not a rollout file" in capsys.readouterr().err
     assert main(["evaluate", str(tmp_path / "missing")]) == 2
     assert "not found" in capsys.readouterr().err
     assert main(["evaluate", "autopilot", "--episodes", "0"]) == 2
