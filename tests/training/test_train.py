@@ -608,3 +608,24 @@ def test_smoke_preset_finishes_episodes_in_every_stage(tmp_path):
     assert state["finished"]
     assert all(s.get("success_rate") is not None for s in state["summary"]["stages"])
     assert not any("no finished episode" in m for m in msgs)
+
+
+def test_without_flock_a_stale_lock_is_judged_by_its_pid(tmp_path, monkeypatch):
+    """Where flock is not available (some network file systems), the PID in .lock decides."""
+    import fcntl
+    import os
+    import socket
+
+    def no_flock(*args):
+        raise OSError(37, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", no_flock)
+    out = tmp_path / "r"
+    out.mkdir()
+    host = socket.gethostname()
+    (out / ".lock").write_text(f"process {os.getppid()} on {host}\n")  # alive: pytest's parent
+    with pytest.raises(ValueError, match=f"in use by another run \\(process {os.getppid()}"):
+        run(tiny(), out)
+    (out / ".lock").write_text(f"process 999999999 on {host}\n")  # dead: stale
+    state, _ = run(tiny(), out)
+    assert state["finished"]

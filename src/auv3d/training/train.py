@@ -348,6 +348,23 @@ _RMS_FIELDS = ("mean", "var", "count")
 LOCK_NAME = ".lock"
 
 
+def _owner_alive(owner: str) -> bool:
+    """Whether the lock line "process PID on HOST" names a live process of this host (another
+    host's process cannot be checked, so it counts as alive)."""
+    parts = owner.split()
+    if len(parts) != 4 or not parts[1].isdigit():
+        return False
+    if parts[3] != socket.gethostname():
+        return True
+    try:
+        os.kill(int(parts[1]), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, owned by another user
+        return True
+    return int(parts[1]) != os.getpid()
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM (what SLURM and other schedulers send before killing a job), handled like Ctrl-C:
     a checkpoint, then exit code 143."""
@@ -480,14 +497,19 @@ class TrainRun:
 
         self.out.mkdir(parents=True, exist_ok=True)
         f = (self.out / LOCK_NAME).open("a+")
+        f.seek(0)
+        owner = f.read().strip()
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.seek(0)
-            owner = f.read().strip() or "unknown"
+            busy = False
+        except BlockingIOError:
+            busy = True
+        except OSError:  # no flock here (some network file systems): judge by the PID
+            busy = _owner_alive(owner)
+        if busy:
             f.close()
-            raise ValueError(f"{self.out} is in use by another run ({owner}); wait for it to "
-                             "end or choose another --out") from None  # fmt: skip
+            raise ValueError(f"{self.out} is in use by another run ({owner or 'unknown'}); "
+                             "wait for it to end or choose another --out")  # fmt: skip
         f.seek(0)
         f.truncate()
         f.write(f"process {os.getpid()} on {socket.gethostname()}\n")
