@@ -121,7 +121,7 @@ def test_cli_clear_errors(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     assert main(["plot", str(bad)]) == 2
-    assert "not a readable rollout" in capsys.readouterr().err
+    assert "not a rollout file" in capsys.readouterr().err
     assert main(["evaluate", str(tmp_path / "missing")]) == 2
     assert "not found" in capsys.readouterr().err
     assert main(["evaluate", "autopilot", "--episodes", "0"]) == 2
@@ -140,3 +140,17 @@ def test_cli_render_writes_an_animation(tmp_path):
         assert frame.std() > 5  # not a blank image
     assert Rollout.load(out.with_suffix(".npz")).meta["end_reason"] == "collision"
     assert main(["render", "autopilot", "--out", str(tmp_path / "x.mp4")]) == 2
+
+
+def test_evaluate_progress_bar_counts_finished_episodes(capsys):
+    from auv3d.analysis.evaluate import AutopilotPolicy
+    from auv3d.envs.config import EnvConfig as Cfg
+    from auv3d.envs.config import default_env_config, env_dict, from_dict
+
+    cfg = from_dict(Cfg, env_dict({"episode": {"max_steps": 30}}))
+    assert default_env_config("v0").episode.max_steps == 4000
+    evaluate(AutopilotPolicy(2), "beginner", 2, 0, config=cfg, record=False, progress=True)
+    err = capsys.readouterr().err
+    assert "evaluate beginner" in err and "2/2 episodes done" in err
+    evaluate(AutopilotPolicy(2), "beginner", 2, 0, config=cfg, record=False)
+    assert capsys.readouterr().err == ""

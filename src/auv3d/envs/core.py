@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from auv3d.envs.action import residual_command
 from auv3d.envs.config import EnvConfig
@@ -233,10 +233,12 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
         flags[n, TRUNCATED] = is_truncation(reason)
 
 
-# The same body compiled twice: threads pay off only for larger batches.
+# The same body compiled twice: threads pay off only for larger batches, and only with more
+# than one thread (benchmarks/bench_threads.py: on 2 cores the parallel kernel never won
+# below 64 envs, idle or busy).
 _step_parallel = njit(cache=True, parallel=True)(_step_body)
 _step_serial = njit(cache=True)(_step_body)
-PARALLEL_MIN_ENVS = 16
+PARALLEL_MIN_ENVS = 64
 
 
 @njit(cache=True)
@@ -254,6 +256,8 @@ def _entry_point(kernel, args):
     per-call type dispatch, which types every field of the NamedTuple arguments in Python:
     measured ~80 us of a ~160 us single-env step. (Only the dispatcher's own compile is used:
     an explicit `kernel.compile(signature)` gave a kernel that ignored its actions.)"""
+    if not hasattr(kernel, "overloads"):  # not a numba dispatcher (e.g. a test's wrapper)
+        return kernel
     sig = tuple(kernel.typeof_pyval(v) for v in args)
     overload = kernel.overloads.get(sig)
     return kernel if overload is None else overload.entry_point
@@ -360,11 +364,11 @@ class AUVBatch:
         self._sum_reward = np.zeros(N)  # sums over a repeated action
         self._sum_terms = np.zeros_like(self.terms)
         self._start_checked = False
-        self._entry = None  # the step kernel's compiled entry point, after the first step
+        self._entries: dict = {}  # kernel -> its compiled entry point, after its first step
 
     def __getstate__(self) -> dict:
         # A compiled entry point does not pickle; a copy finds its own at its first step.
-        return {**self.__dict__, "_entry": None}
+        return {**self.__dict__, "_entries": {}}
 
     # ----------------------------------------------------------------------------------------
     def seed_env(self, i: int, seed: int | None) -> None:
@@ -441,12 +445,13 @@ class AUVBatch:
             self.episode_consts,
             self.consts,
         )
-        if self._entry is not None:
-            self._entry(*args)
+        kernel = _step_parallel if self._parallel and get_num_threads() > 1 else _step_serial
+        entry = self._entries.get(kernel)
+        if entry is not None:
+            entry(*args)
         else:  # the first step goes through numba's dispatcher (compiles or loads the cache)
-            kernel = _step_parallel if self._parallel else _step_serial
             kernel(*args)
-            self._entry = _entry_point(kernel, args)
+            self._entries[kernel] = _entry_point(kernel, args)
         return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
 
     def _refill_noise(self) -> None:
