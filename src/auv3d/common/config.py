@@ -16,13 +16,23 @@ import sys
 import types
 import typing
 from pathlib import Path
+from typing import Any
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["ConfigError", "dump_toml", "from_dict", "load_toml", "merge_dicts", "read_toml"]
+__all__ = [
+    "ConfigError",
+    "dump_toml",
+    "from_dict",
+    "load_toml",
+    "merge_dicts",
+    "parse_override",
+    "read_toml",
+    "set_nested",
+]
 
 
 class ConfigError(ValueError):
@@ -173,3 +183,26 @@ def dump_toml(data: dict) -> str:
 
     table(data, "")
     return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def parse_override(item: str) -> tuple[list[str], Any]:
+    """A command line's ``KEY=VALUE`` (``--set``) as (dotted key split, value): the value is
+    read as a TOML value (numbers, booleans, arrays, quoted strings), else kept as text."""
+    if "=" not in item:
+        raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+    key, raw = item.split("=", 1)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare string
+    return key.strip().split("."), value
+
+
+def set_nested(d: dict, keys: list[str], value: Any, full: str) -> None:
+    """d[keys[0]][keys[1]]... = value, creating tables on the way; `full` names the override
+    in errors."""
+    for k in keys[:-1]:
+        if not isinstance(d.setdefault(k, {}), dict):
+            raise ConfigError(f"--set {full}: {k} is not a table")
+        d = d[k]
+    d[keys[-1]] = value

@@ -47,12 +47,8 @@ from typing import Any
 
 import numpy as np
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
 from auv3d import __version__
+from auv3d.common.config import parse_override, set_nested
 from auv3d.common.files import safe_filename
 from auv3d.common.threads import set_threads
 from auv3d.envs.config import (
@@ -254,25 +250,6 @@ class TrainConfig:
 # --------------------------------------------------------------------------------------------
 
 
-def _parse_override(item: str) -> tuple[list[str], Any]:
-    if "=" not in item:
-        raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-    key, raw = item.split("=", 1)
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw  # a bare string
-    return key.strip().split("."), value
-
-
-def _set_nested(d: dict, keys: list[str], value: Any, full: str) -> None:
-    for k in keys[:-1]:
-        if not isinstance(d.setdefault(k, {}), dict):
-            raise ConfigError(f"--set {full}: {k} is not a table")
-        d = d[k]
-    d[keys[-1]] = value
-
-
 def resolve_config(preset: str = "default", config_file: str | Path | None = None,
                    overrides: list[str] | None = None, **fields: Any) -> TrainConfig:  # fmt: skip
     """Preset < config file < --set overrides < explicit fields (lambda_r, seed, ...).
@@ -290,11 +267,11 @@ def resolve_config(preset: str = "default", config_file: str | Path | None = Non
         except ConfigError as exc:
             raise ConfigError(f"{config_file}: {exc}") from None
     for item in overrides or []:
-        keys, value = _parse_override(item)
-        _set_nested(data, keys, value, item)
+        keys, value = parse_override(item)
+        set_nested(data, keys, value, item)
     lambda_r = fields.pop("lambda_r", None)
     if lambda_r is not None:
-        _set_nested(data, ["env", "reward", "lambda_r"], lambda_r, "lambda_r")
+        set_nested(data, ["env", "reward", "lambda_r"], lambda_r, "lambda_r")
     data.update({k: v for k, v in fields.items() if v is not None})
     data["preset"] = preset
     cfg = from_dict(TrainConfig, _with_env_defaults(data))
