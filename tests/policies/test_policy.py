@@ -20,7 +20,14 @@ from stable_baselines3 import PPO
 
 from auv3d.envs.observation import OBS_NAMES
 from auv3d.envs.vec_env import AUVVecEnv
-from auv3d.policies.policy import FORMAT, Policy, export_policy, load_policy
+from auv3d.policies.policy import (
+    FORMAT,
+    Policy,
+    export_policy,
+    load_policy,
+    policy_digest,
+    seal_policy,
+)
 
 OBS_DIM = len(OBS_NAMES)
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}
@@ -188,10 +195,14 @@ def _copy(exported: Path, tmp_path: Path) -> Path:
     return dst
 
 
-def _edit_json(folder: Path, **changes) -> None:
+def _edit_json(folder: Path, reseal: bool = True, **changes) -> None:
+    """Change policy.json's fields; `reseal` recomputes policy_sha256 (as a deliberate
+    re-export would), so that the checks after the hash are reached."""
     js = folder / "policy.json"
     meta = json.loads(js.read_text())
     meta.update(changes)
+    if reseal:
+        meta["policy_sha256"] = policy_digest(folder / "policy.npz", meta)
     js.write_text(json.dumps(meta))
 
 
@@ -300,7 +311,7 @@ def test_other_observation_layout(exported, tmp_path, obs_names):
 def test_obs_dim_inconsistent_with_weights(exported, tmp_path):
     p = _copy(exported, tmp_path)
     _edit_json(p, obs_dim=OBS_DIM + 2)
-    with pytest.raises(ValueError, match="inconsistent shapes"):
+    with pytest.raises(ValueError, match=rf"W0 has shape \(64, {OBS_DIM}\), policy.json announces"):
         load_policy(p)
 
 
@@ -338,7 +349,7 @@ def test_nan_weights(exported, tmp_path):
 def test_wrong_output_size(exported, tmp_path):
     p = _copy(exported, tmp_path)
     _edit_json(p, act_dim=3)
-    with pytest.raises(ValueError, match="act_dim"):
+    with pytest.raises(ValueError, match=r"W2 has shape \(2, 64\), policy.json announces \(3, 64\)"):
         load_policy(p)
 
 
@@ -346,6 +357,123 @@ def test_unknown_activation(exported, tmp_path):
     p = _copy(exported, tmp_path)
     _edit_json(p, activation="gelu")
     with pytest.raises(ValueError, match="gelu"):
+        load_policy(p)
+
+
+# --------------------------------------------------------------------------------------------
+# Only the policy's own files, only its announced float arrays, the whole policy hashed
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["train_config.toml", "selection.json", "notes.txt"])
+def test_other_files_of_a_policy_folder_are_not_policies(exported, tmp_path, name):
+    p = _copy(exported, tmp_path)
+    (p / name).write_text("x = 1\n")
+    with pytest.raises(ValueError, match=f"{name}: not a policy file; give the policy folder"):
+        load_policy(p / name)
+
+
+def test_policy_json_edit_is_detected(exported, tmp_path, observations):
+    p = _copy(exported, tmp_path)
+    _edit_json(p, reseal=False, action_low=[-0.1, -0.1])
+    with pytest.raises(ValueError, match="edited after export"):
+        load_policy(p)
+    # re-indenting keeps the canonical digest: the same policy loads
+    q = _copy(exported, tmp_path / "q")
+    meta = json.loads((q / "policy.json").read_text())
+    (q / "policy.json").write_text(json.dumps(meta, indent=8))
+    ref, _ = load_policy(exported).predict(observations[:20])
+    np.testing.assert_array_equal(load_policy(q).predict(observations[:20])[0], ref)
+
+
+def test_unsealed_policy_is_refused_until_sealed(exported, tmp_path, observations):
+    p = _copy(exported, tmp_path)
+    meta = json.loads((p / "policy.json").read_text())
+    del meta["policy_sha256"]
+    (p / "policy.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="no policy_sha256.*seal_policy"):
+        load_policy(p)
+    seal_policy(p)
+    ref, _ = load_policy(exported).predict(observations[:20])
+    np.testing.assert_array_equal(load_policy(p).predict(observations[:20])[0], ref)
+    # sealing refuses weights that do not match weights_sha256
+    with open(p / "policy.npz", "ab") as fh:
+        fh.write(b"junk")
+    with pytest.raises(ValueError, match="weights do not match"):
+        seal_policy(p)
+
+
+def test_shipped_agents_are_sealed():
+    root = Path(__file__).parents[2] / "agents"
+    folders = sorted(j.parent for j in root.rglob("policy.json"))
+    assert len(folders) >= 20
+    for f in folders:
+        assert load_policy(f).meta["policy_sha256"]
+
+
+@pytest.mark.parametrize("dtype", [np.int64, np.int8, np.bool_, np.complex64, np.uint16])
+def test_non_float_weights_are_refused(exported, tmp_path, dtype):
+    p = _copy(exported, tmp_path)
+    with np.load(p / "policy.npz") as f:
+        w = f["W0"]
+    _rewrite_npz(p, W0=w.astype(dtype))
+    with pytest.raises(ValueError, match=f"W0 is {np.dtype(dtype)}, not a float array"):
+        load_policy(p)
+
+
+def test_unexpected_array_is_refused(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    _rewrite_npz(p, extra=np.zeros(3, np.float32))
+    with pytest.raises(ValueError, match="unexpected arrays extra.npy"):
+        load_policy(p)
+
+
+def test_huge_compressed_array_is_refused_without_decompressing(exported, tmp_path):
+    """A 400 MB array of zeros compresses to ~0.4 MB: refused before it is inflated."""
+    import tracemalloc
+    import zipfile
+
+    p = _copy(exported, tmp_path)
+    with zipfile.ZipFile(p / "policy.npz", "a", compression=zipfile.ZIP_DEFLATED) as zf:
+        with zf.open("extra.npy", "w", force_zip64=True) as fh:
+            header = np.lib.format.header_data_from_array_1_0(np.zeros(1, np.float32))
+            header["shape"] = (100_000_000,)
+            np.lib.format.write_array_header_1_0(fh, header)
+            block = bytes(1 << 20)
+            for _ in range(400):
+                fh.write(block)
+    assert (p / "policy.npz").stat().st_size < 2_000_000
+    _rehash(p)
+    tracemalloc.start()
+    with pytest.raises(ValueError, match="more than the arrays policy.json announces"):
+        load_policy(p)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 20e6
+
+
+def test_array_larger_than_announced_is_refused_from_its_header(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    with np.load(p / "policy.npz") as f:
+        w = f["W0"]
+    _rewrite_npz(p, W0=np.zeros((w.shape[0] + 1, w.shape[1]), np.float32))
+    with pytest.raises(ValueError, match=r"W0 has shape \(65, .*\), policy.json announces"):
+        load_policy(p)
+
+
+def test_policy_json_announcing_huge_layers_is_refused(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    _edit_json(p, hidden_sizes=[100_000, 100_000])
+    with pytest.raises(ValueError, match="announces 10,0.* parameters"):
+        load_policy(p)
+
+
+@pytest.mark.parametrize("field, value", [("n_layers", 5), ("hidden_sizes", "64"),
+                                          ("obs_dim", -1), ("act_dim", 2.5)])  # fmt: skip
+def test_inconsistent_architecture_fields(exported, tmp_path, field, value):
+    p = _copy(exported, tmp_path)
+    _edit_json(p, **{field: value})
+    with pytest.raises(ValueError, match=field):
         load_policy(p)
 
 
@@ -419,9 +547,7 @@ def test_normalization_statistics_are_checked(normalized, tmp_path):
         arrays = {k: f[k] for k in f.files}
     arrays["obs_var"] = -np.ones_like(arrays["obs_var"])
     np.savez(bad / "policy.npz", **arrays)
-    meta = json.loads((bad / "policy.json").read_text())
-    meta["weights_sha256"] = hashlib.sha256((bad / "policy.npz").read_bytes()).hexdigest()
-    (bad / "policy.json").write_text(json.dumps(meta))
+    _rehash(bad)
     with pytest.raises(ValueError, match="observation statistics"):
         load_policy(bad)
 

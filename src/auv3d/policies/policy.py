@@ -6,15 +6,19 @@ A policy is two files side by side:
   allow_pickle=False)` reads them; nothing is unpickled);
 * ``policy.json``: format and version, architecture (hidden sizes, activation), the observation
   layout it was trained on (names and size), action bounds, spec version, training summary, the
-  resolved `EnvConfig` it was trained in (``env_config``, with ``env_id``) and the SHA-256 of
-  the weights file.
+  resolved `EnvConfig` it was trained in (``env_config``, with ``env_id``), the SHA-256 of
+  the weights file (``weights_sha256``) and the SHA-256 of the whole policy
+  (``policy_sha256``: the weights file and every other field of policy.json, see
+  `policy_digest`), so that an edit of either file is refused on loading.
 
 A policy trained on normalised observations (SB3's `VecNormalize`) carries the running mean
 and variance in ``policy.npz`` (``obs_mean``, ``obs_var``) and the clip and epsilon in
 ``policy.json`` (``obs_normalization``); the runtime applies them exactly as `VecNormalize`
 does, so the policy takes the environment's raw observation.
 
-`load_policy(path)` gives a `Policy` whose `predict(obs, deterministic=True)` matches the SB3
+`load_policy(path)` reads only the arrays policy.json announces, with the shapes it announces
+(float arrays only; anything else in the archive is refused before it is decompressed), and
+gives a `Policy` whose `predict(obs, deterministic=True)` matches the SB3
 policy it came from (Gaussian actor: the mean, clipped to the action bounds) for one (78,) or a
 batch (N, 78) of observations, with NumPy only.
 """
@@ -32,7 +36,7 @@ import numpy as np
 
 from auv3d.envs.observation import OBS_NAMES, obs_names
 
-__all__ = ["FORMAT", "Policy", "export_policy", "load_policy"]
+__all__ = ["FORMAT", "Policy", "export_policy", "load_policy", "policy_digest", "seal_policy"]
 
 FORMAT = "auv3d-policy"
 FORMAT_VERSION = 1
@@ -126,8 +130,50 @@ class Policy:
         return np.clip(mean, self.action_low, self.action_high), None
 
 
+POLICY_FILES = ("policy.npz", "policy.json")
+MAX_JSON_BYTES = 1 << 22  # [B] a policy.json is a few kB; refuse anything near this
+MAX_PARAMETERS = 1 << 26  # actor weights; the shipped ones have ~10^4
+_NPY_HEADER_BYTES = 4096  # [B] allowance per array for the .npy header and the zip entry
+_FLOATS = (np.float16, np.float32, np.float64)
+
+
+def _sha256_update(h, path: Path):
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h
+
+
 def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    return _sha256_update(hashlib.sha256(), path).hexdigest()
+
+
+def policy_digest(npz: str | Path, meta: dict) -> str:
+    """SHA-256 of a whole policy: the bytes of policy.npz, then policy.json's fields (all but
+    ``policy_sha256`` itself) as canonical JSON (sorted keys, no spaces), so that
+    re-indenting policy.json keeps the digest and changing any value changes it."""
+    body = {k: v for k, v in meta.items() if k != "policy_sha256"}
+    h = _sha256_update(hashlib.sha256(), Path(npz))
+    h.update(b"\n" + json.dumps(body, sort_keys=True, separators=(",", ":")).encode())
+    return h.hexdigest()
+
+
+def seal_policy(folder: str | Path) -> Path:
+    """Add ``policy_sha256`` to a policy folder written before auv3d hashed whole policies.
+
+    Only for a policy whose weights still match its ``weights_sha256``; the folder must then
+    load with `load_policy`."""
+    folder = Path(folder)
+    npz, js = folder / "policy.npz", folder / "policy.json"
+    meta = json.loads(js.read_text())
+    if meta.get("weights_sha256") != _sha256(npz):
+        raise PolicyFormatError(f"{npz}: weights do not match policy.json; not sealing it")
+    meta["policy_sha256"] = policy_digest(npz, meta)
+    tmp = folder / "policy.tmp.json"
+    tmp.write_text(json.dumps(meta, indent=2) + "\n")
+    tmp.replace(js)
+    load_policy(folder)
+    return folder
 
 
 def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_config=None,
@@ -190,6 +236,8 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_c
     if len(meta["obs_names"]) != meta["obs_dim"]:
         raise ValueError(f"the model observes {meta['obs_dim']} values, but its environment "
                          f"config gives {len(meta['obs_names'])} names")  # fmt: skip
+    meta = json.loads(json.dumps(meta))  # the digest is of what policy.json will hold
+    meta["policy_sha256"] = policy_digest(npz, meta)
     js = out_dir / "policy.json"
     tmp_js = out_dir / "policy.tmp.json"
     tmp_js.write_text(json.dumps(meta, indent=2) + "\n")
@@ -197,16 +245,110 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_c
     return out_dir
 
 
-def load_policy(path: str | Path) -> Policy:
-    """Load a policy folder (or its policy.npz / policy.json) without unpickling anything."""
-    path = Path(path)
-    folder = path if path.is_dir() else path.parent
-    npz, js = folder / "policy.npz", folder / "policy.json"
+def _policy_paths(path: Path) -> tuple[Path, Path, Path]:
+    """(folder, policy.npz, policy.json) of a policy folder or of one of its two files."""
     if not path.exists():
         raise FileNotFoundError(f"policy not found: {path}")
+    if path.is_dir():
+        folder = path
+    elif path.name in POLICY_FILES:
+        folder = path.parent
+    else:
+        raise PolicyFormatError(
+            f"{path}: not a policy file; give the policy folder or its policy.npz / policy.json"
+        )
+    npz, js = folder / "policy.npz", folder / "policy.json"
     for f in (npz, js):
         if not f.is_file():
             raise PolicyFormatError(f"{folder}: not a policy folder (missing {f.name})")
+    return folder, npz, js
+
+
+def _count(v, name: str, js: Path) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise PolicyFormatError(f"{js}: {name} must be a positive integer, got {v!r}")
+    return v
+
+
+def _expected_arrays(meta: dict, js: Path) -> dict[str, tuple[int, ...]]:
+    """The arrays policy.json announces and their shapes: W0/b0 ... log_std (and obs_mean /
+    obs_var for a normalised policy)."""
+    hidden = meta.get("hidden_sizes")
+    if not isinstance(hidden, list):
+        raise PolicyFormatError(f"{js}: hidden_sizes must be a list, got {hidden!r}")
+    sizes = [_count(meta.get("obs_dim"), "obs_dim", js)]
+    sizes += [_count(h, "hidden_sizes entry", js) for h in hidden]
+    sizes.append(_count(meta.get("act_dim"), "act_dim", js))
+    n = _count(meta.get("n_layers"), "n_layers", js)
+    if n != len(sizes) - 1:
+        raise PolicyFormatError(
+            f"{js}: n_layers {n} does not match hidden_sizes {hidden} (expected {len(sizes) - 1})"
+        )
+    shapes: dict[str, tuple[int, ...]] = {}
+    for k in range(n):
+        shapes[f"W{k}"] = (sizes[k + 1], sizes[k])
+        shapes[f"b{k}"] = (sizes[k + 1],)
+    shapes["log_std"] = (sizes[-1],)
+    if meta.get("obs_normalization") is not None:
+        shapes["obs_mean"] = shapes["obs_var"] = (sizes[0],)
+    total = sum(math.prod(s) for s in shapes.values())
+    if total > MAX_PARAMETERS:
+        raise PolicyFormatError(f"{js}: announces {total:,} parameters (at most "
+                                f"{MAX_PARAMETERS:,} are read)")  # fmt: skip
+    return shapes
+
+
+def _read_arrays(npz: Path, shapes: dict[str, tuple[int, ...]]) -> dict[str, np.ndarray]:
+    """Exactly the announced arrays of `npz`, each checked (name, float dtype, shape) from its
+    header before its data are decompressed; nothing else in the archive is read."""
+    wanted = {f"{k}.npy": k for k in shapes}
+    data = {}
+    with zipfile.ZipFile(npz) as zf:
+        names = zf.namelist()
+        extra = sorted(set(names) - set(wanted))
+        if extra or len(names) != len(set(names)):
+            what = ", ".join(extra) if extra else "duplicate entries"
+            raise ValueError(f"unexpected arrays {what} (a policy holds {', '.join(shapes)})")
+        missing = [k for name, k in wanted.items() if name not in names]
+        if missing:
+            raise KeyError(f"missing arrays {', '.join(missing)}")
+        for name, key in wanted.items():
+            info = zf.getinfo(name)
+            limit = math.prod(shapes[key]) * 8 + _NPY_HEADER_BYTES
+            if info.file_size > limit:
+                raise ValueError(f"{key} holds {info.file_size:,} bytes, more than its "
+                                 f"announced shape {shapes[key]} needs")  # fmt: skip
+            with zf.open(info) as fp:
+                version = np.lib.format.read_magic(fp)
+                read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                               else np.lib.format.read_array_header_2_0)  # fmt: skip
+                shape, fortran, dtype = read_header(fp)
+                if dtype.type not in _FLOATS:
+                    raise ValueError(f"{key} is {dtype}, not a float array")
+                if tuple(shape) != shapes[key]:
+                    raise ValueError(f"{key} has shape {tuple(shape)}, policy.json announces "
+                                     f"{shapes[key]}")  # fmt: skip
+                nbytes = math.prod(shape) * dtype.itemsize
+                raw = fp.read(nbytes)
+                if len(raw) != nbytes:
+                    raise ValueError(f"{key} is truncated")
+            arr = np.frombuffer(raw, dtype=dtype)
+            order = "F" if fortran else "C"
+            data[key] = arr.reshape(shape, order=order).copy(order="C")
+    return data
+
+
+def load_policy(path: str | Path) -> Policy:
+    """Load a policy folder (or its policy.npz / policy.json) without unpickling anything.
+
+    Refused with a `PolicyFormatError` (a `ValueError`) naming the problem: any other file, a
+    policy.json that is not this format or was edited after export (``policy_sha256``),
+    weights that do not match it, arrays it does not announce, non-float arrays, arrays of
+    other shapes, NaN or inf."""
+    folder, npz, js = _policy_paths(Path(path))
+    size = js.stat().st_size
+    if size > MAX_JSON_BYTES:
+        raise PolicyFormatError(f"{js}: {size:,} bytes, too large for a policy.json")
     try:
         meta = json.loads(js.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -232,11 +374,25 @@ def load_policy(path: str | Path) -> Policy:
             f"{js}: trained for another observation layout ({meta.get('obs_dim')} values); its "
             f"environment observes {len(expected)} values ({expected[0]} ... {expected[-1]})"
         )
+    shapes = _expected_arrays(meta, js)
+    size = npz.stat().st_size
+    limit = sum(math.prod(s) * 8 + _NPY_HEADER_BYTES for s in shapes.values())
+    if size > limit:
+        raise PolicyFormatError(f"{npz}: {size:,} bytes, more than the arrays policy.json "
+                                f"announces can take ({limit:,})")  # fmt: skip
     if meta.get("weights_sha256") != _sha256(npz):
         raise PolicyFormatError(f"{npz}: weights do not match policy.json (corrupt or replaced)")
+    if "policy_sha256" not in meta:
+        raise PolicyFormatError(
+            f"{js}: no policy_sha256 (written before auv3d hashed whole policies); add it with "
+            "auv3d.policies.policy.seal_policy(folder) if the folder is as exported"
+        )
+    if meta["policy_sha256"] != policy_digest(npz, meta):
+        raise PolicyFormatError(
+            f"{js}: edited after export (its fields and weights do not match policy_sha256)"
+        )
     try:
-        with np.load(npz, allow_pickle=False) as f:
-            data = {k: f[k] for k in f.files}
+        data = _read_arrays(npz, shapes)
         n = int(meta["n_layers"])
         weights = [(data[f"W{k}"], data[f"b{k}"]) for k in range(n)]
         log_std = data["log_std"]
@@ -246,22 +402,16 @@ def load_policy(path: str | Path) -> Policy:
         obs_mean = obs_var = None
         if norm is not None:
             obs_mean, obs_var = data["obs_mean"], data["obs_var"]
-            d = int(meta["obs_dim"])
-            if obs_mean.shape != (d,) or obs_var.shape != (d,) or not (obs_var >= 0).all():
+            if not (obs_var >= 0).all():
                 raise ValueError("observation statistics do not match obs_dim")
             if not (float(norm["clip"]) > 0 and float(norm["epsilon"]) > 0):
                 raise ValueError("obs_normalization needs clip > 0 and epsilon > 0")
-    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+    except (KeyError, ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile,
+            zlib.error) as exc:  # fmt: skip
         raise PolicyFormatError(f"{npz}: not a readable policy file ({exc})") from None
-    prev = int(meta["obs_dim"])
     for k, (W, b) in enumerate(weights):
-        if W.ndim != 2 or W.shape[1] != prev or b.shape != (W.shape[0],):
-            raise PolicyFormatError(
-                f"{npz}: layer {k} has inconsistent shapes {W.shape}, {b.shape}"
-            )
         if not (np.isfinite(W).all() and np.isfinite(b).all()):
             raise PolicyFormatError(f"{npz}: layer {k} contains NaN or inf")
-        prev = W.shape[0]
-    if prev != int(meta["act_dim"]) or not all(math.isfinite(v) for v in log_std.tolist()):
-        raise PolicyFormatError(f"{npz}: output layer does not match act_dim {meta['act_dim']}")
+    if not all(math.isfinite(v) for v in log_std.tolist()):
+        raise PolicyFormatError(f"{npz}: log_std contains NaN or inf")
     return Policy(weights, log_std, meta, obs_mean, obs_var)

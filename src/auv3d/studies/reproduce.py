@@ -296,8 +296,11 @@ def _config_at(policy, lam: float | None):
 
 
 def _policy_key(policy):
-    """Equal for policies that fly identically (same weights and environment)."""
+    """Equal for policies that fly identically (same weights, bounds and environment): the
+    whole-policy digest (`policy_digest`, checked on loading)."""
     meta = getattr(policy, "meta", None)
+    if meta and meta.get("policy_sha256"):
+        return ("policy", meta["policy_sha256"])
     if not meta or not meta.get("weights_sha256"):
         return ("object", id(policy))
     return (meta["weights_sha256"], json.dumps(meta.get("env_config"), sort_keys=True),
