@@ -674,3 +674,35 @@ def test_ppo_learns_a_few_steps_on_the_vec_env():
     assert model.num_timesteps == 256
     assert len(model.ep_info_buffer) >= 8  # episodes of 32 steps were reported
     assert all(ep["l"] == 32 for ep in model.ep_info_buffer)
+
+
+# --------------------------------------------------------------------------------------------
+# Call order and reset options, enforced by the raw class (not only gym.make's wrapper)
+# --------------------------------------------------------------------------------------------
+
+
+def test_step_before_reset_is_refused_by_the_raw_class():
+    env = PathColav3dEnv("beginner")
+    with pytest.raises(gym.error.ResetNeeded, match=r"before reset\(\)"):
+        env.step(np.zeros(2))
+    env.reset(seed=0)
+    assert env.step(np.zeros(2))[0].shape == (env.core.obs_dim,)
+
+
+def test_step_after_the_episode_ended_is_refused_until_reset():
+    env = PathColav3dEnv("beginner", config={"episode": {"max_steps": 5}})
+    env.reset(seed=0)
+    ends = [env.step(np.zeros(2))[3] for _ in range(5)]
+    assert ends == [False] * 4 + [True]  # truncated at the time limit
+    with pytest.raises(gym.error.ResetNeeded, match="episode has ended"):
+        env.step(np.zeros(2))
+    env.reset(seed=1)
+    assert not env.step(np.zeros(2))[3]
+
+
+def test_unknown_reset_options_are_refused_with_the_valid_keys():
+    env = PathColav3dEnv("beginner")
+    with pytest.raises(ValueError, match="unknown reset option.* bogus; valid keys: none"):
+        env.reset(seed=0, options={"bogus": 1})
+    for ok in (None, {}):  # no options is fine
+        assert env.reset(seed=0, options=ok)[0].shape == (env.core.obs_dim,)

@@ -68,6 +68,11 @@ class PathColav3dEnv(gym.Env):
     terminated: with only negative rewards, a terminal floor would teach the agent to reach it
     quickly).
 
+    `step()` before the first `reset()`, or after the episode has ended (terminated or
+    truncated) until the next `reset()`, raises `gymnasium.error.ResetNeeded`, for the raw
+    class as for `gymnasium.make`'s order-enforcing wrapper. `reset(options=...)` takes no
+    options yet; an unknown key is a `ValueError` that names it and the valid keys.
+
     ## Arguments
 
     `gymnasium.make("auv3d/PathColav3d-v0", scenario="expert", lambda_r=0.5, config=None,
@@ -112,6 +117,7 @@ class PathColav3dEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    reset_options: tuple[str, ...] = ()  # the keys `reset(options=...)` accepts (none yet)
 
     def __init__(
         self,
@@ -129,20 +135,36 @@ class PathColav3dEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (self.core.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self._trail: list[np.ndarray] = []
+        self._episode = "unset"  # "unset" (never reset), "running" or "ended": step runs only
+        # in "running", as Gymnasium's OrderEnforcing and PassiveEnvChecker expect
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options:
+            unknown = sorted(map(str, set(options) - set(self.reset_options)))
+            valid = ", ".join(self.reset_options) or "none"
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {', '.join(unknown)}; valid keys: "
+                                 f"{valid}")  # fmt: skip
         super().reset(seed=seed)
+        self._episode = "running"
         self.core.rngs[0] = self.np_random  # same stream as default_rng(seed)
         self.core.reset_env(0)
         self._trail = [self.core.sim.x[0, :3].copy()]
         return self.core.obs[0].copy(), self.core.info(0)
 
     def step(self, action):
+        if self._episode != "running":  # the raw class refuses too, not only gym.make's wrapper
+            raise gym.error.ResetNeeded(
+                "cannot call step() before reset()" if self._episode == "unset"
+                else "the episode has ended (terminated or truncated): call reset() first"
+            )  # fmt: skip
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
         obs, reward, terminated, truncated = self.core.step(a[None, :])
         done = bool(terminated[0] or truncated[0])
+        if done:
+            self._episode = "ended"
         if self.render_mode is not None:
             self._trail.append(self.core.sim.x[0, :3].copy())
         return (obs[0].copy(), float(reward[0]), bool(terminated[0]), bool(truncated[0]),
