@@ -73,11 +73,21 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     from auv3d.analysis.evaluate import evaluate, load_controller, markdown_table, write_tables
 
+    if args.save_rollouts < 0:
+        raise ValueError(f"--save-rollouts must be >= 0, got {args.save_rollouts}")
+    twice = sorted({s for s in args.scenario if args.scenario.count(s) > 1})
+    if twice:  # refused, not merged: one row per scenario name
+        raise ValueError(f"--scenario {', '.join(twice)} given more than once")
     policy = load_controller(args.policy)
     results = {}
     out = Path(args.out) if args.out else None
+    keep = args.save_rollouts if out is not None else 0  # record only what is saved
     for sc in args.scenario:
-        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=out is not None)
+        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=keep)
+        if metrics["scenario"] in results:
+            name = metrics["scenario"]
+            raise ValueError(f"two scenarios are named {name!r} ({sc} and an earlier one): "
+                             "their rows and rollout files would collide")  # fmt: skip
         results[metrics["scenario"]] = metrics
         if out is not None:
             for ro in rollouts[: args.save_rollouts]:

@@ -140,3 +140,64 @@ def test_cli_render_writes_an_animation(tmp_path):
         assert frame.std() > 5  # not a blank image
     assert Rollout.load(out.with_suffix(".npz")).meta["end_reason"] == "collision"
     assert main(["render", "autopilot", "--out", str(tmp_path / "x.mp4")]) == 2
+
+
+# --------------------------------------------------------------------------------------------
+# Only the saved episodes are recorded; bad counts and repeated scenarios are refused
+# --------------------------------------------------------------------------------------------
+
+
+def test_recording_the_first_k_episodes_equals_recording_all():
+    m_all, all_ros = evaluate(AutopilotPolicy(), "advanced", episodes=5, seed=11)
+    m_two, two = evaluate(AutopilotPolicy(), "advanced", episodes=5, seed=11, record=2)
+    m_none, none = evaluate(AutopilotPolicy(), "advanced", episodes=5, seed=11, record=False)
+    assert len(all_ros) == 5 and len(two) == 2 and none == []
+    assert m_all == m_two == m_none  # the metrics come from summaries, not from recordings
+    for a, b in zip(all_ros[:2], two, strict=True):
+        for k in ("x", "t", "fins", "action", "reward", "reward_terms", "sonar", "sonar_t"):
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+        assert a.meta == b.meta
+
+
+def test_recording_memory_is_bounded_by_the_recorded_episodes():
+    import tracemalloc
+
+    def peak(record):
+        tracemalloc.start()
+        evaluate(AutopilotPolicy(), "beginner", episodes=40, seed=0, record=record)
+        p = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return p
+
+    evaluate(AutopilotPolicy(), "beginner", episodes=2, seed=0)  # compile outside the count
+    full, two, none = peak(True), peak(2), peak(False)
+    assert full > 10 * (two - none)  # 40 recorded episodes cost > 10x what 2 cost
+    assert two < 0.2 * full
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, "3"])
+def test_evaluate_refuses_bad_record_counts(bad):
+    with pytest.raises(ValueError, match="record must be"):
+        evaluate(AutopilotPolicy(), "beginner", episodes=2, record=bad)
+
+
+def test_rollouts_name_their_controller():
+    _, ros = evaluate(AutopilotPolicy(), "beginner", episodes=1)
+    meta = ros[0].meta
+    assert meta["controller"] == "autopilot" and meta["lambda_r"] is None
+    assert meta["version"] == "v0" and meta["auv3d_version"]
+
+
+def test_cli_evaluate_refuses_negative_save_rollouts_and_repeated_scenarios(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "autopilot", "--scenario", "beginner", "--episodes", "2",
+                 "--out", str(out), "--save-rollouts", "-1"]) == 2  # fmt: skip
+    assert "--save-rollouts must be >= 0, got -1" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["evaluate", "autopilot", "--scenario", "beginner", "intermediate", "beginner",
+                 "--episodes", "1"]) == 2  # fmt: skip
+    assert "--scenario beginner given more than once" in capsys.readouterr().err
+    assert main(["evaluate", "autopilot", "--scenario", "beginner", "--episodes", "3",
+                 "--out", str(out), "--save-rollouts", "0"]) == 0  # fmt: skip
+    assert json.loads((out / "metrics.json").read_text())["beginner"]["episodes"] == 3
+    assert not list(out.glob("rollouts/*.npz"))

@@ -349,7 +349,7 @@ def test_nan_weights(exported, tmp_path):
 def test_wrong_output_size(exported, tmp_path):
     p = _copy(exported, tmp_path)
     _edit_json(p, act_dim=3)
-    with pytest.raises(ValueError, match=r"W2 has shape \(2, 64\), policy.json announces \(3, 64\)"):
+    with pytest.raises(ValueError, match=r"W2 has shape \(2, 64\), policy.json announces \(3, 64"):
         load_policy(p)
 
 

@@ -25,7 +25,14 @@ from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.envs.config import EnvConfig
 from auv3d.envs.observation import ObservationConfig
 
-__all__ = ["AutopilotPolicy", "evaluate", "load_controller", "wilson_interval", "write_tables"]
+__all__ = [
+    "AutopilotPolicy",
+    "controller_meta",
+    "evaluate",
+    "load_controller",
+    "wilson_interval",
+    "write_tables",
+]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -80,9 +87,29 @@ def load_controller(spec: str | Path):
     return load_policy(spec)
 
 
+def controller_meta(policy, config: EnvConfig) -> dict:
+    """What flew an episode, for its rollout file and every legend drawn from it: the
+    controller (``autopilot`` or the policy folder), its lambda_r (the environment's, which a
+    lambda-conditioned policy observes; None for the autopilot, which has no reward),
+    the task version and the auv3d version."""
+    from auv3d import __version__
+
+    path = getattr(policy, "path", None)
+    if isinstance(policy, AutopilotPolicy):
+        name = "autopilot"
+    elif path is not None:
+        name = str(path)
+    else:
+        name = type(policy).__name__
+    lam = None if name == "autopilot" else float(config.reward.lambda_r)
+    return {"controller": name, "lambda_r": lam, "version": config.version,
+            "auv3d_version": __version__}  # fmt: skip
+
+
 @dataclass
 class _Recorder:
-    """Per-step histories of the whole batch (float32 to keep 100 long episodes in memory)."""
+    """Per-step histories of the recorded episodes (float32; only those asked for, so that
+    memory is bounded by the number of rollouts kept, not by the number of episodes)."""
 
     x: list
     fins: list
@@ -103,21 +130,30 @@ def evaluate(
     episodes: int = 100,
     seed: int = 1000,
     config: EnvConfig | None = None,
-    record: bool = True,
+    record: bool | int = True,
 ) -> tuple[dict, list]:
     """Run `episodes` episodes of `scenario` at once; returns (metrics, rollouts).
+
+    `record`: True records every episode, False none, an integer k the first k (episodes
+    0 ... k-1); the metrics come from per-episode summaries whatever is recorded.
 
     Without `config`, a policy that carries its training environment (`Policy.env_config`)
     is evaluated in it, anything else under the defaults.
     `metrics` has at least episodes, success_rate, collision_rate, success_ci95,
-    collision_ci95, mean_tracking_error_m; `rollouts` is a list of `Rollout` (empty unless
-    `record`)."""
+    collision_ci95, mean_tracking_error_m; `rollouts` is a list of `Rollout`, one per recorded
+    episode."""
     from auv3d.envs.core import AUVBatch
 
     if config is None:  # a policy flies in the environment it was trained in
         config = getattr(policy, "env_config", None)
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if isinstance(record, bool):
+        n_rec = episodes if record else 0
+    elif isinstance(record, int) and record >= 0:
+        n_rec = min(record, episodes)
+    else:
+        raise ValueError(f"record must be True, False or a count >= 0, got {record!r}")
     core = AUVBatch(episodes, scenario, config=config)
     names = getattr(policy, "meta", {}).get("obs_names")
     if names is not None and list(names) != list(core.obs_names):
@@ -136,22 +172,25 @@ def evaluate(
     rec = _Recorder(*([] for _ in range(11)))
     period = core.config.sonar.update_period_steps
 
+    K = slice(0, n_rec)  # the recorded episodes
+
     def snapshot(action, reward):
         sim = core.sim
-        rec.x.append(sim.x.astype(np.float32))
-        rec.fins.append(sim.fins.astype(np.float32))
-        rec.action.append(np.asarray(action, dtype=np.float32))
-        rec.thrust.append(sim.tau[:, 0].astype(np.float32))
-        rec.v_c_n.append(sim.v_c_n.astype(np.float32))
-        rec.track.append(sim.track.astype(np.float32))
-        rec.reward.append(np.asarray(reward, dtype=np.float32))
-        rec.terms.append(core.terms.astype(np.float32))
-        rec.steps.append(core.steps.copy())
+        rec.x.append(sim.x[K].astype(np.float32))
+        rec.fins.append(sim.fins[K].astype(np.float32))
+        rec.action.append(np.asarray(action, dtype=np.float32)[K])
+        rec.thrust.append(sim.tau[K, 0].astype(np.float32))
+        rec.v_c_n.append(sim.v_c_n[K].astype(np.float32))
+        rec.track.append(sim.track[K].astype(np.float32))
+        rec.reward.append(np.asarray(reward, dtype=np.float32)[K])
+        rec.terms.append(core.terms[K].astype(np.float32))
+        rec.steps.append(core.steps[K].copy())
 
+    record = n_rec > 0
     obs = core.obs.copy()
     if record:
         snapshot(np.zeros((N, 2)), np.zeros(N))
-        rec.sonar.append(core.dist.astype(np.float32))
+        rec.sonar.append(core.dist[K].astype(np.float32))
         rec.sonar_step.append(0)
     start = np.ones(N, dtype=bool)
     step = 0
@@ -161,11 +200,11 @@ def evaluate(
         obs, reward, terminated, truncated = core.step(action)
         obs = obs.copy()
         step += 1
-        if record:
+        if record and running[K].any():  # (nothing to keep once the recorded ones ended)
             snapshot(core.check_actions(action), reward)
             # a scan happened within this decision (several steps of h under action repeat)
             if (step * core.repeat) // period > ((step - 1) * core.repeat) // period:
-                rec.sonar.append(core.dist.astype(np.float32))
+                rec.sonar.append(core.dist[K].astype(np.float32))
                 rec.sonar_step.append(step)
         done = running & (terminated | truncated)
         for i in np.flatnonzero(done):
@@ -183,7 +222,8 @@ def evaluate(
         sonar_step = np.asarray(rec.sonar_step) * core.repeat
         steps = np.stack(rec.steps)
         h = core.config.h
-        for i in range(N):
+        who = controller_meta(policy, core.config)
+        for i in range(n_rec):
             T = end_step[i] + 1
             sc = core.scenarios[i]
             keep = sonar_step <= steps[T - 1, i]
@@ -207,6 +247,7 @@ def evaluate(
                         "success": summaries[i]["success"],
                         "end_reason": summaries[i]["end_reason"],
                         "h": h,
+                        **who,
                     },
                 )
             )

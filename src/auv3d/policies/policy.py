@@ -61,6 +61,7 @@ class Policy:
         self.weights = weights
         self.log_std = log_std
         self.meta = meta
+        self.path: Path | None = None  # the folder it was loaded from (`load_policy` sets it)
         norm = meta.get("obs_normalization")
         self.obs_mean = self.obs_std = None
         if norm is not None:
@@ -414,4 +415,6 @@ def load_policy(path: str | Path) -> Policy:
             raise PolicyFormatError(f"{npz}: layer {k} contains NaN or inf")
     if not all(math.isfinite(v) for v in log_std.tolist()):
         raise PolicyFormatError(f"{npz}: log_std contains NaN or inf")
-    return Policy(weights, log_std, meta, obs_mean, obs_var)
+    policy = Policy(weights, log_std, meta, obs_mean, obs_var)
+    policy.path = folder
+    return policy
