@@ -102,14 +102,24 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from auv3d.analysis.plotting import plot_timeseries, plot_trajectory_3d
+    from auv3d.analysis import plotting as pl
     from auv3d.analysis.rollout import Rollout
 
     rollouts = [Rollout.load(p) for p in args.rollout]
     out = Path(args.out)
-    written = [plot_trajectory_3d(rollouts, out / "trajectory_3d.png")]
+    groups = pl.group_by_scene(rollouts)  # one trajectory figure per path and obstacle set
+    if len(groups) > 1:
+        print(f"the rollouts fly {len(groups)} different scenes: one trajectory figure each")
+    written = []
+    for g in groups:
+        name = (
+            "trajectory_3d.png" if len(groups) == 1 else f"{Path(args.rollout[g[0]]).stem}_3d.png"
+        )
+        written.append(pl.plot_trajectory_3d([rollouts[i] for i in g], out / name))
     for path, ro in zip(args.rollout, rollouts, strict=True):
-        written.append(plot_timeseries(ro, out / f"{Path(path).stem}_timeseries.png"))
+        written.append(pl.plot_timeseries(ro, out / f"{Path(path).stem}_timeseries.png"))
+        if len(ro.sonar):  # the sonar view, from the scans the rollout saved
+            written.append(pl.plot_sonar(ro, out / f"{Path(path).stem}_sonar.png"))
     print("wrote " + ", ".join(str(w) for w in written))
     return 0
 

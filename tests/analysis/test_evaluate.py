@@ -114,7 +114,11 @@ def test_cli_evaluate_and_plot(tmp_path, capsys):
     assert main(["plot", str(rollouts[0]), "--out", str(figs)]) == 0
     for png in figs.glob("*.png"):
         assert png.stat().st_size > 10_000
-    assert len(list(figs.glob("*.png"))) == 2
+    # the trajectory (3D and views), the time series and the sonar view from the saved scans
+    stem = rollouts[0].stem
+    assert sorted(p.name for p in figs.glob("*.png")) == sorted(
+        ["trajectory_3d.png", f"{stem}_timeseries.png", f"{stem}_sonar.png"]
+    )
 
 
 def test_cli_clear_errors(tmp_path, capsys):
@@ -135,7 +139,7 @@ def test_cli_render_writes_an_animation(tmp_path):
     assert main(["render", "autopilot", "--scenario", "horizontal", "--out", str(out),
                  "--every", "40"]) == 0  # fmt: skip
     with Image.open(out) as im:
-        assert im.n_frames >= 5 and im.size == (480, 480)
+        assert im.n_frames >= 5 and im.size == (1080, 720)  # 3D view and sonar panel
         frame = np.asarray(im.convert("RGB"))
         assert frame.std() > 5  # not a blank image
     assert Rollout.load(out.with_suffix(".npz")).meta["end_reason"] == "collision"

@@ -247,6 +247,8 @@ def evaluate(
                         "success": summaries[i]["success"],
                         "end_reason": summaries[i]["end_reason"],
                         "h": h,
+                        "sonar_range_m": float(core.config.sonar.range_m),
+                        "sonar_apex_deg": float(core.config.sonar.apex_deg),
                         **who,
                     },
                 )

@@ -16,10 +16,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from auv3d.analysis.rollout import Rollout  # noqa: E402
+from auv3d.envs.render import VIEWS, draw_obstacles, obstacle_extent, set_equal_3d  # noqa: E402
 from auv3d.sim import guidance as gd  # noqa: E402
 from auv3d.world.path import QPMIPath  # noqa: E402
 
 __all__ = [
+    "controller_label",
+    "draw_obstacles",
+    "group_by_scene",
     "plot_front",
     "plot_lambda_fits",
     "plot_sector_weights",
@@ -27,49 +31,135 @@ __all__ = [
     "plot_timeseries",
     "plot_timeseries_compare",
     "plot_trajectory_3d",
+    "same_scene",
 ]
 
 
-def _set_equal_3d(ax, pts: np.ndarray) -> None:
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre, half = (lo + hi) / 2, max((hi - lo).max() / 2, 1.0)
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] + half, centre[2] - half)  # depth down
-    ax.set_box_aspect((1, 1, 1))
+def controller_label(ro: Rollout) -> str:
+    """Who flew `ro`, for legends and titles: its ``label`` (set by `auv3d reproduce`), else the
+    controller recorded by `evaluate` (policy folder name, task version, lambda_r)."""
+    meta = ro.meta
+    if meta.get("label"):
+        return str(meta["label"])
+    name = meta.get("controller")
+    if not name:
+        return "controller not recorded"
+    name = Path(str(name)).name or str(name)
+    bits = [name]
+    if meta.get("version"):
+        bits.append(str(meta["version"]))
+    if meta.get("lambda_r") is not None:
+        bits.append(f"λ_r={float(meta['lambda_r']):g}")
+    return " ".join(bits)
+
+
+def _legend_labels(rollouts: Sequence[Rollout]) -> list[str]:
+    """Controller labels, with the scenario where the figure mixes scenarios (same path) and
+    the episode seed where one controller appears more than once."""
+    names = [controller_label(ro) for ro in rollouts]
+    mixed = len({ro.scenario for ro in rollouts}) > 1
+    out = []
+    for ro, name in zip(rollouts, names, strict=True):
+        label = f"{name}, {ro.scenario}" if mixed else name
+        if names.count(name) > 1 and not mixed and "seed" in ro.meta:
+            label += f", seed {ro.meta['seed']}"
+        out.append(label)
+    return out
+
+
+def same_scene(a: Rollout, b: Rollout) -> bool:
+    """Whether two rollouts flew the same path among the same obstacles."""
+    return (a.waypoints.shape == b.waypoints.shape and np.allclose(a.waypoints, b.waypoints)
+            and a.obstacle_radii.shape == b.obstacle_radii.shape
+            and np.allclose(a.obstacle_radii, b.obstacle_radii)
+            and np.allclose(a.obstacle_centers, b.obstacle_centers))  # fmt: skip
+
+
+def group_by_scene(rollouts: Sequence[Rollout]) -> list[list[int]]:
+    """Indices of `rollouts` grouped by scene (`same_scene`), in order of first appearance."""
+    groups: list[list[int]] = []
+    for i, ro in enumerate(rollouts):
+        for g in groups:
+            if same_scene(rollouts[g[0]], ro):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def _view_axes(ax, view: str, adjustable: str = "datalim") -> None:
+    ax.set_aspect("equal", adjustable=adjustable)
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("north x [m]")
+    if view == "xy":
+        ax.set_ylabel("east y [m]")
+        ax.invert_yaxis()  # seen from above (z down, into the page)
+        ax.set_title("top view (from above)", fontsize=10)
+    else:
+        ax.set_ylabel("down z [m]")
+        ax.invert_yaxis()  # depth down
+        ax.set_title("side view (from port, -y)", fontsize=10)
 
 
 def plot_trajectory_3d(rollouts: Sequence[Rollout], out: str | Path, title: str = "") -> Path:
-    """Path, waypoints, obstacles (spheres) and each rollout's trajectory in one 3D view."""
-    fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d")
+    """Path, waypoints, obstacles and each rollout's trajectory: a 3D view (equal axes), the
+    top (x-y) and side (x-z) views, which show whether a vehicle passed over, under or beside
+    an obstacle, and the tracking error against the path parameter (zoomed: metres, where
+    the 3D view shows tens of metres). Every trajectory is labelled with its controller.
+
+    All rollouts must share one scene (path and obstacles; `same_scene`): drawing them on the
+    first one's scene would mislead, so anything else is a `ValueError` (`group_by_scene`
+    splits a list)."""
+    if not rollouts:
+        raise ValueError("no rollouts to plot")
     first = rollouts[0]
+    other = [ro.scenario for ro in rollouts if not same_scene(first, ro)]
+    if other:
+        raise ValueError(f"rollouts of different scenes ({first.scenario} and "
+                         f"{', '.join(sorted(set(other)))}: other path or obstacles) cannot "
+                         "share one trajectory figure; plot them separately")  # fmt: skip
+    labels = _legend_labels(rollouts)
+    fig = plt.figure(figsize=(16, 9))
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.25, 1), hspace=0.45, wspace=0.15)
+    ax = fig.add_subplot(grid[:, 0], projection="3d")
+    views = {"xy": fig.add_subplot(grid[0, 1]), "xz": fig.add_subplot(grid[1, 1])}
+    ax_err = fig.add_subplot(grid[2, 1])
     path = QPMIPath(first.waypoints)
     curve = path.position(np.linspace(0, path.length, 500))
     ax.plot(*curve.T, "k--", lw=1.2, label="path")
     ax.scatter(*first.waypoints.T, c="k", marker="o", s=18, label="waypoints")
-    pts = [curve]
-    uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
-    sphere = np.stack([np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv)])
-    for c, r in zip(first.obstacle_centers, first.obstacle_radii, strict=True):
-        s = c[:, None, None] + r * sphere
-        ax.plot_surface(*s, color="tab:red", alpha=0.25, linewidth=0)
-        pts.append((c + r * np.eye(3)).reshape(-1, 3))
-    for ro in rollouts:
-        label = ro.meta.get("label", ro.scenario)
-        ax.plot(*ro.x[:, :3].T, lw=1.8, label=label)
+    draw_obstacles(ax, first, "3d")
+    pts = [curve, obstacle_extent(first)]
+    for view, vax in views.items():
+        i, j = VIEWS[view]
+        vax.plot(curve[:, i], curve[:, j], "k--", lw=1.0)
+        vax.plot(first.waypoints[:, i], first.waypoints[:, j], "ko", ms=3)
+        draw_obstacles(vax, first, view)
+    for ro, label in zip(rollouts, labels, strict=True):
+        (line,) = ax.plot(*ro.x[:, :3].T, lw=1.8, label=label)
+        colour = line.get_color()
+        for view, vax in views.items():
+            i, j = VIEWS[view]
+            vax.plot(ro.x[:, i], ro.x[:, j], color=colour, lw=1.4)
+        ax_err.plot(ro.track[:, gd.U], ro.tracking_error, color=colour, lw=1.2)
         pts.append(ro.x[:, :3])
-    _set_equal_3d(ax, np.vstack(pts))
+    set_equal_3d(ax, np.vstack(pts))
+    for view, vax in views.items():
+        _view_axes(vax, view)
+    ax_err.set_xlabel("path parameter u [m]")
+    ax_err.set_ylabel("tracking error |ε| [m]")
+    ax_err.set_title("tracking error along the path (zoomed)", fontsize=10)
+    ax_err.set_ylim(bottom=0)
+    ax_err.grid(alpha=0.3)
     ax.set_xlabel("north x [m]")
     ax.set_ylabel("east y [m]")
     ax.set_zlabel("down z [m]")
-    ax.set_title(title or first.scenario)
-    ax.legend(loc="upper left")
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    names = sorted({controller_label(ro) for ro in rollouts})
+    who = names[0] if len(names) == 1 else f"{len(names)} controllers"
+    ax.set_title(f"{title or first.scenario}: {who}")
+    ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, out, dpi=100)
 
 
 def plot_timeseries(ro: Rollout, out: str | Path) -> Path:
@@ -105,12 +195,8 @@ def plot_timeseries(ro: Rollout, out: str | Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
-    axes[0].set_title(f"{ro.scenario}: {ro.meta.get('end_reason', '')}")
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    axes[0].set_title(f"{ro.scenario}: {controller_label(ro)}, {ro.meta.get('end_reason', '')}")
+    return _save(fig, out)
 
 
 def _save(fig, out: str | Path, dpi: int = 100) -> Path:
@@ -124,8 +210,8 @@ def _save(fig, out: str | Path, dpi: int = 100) -> Path:
 def plot_timeseries_compare(rollouts: Sequence[Rollout], out: str | Path) -> Path:
     """Tracking error, roll and fin angles of several rollouts (same scenario) over time."""
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    for ro in rollouts:
-        label = ro.meta.get("label", ro.scenario)
+    labels = _legend_labels(rollouts)
+    for ro, label in zip(rollouts, labels, strict=True):
         axes[0].plot(ro.t, ro.tracking_error, label=label)
         axes[1].plot(ro.t, np.degrees(ro.fins[:, 0]), label=f"{label} rudder")
         axes[2].plot(ro.t, np.degrees(ro.fins[:, 1]), label=f"{label} elevator")
@@ -136,50 +222,76 @@ def plot_timeseries_compare(rollouts: Sequence[Rollout], out: str | Path) -> Pat
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
-    axes[0].set_title(rollouts[0].scenario)
+    names = dict.fromkeys(controller_label(ro) for ro in rollouts)
+    axes[0].set_title(f"{rollouts[0].scenario}: " + ", ".join(names))
     return _save(fig, out)
 
 
 def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
-               range_m: float = 25.0) -> Path:  # fmt: skip
-    """One sonar scan: the closeness image (as seen from behind) and the rays in 3D."""
-    from auv3d.sensors.sonar import ray_directions
+               range_m: float | None = None) -> Path:  # fmt: skip
+    """One sonar scan of a rollout: the closeness image (seen from behind the vehicle, row 0
+    up, port left) with a labelled colour bar, and its rays (red: hit) in 3D and in the top
+    and side views, among the obstacles. `scan` defaults to the scan that sees most; the
+    range and apex angle come from the rollout (`evaluate` records them), else 25 m / 140 deg."""
+    from auv3d.sensors.sonar import SonarConfig, ray_directions
     from auv3d.vehicle.rotations import Rzyx
 
     if len(ro.sonar) == 0:
         raise ValueError("the rollout holds no sonar scans")
     if scan is None:  # the scan that sees most
         scan = int(np.argmin(ro.sonar.reshape(len(ro.sonar), -1).mean(axis=1)))
+    if not -len(ro.sonar) <= scan < len(ro.sonar):
+        raise ValueError(f"scan {scan} out of range: the rollout holds {len(ro.sonar)} scans")
+    range_m = float(range_m if range_m is not None else ro.meta.get("sonar_range_m", 25.0))
+    apex = float(ro.meta.get("sonar_apex_deg", 140.0))
     dist = ro.sonar[scan]
-    k = int(round(ro.sonar_t[scan] / (ro.t[1] - ro.t[0]))) if len(ro.t) > 1 else 0
+    k = int(np.searchsorted(ro.t, ro.sonar_t[scan] - 1e-9))
     x = ro.x[min(k, len(ro.x) - 1)]
-    fig = plt.figure(figsize=(12, 5))
-    ax = fig.add_subplot(1, 2, 1)
+    fig = plt.figure(figsize=(14, 10))
+    grid = fig.add_gridspec(2, 2, hspace=0.3, wspace=0.2)
+    ax = fig.add_subplot(grid[0, 0])
+    half = apex / 2
     im = ax.imshow(np.clip(1 - dist / range_m, 0, 1), cmap="magma", vmin=0, vmax=1,
-                   extent=(-75, 75, -75, 75))  # fmt: skip
+                   extent=(-half, half, -half, half))  # fmt: skip
     ax.set_xlabel("azimuth [deg] (port < 0 < starboard)")
-    ax.set_ylabel("elevation [deg]")
-    ax.set_title(f"closeness at t = {ro.sonar_t[scan]:.0f} s")
-    fig.colorbar(im, ax=ax, fraction=0.046)
-    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
-    d_n = ray_directions() @ Rzyx(x[3], x[4], x[5]).T
+    ax.set_ylabel("elevation [deg] (up > 0)")
+    ax.set_title(f"closeness at t = {ro.sonar_t[scan]:.1f} s")
+    fig.colorbar(im, ax=ax, fraction=0.046,
+                 label=f"closeness 1 - d / {range_m:g} m (0: nothing in range)")  # fmt: skip
+    config = SonarConfig(n_rows=dist.shape[0], n_cols=dist.shape[1], apex_deg=apex,
+                         range_m=range_m)  # fmt: skip
+    d_n = ray_directions(config) @ Rzyx(x[3], x[4], x[5]).T
     p = x[:3]
+    ends = p + dist[..., None] * d_n  # (rows, cols, 3)
     hit = dist < range_m
-    for j in range(dist.shape[0]):
-        for i in range(dist.shape[1]):
-            end = p + dist[j, i] * d_n[j, i]
-            ax3.plot(*np.stack([p, end]).T, color="tab:red" if hit[j, i] else "tab:gray",
-                     lw=0.6 if hit[j, i] else 0.3, alpha=0.9 if hit[j, i] else 0.3)  # fmt: skip
-    uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 12), np.linspace(0, np.pi, 7))
-    sphere = np.stack([np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv)])
     near = np.linalg.norm(ro.obstacle_centers - p, axis=1) < range_m + ro.obstacle_radii + 5
-    for c, r in zip(ro.obstacle_centers[near], ro.obstacle_radii[near], strict=True):
-        ax3.plot_surface(*(c[:, None, None] + r * sphere), color="tab:blue", alpha=0.15, lw=0)
-    _set_equal_3d(ax3, np.vstack([p - range_m, p + range_m]))
-    ax3.set_xlabel("x [m]")
-    ax3.set_ylabel("y [m]")
-    ax3.set_zlabel("z [m]")
-    ax3.set_title("rays (red: hit)")
+    ax3 = fig.add_subplot(grid[0, 1], projection="3d")
+    views = {"xy": fig.add_subplot(grid[1, 0]), "xz": fig.add_subplot(grid[1, 1])}
+    draw_obstacles(ax3, ro, "3d", color="tab:blue", alpha=0.15, mask=near, resolution=(12, 7))
+    for view, vax in views.items():
+        draw_obstacles(vax, ro, view, color="tab:blue", alpha=0.15, mask=near)
+    for hit_or_miss, style in ((False, ("tab:gray", 0.3, 0.3)), (True, ("tab:red", 0.7, 0.9))):
+        colour, lw, alpha = style
+        for e in ends[hit == hit_or_miss]:
+            seg = np.stack([p, e])
+            ax3.plot(*seg.T, color=colour, lw=lw, alpha=alpha)
+            for view, vax in views.items():
+                i, j = VIEWS[view]
+                vax.plot(seg[:, i], seg[:, j], color=colour, lw=lw, alpha=alpha)
+    ax3.plot(*ro.x[: k + 1, :3].T, color="tab:green", lw=1.2, label="trajectory so far")
+    for view, vax in views.items():
+        i, j = VIEWS[view]
+        vax.plot(ro.x[: k + 1, i], ro.x[: k + 1, j], color="tab:green", lw=1.2)
+        vax.plot(p[i], p[j], "o", color="tab:green", ms=5)
+        vax.set_xlim(p[i] - range_m - 2, p[i] + range_m + 2)
+        vax.set_ylim(p[j] - range_m - 2, p[j] + range_m + 2)
+        _view_axes(vax, view, adjustable="box")
+    set_equal_3d(ax3, np.vstack([p - range_m, p + range_m]))
+    ax3.set_xlabel("north x [m]")
+    ax3.set_ylabel("east y [m]")
+    ax3.set_zlabel("down z [m]")
+    ax3.set_title(f"rays (red: hit, {int(hit.sum())} of {hit.size})")
+    fig.suptitle(f"{ro.scenario}: sonar view, {controller_label(ro)}", fontsize=13)
     return _save(fig, out)
 
 
