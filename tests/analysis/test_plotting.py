@@ -235,3 +235,24 @@ def test_frame_with_sonar_panel_differs_from_one_without(horizontal):
     # the right-hand third holds the closeness image: many colours there, none in the plain one
     right = with_sonar[200:500, 760:1000].reshape(-1, 3)
     assert len(np.unique(right, axis=0)) > 20
+
+
+def test_lambda_fits_are_drawn_in_percent_and_say_when_they_interpolate(figures):
+    from auv3d.studies.reproduce import PAPER, fit_trends
+
+    lams, succ, coll, err = [0.1, 0.5, 0.9], [0.6, 0.9, 0.7], [0.0, 0.05, 0.3], [4.0, 2.0, 1.5]
+    fits = fit_trends(lams, succ, coll, err)
+    plotting.plot_lambda_fits(lams, succ, coll, err, fits, "unused.png",
+                              paper=PAPER["quantitative"])  # fmt: skip
+    success, collision, error = figures[0].axes
+    assert success.get_ylabel() == "success rate [%]"
+    assert collision.get_ylabel() == "collision rate [%]"
+    ours, curve, paper = success.get_lines()
+    np.testing.assert_allclose(ours.get_ydata(), [60, 90, 70])
+    np.testing.assert_allclose(
+        np.interp(lams, curve.get_xdata(), curve.get_ydata()), [60, 90, 70], atol=0.5
+    )  # three points: it passes through them
+    np.testing.assert_allclose(paper.get_ydata(), [np.mean(PAPER["quantitative"][lam]["success"])
+                                                   for lam in (0.1, 0.5, 0.9)])  # fmt: skip
+    np.testing.assert_allclose(error.get_lines()[0].get_ydata(), err)  # metres, unscaled
+    assert "3 points, 3 parameters: the curve interpolates" in success.get_title()

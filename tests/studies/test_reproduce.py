@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from auv3d.cli import main
+from auv3d.policies.policy import policy_digest
 from auv3d.studies.reproduce import (
     PAPER,
     discover_agents,
@@ -37,8 +38,8 @@ def test_fits_recover_known_parameters():
 
 
 # --------------------------------------------------------------------------------------------
-# Tiny policies: one exported untrained network per kind, copied under other names (the
-# training summary in policy.json is not covered by the weights' hash)
+# Tiny policies: one exported untrained network per kind, copied under other names (with
+# another training summary, resealed: policy_sha256 covers every field of policy.json)
 # --------------------------------------------------------------------------------------------
 
 
@@ -77,6 +78,7 @@ def _place(template, folder, **training):
     shutil.copy(template / "policy.npz", folder / "policy.npz")
     meta = json.loads((template / "policy.json").read_text())
     meta["training"] = {**meta["training"], **training}
+    meta["policy_sha256"] = policy_digest(folder / "policy.npz", meta)
     (folder / "policy.json").write_text(json.dumps(meta))
     return folder
 
@@ -261,7 +263,7 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert "spec §10.8" in report and "evaluated in the original code" in report
     # Agents table: folder, version, lambda, seeds, budget and wall time
     assert (f"| v0 λ_r=0.9 | `{agents / 'v0' / 'lambda0.9'}` | v0 | 0.9 | 2 (seed0, seed1) | "
-            "1,000 | 10 s | 21 s |") in report  # fmt: skip
+            "1,000 | 1,000, 1,001 | 10 s | 21 s |") in report  # fmt: skip
     assert "| v1 conditioned | " in report and "conditioned (single-λ tests at 0.5)" in report
     metrics = json.loads((out / "metrics.json").read_text())
     q = metrics["quantitative"]
@@ -298,8 +300,22 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert next(r for r in lines if r.startswith("| **success rate** |")).endswith("| 50 % (1/2) |")
     assert next(r for r in lines if r.startswith("| open |")).endswith("| success, clearance – |")
     page = (out / "report.html").read_text()
-    assert page.count("<table>") == 6 and '<img alt="front" src="figures/front.png">' in page
+    assert page.count("<table>") == 6
     assert "<td>paper λ_r=0.5</td><td>success</td><td>100</td>" in page
+    # self-contained: every figure embedded (base64), none linked; each with its caption
+    import base64
+
+    png = (out / "figures" / "front.png").read_bytes()
+    assert f'<img alt="front" src="data:image/png;base64,{base64.b64encode(png).decode()}">' in page
+    assert 'src="figures/' not in page and page.count('src="data:image/png;base64,') == 11
+    assert page.count("<figcaption>") == 11
+    assert report.count("![") == 11
+    # the fits interpolate three points, said in the report and the figure; the sensitivity
+    # is defined and the paper's inconsistent 81 % is pointed out
+    assert metrics["trends"]["error"]["interpolates"] and metrics["trends"]["error"]["points"] == 3
+    assert "each curve passes through the points exactly" in report
+    assert "**Disturbance sensitivity** = (perturbed − ideal) / ideal" in report
+    assert "for λ_r = 0.5 it prints 81 %, but its own 0.54 m and 0.81 m give" in report
 
 
 def test_reproduce_retrains_every_seed(tmp_path):

@@ -311,26 +311,36 @@ def plot_sector_weights(out: str | Path, apex_deg: float = 140.0, eps_oa: float 
 
 def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Path,
                      paper: dict | None = None) -> Path:  # fmt: skip
-    """Success, collision rate and tracking error against lambda_r with the fitted curves."""
+    """Success and collision rate [%] and tracking error [m] against lambda_r, with the fitted
+    curves (`fits` from `auv3d.studies.reproduce.fit_trends`, rates fitted as fractions) and
+    the paper's points (`paper`: lambda_r -> rates in % and errors per level). Where a fit has
+    as many parameters as points, the panel says that it interpolates."""
     xs = np.linspace(0, 1, 200)
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-    data = (("success", success, "success rate"), ("collision", collision, "collision rate"),
-            ("error", error, "tracking error [m]"))  # fmt: skip
-    for ax, (name, ys, ylabel) in zip(axes, data, strict=True):
-        ax.plot(lams, ys, "o", color="tab:blue", label="auv3d")
-        p = fits[name]["params"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    data = (("success", success, "success rate [%]", 100.0),
+            ("collision", collision, "collision rate [%]", 100.0),
+            ("error", error, "mean tracking error [m]", 1.0))  # fmt: skip
+    for ax, (name, ys, ylabel, scale) in zip(axes, data, strict=True):
+        ax.plot(lams, scale * np.asarray(ys, dtype=float), "o", color="tab:blue", label="auv3d")
+        fit = fits[name]
+        p = fit["params"]
         if p is not None:
             curve = np.polyval(p, xs) if name == "success" else p[0] * np.exp(p[1] * xs) + p[2]
-            ax.plot(xs, curve, "-", color="tab:blue", alpha=0.6, label=fits[name]["model"])
+            label = fit["model"] + (" (interpolates)" if fit.get("interpolates") else " (fit)")
+            ax.plot(xs, scale * curve, "-", color="tab:blue", alpha=0.6, label=label)
         if paper:
             pl = sorted(paper)
-            scale = 1.0 if name == "error" else 0.01
-            ax.plot(pl, [np.mean(paper[lam][name]) * scale for lam in pl], "s", color="tab:orange",
-                    label="paper")  # fmt: skip
+            ax.plot(pl, [np.mean(paper[lam][name]) for lam in pl], "s", color="tab:orange",
+                    label="paper (Table 3)")  # fmt: skip
         ax.set_xlabel("λ_r")
         ax.set_ylabel(ylabel)
+        title = ylabel.split(" [")[0]
+        if fit.get("interpolates"):
+            title += f"\n({fit.get('points')} points, 3 parameters: the curve interpolates)"
+        ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+    fig.suptitle("v0 agents against λ_r (averages over the four levels)", fontsize=12)
     return _save(fig, out)
 
 

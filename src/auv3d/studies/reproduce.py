@@ -267,6 +267,7 @@ def fit_trends(lams, success, collision, error) -> dict:
     from scipy.optimize import OptimizeWarning, curve_fit
 
     lams = np.asarray(lams, dtype=float)
+    n = len(np.unique(lams))
     out = {"success": {"model": "a x^2 + b x + c",
                        "params": np.polyfit(lams, success, 2).tolist()}}  # fmt: skip
     for name, y in (("collision", collision), ("error", error)):
@@ -279,6 +280,9 @@ def fit_trends(lams, success, collision, error) -> dict:
             out[name] = {"model": "a exp(b x) + c", "params": p.tolist()}
         except (RuntimeError, ValueError) as exc:
             out[name] = {"model": "a exp(b x) + c", "params": None, "error": str(exc)}
+    for fit in out.values():  # three parameters through three points: an exact interpolation
+        fit["points"] = n
+        fit["interpolates"] = n <= 3
     return out
 
 
@@ -296,11 +300,13 @@ def _config_at(policy, lam: float | None):
 
 
 def _policy_key(policy):
-    """Equal for policies that fly identically (same weights, bounds and environment): the
-    whole-policy digest (`policy_digest`, checked on loading)."""
+    """Equal for policies that fly identically: every field of policy.json (the weights'
+    digest, action bounds, observation layout and normalisation, environment) but the training
+    summary, so that copies of one network with other summaries are evaluated once."""
     meta = getattr(policy, "meta", None)
     if meta and meta.get("policy_sha256"):
-        return ("policy", meta["policy_sha256"])
+        flight = {k: v for k, v in meta.items() if k not in ("training", "policy_sha256")}
+        return ("policy", json.dumps(flight, sort_keys=True))
     if not meta or not meta.get("weights_sha256"):
         return ("object", id(policy))
     return (meta["weights_sha256"], json.dumps(meta.get("env_config"), sort_keys=True),
@@ -356,9 +362,11 @@ def _agent_info(a: Agent) -> dict:
 
     steps, wall = training(a.policy)
     seed_walls = [w for w in (training(s.policy)[1] for s in a.seeds) if w is not None]
+    seed_steps = [training(s.policy)[0] for s in a.seeds]
     return {"label": a.label, "folder": str(a.folder) if a.folder else "", "version": a.version,
             "lambda_r": a.lambda_r, "conditioned": a.conditioned,
             "seeds": [s.name for s in a.seeds], "total_steps": steps, "wall_time_s": wall,
+            "seeds_total_steps": seed_steps,
             "training_seed": getattr(a.policy, "meta", {}).get("training", {}).get("seed"),
             "seeds_wall_time_s": float(sum(seed_walls)) if seed_walls else None}  # fmt: skip
 
@@ -478,7 +486,7 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
     md = _report(results, episodes, seed)
     (out / "report.md").write_text(md)
     (out / "summary.md").write_text(summary_table(results))
-    (out / "report.html").write_text(markdown_to_html(md, "auv3d reproduction report"))
+    (out / "report.html").write_text(markdown_to_html(md, "auv3d reproduction report", base=out))
     if readme is not None:
         update_readme(readme, summary_table(results))
     echo(f"wrote {out}/report.md, report.html, metrics.json, figures/ and rollouts/ in "
@@ -694,9 +702,13 @@ def _report(r: dict, episodes: int, seed: int) -> str:
         "",
         "## Agents",
         "",
-        "| agent | folder | version | λ_r | seeds | training steps | training wall time | "
-        "seeds' training wall time (sum) |",
-        "|---|---|---|---|---|---|---|---|",
+        "Every agent's folder, its number of trained seeds (the shipped policy is one of them), "
+        "its training budget in environment steps (the shipped policy's and each seed's) and "
+        "the training wall time. Every seed flies the same episodes as the shipped policy.",
+        "",
+        "| agent | folder | version | λ_r | seeds (count: names) | training budget [env steps] | "
+        "seeds' budgets [env steps] | training wall time | seeds' training wall time (sum) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for a in r["agents"]:
         lam = "–" if a["lambda_r"] is None else f"{a['lambda_r']:g}"
@@ -704,9 +716,11 @@ def _report(r: dict, episodes: int, seed: int) -> str:
             lam = f"conditioned (single-λ tests at {lam})"
         steps = f"{a['total_steps']:,}" if a["total_steps"] is not None else "–"
         seeds = f"{len(a['seeds'])} ({', '.join(a['seeds'])})" if a["seeds"] else "0"
+        budgets = ", ".join(f"{v:,}" if v is not None else "–"
+                            for v in a.get("seeds_total_steps") or []) or "–"  # fmt: skip
         walls = f"{_fmt_s(a['wall_time_s'])} | {_fmt_s(a['seeds_wall_time_s'])}"
         lines.append(f"| {a['label']} | `{a['folder']}` | {a['version']} | {lam} | {seeds} | "
-                     f"{steps} | {walls} |")  # fmt: skip
+                     f"{steps} | {budgets} | {walls} |")  # fmt: skip
     rt = r.get("retrain")
     if rt:
         steps = f"{rt['train_steps']:,} steps each" if rt["train_steps"] else "their stored budgets"
@@ -735,26 +749,56 @@ def _report(r: dict, episodes: int, seed: int) -> str:
     ]
     if r.get("trends"):
         lines += ["", "### Trends against λ_r (v0 agents, averages over the four levels)", ""]
+        n_points = next(iter(r["trends"].values())).get("points")
+        if n_points is not None and n_points <= 3:
+            lines += [f"The paper's three-parameter curves fitted to our {n_points} λ_r values: "
+                      "with as many parameters as points, each curve passes through the points "
+                      "exactly. The fits interpolate; they neither test the paper's models nor "
+                      "predict between the points (more λ_r values would).", ""]  # fmt: skip
         for name, t in r["trends"].items():
             params = (
                 ("fit failed: " + t.get("error", ""))
                 if t["params"] is None
                 else ", ".join(f"{k} = {v:.4g}" for k, v in zip("abc", t["params"], strict=True))
             )
-            lines.append(f"* {name}: y = {t['model']}; {params}")
-        lines += ["", "![trends](figures/lambda_fits.png)"]
+            unit = "m" if name == "error" else "rate as a fraction"
+            lines.append(f"* {name} ({unit}): y = {t['model']}; {params}")
+        lines += ["", *_figure("lambda_fits", "trends",
+                               "Success and collision rate [%] and mean tracking error [m] "
+                               "against λ_r, averages over the four levels: auv3d's v0 agents "
+                               "(dots) with the paper's curve models fitted to them (lines), and "
+                               "the paper's Table 3 (squares).")]  # fmt: skip
     lines += ["", "### Trade-off front", "",
               "Success and collision rate against the mean tracking error (averages over the "
               "four levels), one curve per controller family, labelled with λ_r; error bars: "
-              "std over seeds.", "", "![front](figures/front.png)"]  # fmt: skip
+              "std over seeds.", "",
+              *_figure("front", "front", "The trade-off front: success rate (left) and "
+                       "collision rate (right) [%] against the mean tracking error [m], averages "
+                       "over the four levels, one curve per controller family, each marker "
+                       "labelled with its λ_r; error bars: std over seeds.")]  # fmt: skip
     for label, fr in r.get("front", {}).items():
         lines += ["", f"### λ-conditioned agent: {label}", "", *front_table(label, fr)]
     lines += ["", "## Pure path following (test_path)", "",
-              *path_following_table(r["path_following"]),
-              "", "![test path](figures/test_path_3d.png)",
-              "![test path with current](figures/test_path_current_3d.png)",
-              "![tracking errors](figures/test_path_compare.png)",
-              "![time series](figures/test_path_current_timeseries.png)", "",
+              "One episode of test_path without current (ideal) and with a constant current "
+              "(perturbed, test_path_current). **Disturbance sensitivity** = (perturbed − "
+              "ideal) / ideal: the relative increase of the mean tracking error that the "
+              "current causes. The paper does not define the term; this definition "
+              "reproduces two of its three published values (λ_r = 0.9: (0.52 − 0.45) / 0.45 "
+              "= 15 %; λ_r = 0.1: (3.95 − 1.64) / 1.64 = 141 %).", "",
+              *path_following_table(r["path_following"]), "",
+              "Note on the paper's Table 4: for λ_r = 0.5 it prints 81 %, but its own 0.54 m "
+              "and 0.81 m give (0.81 − 0.54) / 0.54 = 50 %; the paper columns above print "
+              "what the paper prints.", "",
+              *_figure("test_path_3d", "test path", "test_path without current: the path "
+                       "(dashed) and every controller's trajectory in 3D, from above and from "
+                       "the side, with the tracking error along the path (zoomed)."),
+              *_figure("test_path_current_3d", "test path with current", "The same with the "
+                       "constant current of test_path_current."),
+              *_figure("test_path_compare", "tracking errors", "test_path without current: "
+                       "tracking error, rudder and elevator of every controller over time."),
+              *_figure("test_path_current_timeseries", "time series", "test_path_current, "
+                       "the first controller: attitude, velocities, fins and thrust, tracking "
+                       "errors and the current over time."),
               "## Qualitative tests", "",
               "| controller | " + " | ".join(QUALITATIVE) + " |",
               "|---|" + "---|" * len(QUALITATIVE)]  # fmt: skip
@@ -766,7 +810,12 @@ def _report(r: dict, episodes: int, seed: int) -> str:
             cells.append(f"{end}; clearance {m['min_clearance_m']:.1f} m, "
                          f"error {m['mean_tracking_error_m']:.1f} m")  # fmt: skip
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    lines += ["", *(f"![{s}](figures/{s}_3d.png)" for s in QUALITATIVE), ""]
+    lines.append("")
+    for s in QUALITATIVE:
+        lines += _figure(f"{s}_3d", s, f"{s}: every controller's trajectory among the "
+                         "obstacles in 3D, from above and from the side (which shows whether it "
+                         "passed over, under or beside an obstacle), with the tracking error "
+                         "along the path.")  # fmt: skip
     lines.append(
         "The dead end is the closed shell of the updated spec §8 (101 spheres of radius "
         "R·Δ/√2 on an 18° grid): no 1 m safety sphere fits through it, so a controller that "
@@ -775,9 +824,18 @@ def _report(r: dict, episodes: int, seed: int) -> str:
     )
     lines += [
         "",
-        "![sonar](figures/sonar_deadend.png)",
-        "![weights](figures/sector_weights.png)",
-        "",
+        *_figure(
+            "sonar_deadend",
+            "sonar",
+            "The dead end, first controller: the sonar scan that "
+            "sees most, as the closeness image 1 − d / 25 m (seen from behind the vehicle, "
+            "row 0 up) and as rays (red: hit) in 3D, from above and from the side.",
+        ),
+        *_figure(
+            "sector_weights",
+            "weights",
+            "The obstacle reward's sector weight β_oa over the sonar's field of view (spec §5).",
+        ),
     ]
     h = r.get("heldout")
     if h:
@@ -788,6 +846,11 @@ def _report(r: dict, episodes: int, seed: int) -> str:
     return "\n".join(lines)
 
 
+def _figure(name: str, alt: str, caption: str) -> list[str]:
+    """A figure of figures/ in the report: the image, then its caption (an italic line)."""
+    return [f"![{alt}](figures/{name}.png)", f"*{caption}*", ""]
+
+
 def _inline(text: str) -> str:
     text = html.escape(text, quote=False)
     text = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2">', text)
@@ -795,9 +858,23 @@ def _inline(text: str) -> str:
     return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
 
 
-def markdown_to_html(md: str, title: str) -> str:
-    """The small Markdown subset the report uses (headings, tables, lists, images, paragraphs)
-    as one self-contained HTML page; the figures stay beside it in figures/."""
+def _embed(page: str, base: Path) -> str:
+    """Replace every ``src="figures/x.png"`` by the file's bytes as a base64 data URI."""
+    import base64
+
+    def data(match):
+        f = base / match.group(1)
+        if not f.is_file():
+            raise FileNotFoundError(f"report figure not found: {f}")
+        return 'src="data:image/png;base64,' + base64.b64encode(f.read_bytes()).decode() + '"'
+
+    return re.sub(r'src="([^"]+\.png)"', data, page)
+
+
+def markdown_to_html(md: str, title: str, base: str | Path | None = None) -> str:
+    """The small Markdown subset the report uses (headings, tables, lists, images with an
+    italic caption line, paragraphs) as one HTML page; with `base` (the report folder) the
+    figures are embedded as base64 data URIs, so that the page is self-contained."""
     body, table, items = [], [], []
 
     def flush():
@@ -824,6 +901,13 @@ def markdown_to_html(md: str, title: str) -> str:
         if line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
             body.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
+        elif re.fullmatch(r"!\[[^\]]*\]\([^)]+\)", line.strip()):
+            body.append(f"<figure>{_inline(line.strip())}</figure>")
+        elif len(line) > 2 and line.startswith("*") and line.endswith("*") and body \
+                and body[-1].startswith("<figure>"):  # fmt: skip
+            body[-1] = body[-1][: -len("</figure>")] + (
+                f"<figcaption>{_inline(line[1:-1])}</figcaption></figure>"
+            )
         elif line.strip():
             body.append(f"<p>{_inline(line)}</p>")
     flush()
@@ -831,10 +915,12 @@ def markdown_to_html(md: str, title: str) -> str:
         "body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
         "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;"
         "padding:3px 8px;text-align:right}img{max-width:100%;display:block;margin:1em 0}"
+        "figure{margin:1.5em 0}figcaption{font-style:italic;color:#333;max-width:900px}"
     )
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
             f"</title><style>{style}</style></head><body>\n" + "\n".join(body)
             + "\n</body></html>\n")  # fmt: skip
+    return page if base is None else _embed(page, Path(base))
 
 
 # --------------------------------------------------------------------------------------------
