@@ -340,7 +340,7 @@ def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Pat
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle("v0 agents against λ_r (averages over the four levels)", fontsize=12)
+    fig.suptitle("v0 agents against λ_r (averages over the four levels)", fontsize=12, y=1.04)
     return _save(fig, out)
 
 
