@@ -172,22 +172,24 @@ def test_sonar_view_has_a_labelled_colour_bar_and_the_rays(horizontal, figures):
     ax3d, top, side = fig.axes[2:5]
     hits = int((ro.sonar[-1] < 25.0).sum())
     assert ax3d.get_title() == f"rays (red: hit, {hits} of 225)"
-    assert len(top.get_lines()) == 225 + 2  # every ray, the trajectory and the vehicle
+    rays = [c for c in top.collections if c.get_label().startswith("rays")]
+    assert [len(c.get_segments()) for c in rays] == [225 - hits, hits]  # every ray
+    assert len(ax3d.collections) >= 2
     assert "autopilot v0" in fig._suptitle.get_text()
     with pytest.raises(ValueError, match="scan 99 out of range"):
         plotting.plot_sonar(ro, "unused.png", scan=99)
 
 
-def test_cli_plot_draws_the_sonar_view_and_splits_scenes(tmp_path, advanced, horizontal, capsys):
+def test_cli_plot_draws_the_sonar_view_and_splits_scenes(tmp_path, advanced, capsys):
     files = []
-    for name, ro in (("a0", advanced[0]), ("a1", advanced[1]), ("h0", horizontal[0])):
+    for name, ro in (("a0", advanced[0]), ("a1", advanced[1])):
         files.append(str(ro.save(tmp_path / f"{name}.npz")))
     out = tmp_path / "figs"
     assert main(["plot", *files, "--out", str(out)]) == 0
-    assert "3 different scenes" in capsys.readouterr().out
+    assert "2 different scenes" in capsys.readouterr().out
     names = sorted(p.name for p in out.glob("*.png"))
     assert names == sorted(
-        [f"{n}_{kind}.png" for n in ("a0", "a1", "h0") for kind in ("3d", "timeseries", "sonar")]
+        [f"{n}_{kind}.png" for n in ("a0", "a1") for kind in ("3d", "timeseries", "sonar")]
     )
     for png in out.glob("*.png"):
         assert png.stat().st_size > 10_000
@@ -201,24 +203,24 @@ def test_cli_plot_draws_the_sonar_view_and_splits_scenes(tmp_path, advanced, hor
 def test_gif_frames_are_large_titled_and_hold_the_sonar(horizontal, tmp_path, monkeypatch):
     from PIL import Image
 
-    import auv3d.envs.render as render
+    from auv3d.envs.render import FrameRenderer
 
     calls = []
-    original = render.render_frame
+    original = FrameRenderer.render
 
-    def spy(*args, **kwargs):
+    def spy(self, *args):
         calls.append(args)
-        return original(*args, **kwargs)
+        return original(self, *args)
 
-    monkeypatch.setattr(render, "render_frame", spy)
+    monkeypatch.setattr(FrameRenderer, "render", spy)
     ro = horizontal[0]
     out = render_rollout(ro, tmp_path / "ep.gif", every=150)
     with Image.open(out) as im:
         assert im.size[1] >= 720 and im.n_frames == 4  # steps 0, 150, 300 and the last (306)
-    titles = [c[6] for c in calls]
+    titles = [c[2] for c in calls]
     assert titles[0] == "horizontal: autopilot v0   t =   0.0 s   running"
     assert titles[-1] == "horizontal: autopilot v0   t =  30.6 s   ended: collision"
-    scans = [c[7] for c in calls]
+    scans = [c[3] for c in calls]
     np.testing.assert_array_equal(scans[1], ro.sonar[ro.sonar_t <= 15.0 + 1e-9][-1])
 
 

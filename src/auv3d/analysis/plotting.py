@@ -270,14 +270,19 @@ def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
     draw_obstacles(ax3, ro, "3d", color="tab:blue", alpha=0.15, mask=near, resolution=(12, 7))
     for view, vax in views.items():
         draw_obstacles(vax, ro, view, color="tab:blue", alpha=0.15, mask=near)
+    from matplotlib.collections import LineCollection
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
     for hit_or_miss, style in ((False, ("tab:gray", 0.3, 0.3)), (True, ("tab:red", 0.7, 0.9))):
         colour, lw, alpha = style
-        for e in ends[hit == hit_or_miss]:
-            seg = np.stack([p, e])
-            ax3.plot(*seg.T, color=colour, lw=lw, alpha=alpha)
-            for view, vax in views.items():
-                i, j = VIEWS[view]
-                vax.plot(seg[:, i], seg[:, j], color=colour, lw=lw, alpha=alpha)
+        e = ends[hit == hit_or_miss]
+        segs = np.stack([np.broadcast_to(p, e.shape), e], axis=1)  # (rays, 2, 3)
+        ax3.add_collection3d(Line3DCollection(segs, colors=colour, linewidths=lw, alpha=alpha))
+        name = "rays hit" if hit_or_miss else "rays miss"
+        for view, vax in views.items():
+            i, j = VIEWS[view]
+            vax.add_collection(LineCollection(segs[:, :, [i, j]], colors=colour, linewidths=lw,
+                                              alpha=alpha, label=name))  # fmt: skip
     ax3.plot(*ro.x[: k + 1, :3].T, color="tab:green", lw=1.2, label="trajectory so far")
     for view, vax in views.items():
         i, j = VIEWS[view]

@@ -22,7 +22,14 @@ from matplotlib.patches import Circle  # noqa: E402
 from auv3d.vehicle.rotations import Rzyx  # noqa: E402
 from auv3d.world.scenarios import Scenario  # noqa: E402
 
-__all__ = ["VIEWS", "draw_obstacles", "render_frame", "render_rollout", "set_equal_3d"]
+__all__ = [
+    "VIEWS",
+    "FrameRenderer",
+    "draw_obstacles",
+    "render_frame",
+    "render_rollout",
+    "set_equal_3d",
+]
 
 VIEWS = {"3d": None, "xy": (0, 1), "xz": (0, 2)}  # the view and the NED axes it shows
 
@@ -79,24 +86,71 @@ def set_equal_3d(ax, pts: np.ndarray, min_half: float = 1.0) -> None:
     ax.set_box_aspect((1, 1, 1))  # matplotlib's default (4, 4, 3) squashes z by 25 %
 
 
-def _draw_scene(ax, scenario: Scenario, trail, x, sonar_range: float, apex_deg: float) -> None:
-    path = scenario.path
-    curve = path.position(np.linspace(0, path.length, 300))
-    ax.plot(*curve.T, "k--", lw=1)
-    draw_obstacles(ax, scenario, "3d", alpha=0.3, resolution=(16, 9))
-    if len(trail):
-        ax.plot(*np.asarray(trail).T, "tab:blue", lw=1.5)
-    p = x[:3]
-    R = Rzyx(x[3], x[4], x[5])
-    half = np.radians(apex_deg / 2)
-    for az, el in ((-half, half), (half, half), (half, -half), (-half, -half)):
-        d_b = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)])
-        ax.plot(*np.stack([p, p + sonar_range * R @ d_b]).T, color="tab:green", lw=0.6)
-    ax.scatter(*p, color="tab:blue", s=20)
-    set_equal_3d(ax, np.vstack([curve, p[None, :]]), min_half=10.0)
-    ax.set_xlabel("north x [m]")
-    ax.set_ylabel("east y [m]")
-    ax.set_zlabel("down z [m]")
+class FrameRenderer:
+    """Frames of one scenario, drawn on one figure: the path and obstacles once, then per
+    frame only the trail, the vehicle, its sonar cone, the sonar image and the title (a GIF
+    of hundreds of frames does not rebuild 100 spheres each time).
+
+    The 3D view has equal axes and depth down; with `sonar`, a closeness panel (1 - d /
+    range, row 0 up, port left, labelled colour bar) stands beside it. `size` in pixels."""
+
+    def __init__(self, scenario: Scenario, size=(480, 480), sonar_range: float = 25.0,
+                 apex_deg: float = 140.0, sonar: bool = False) -> None:  # fmt: skip
+        dpi = 80
+        self.sonar_range, self.apex_deg = sonar_range, apex_deg
+        self.fig = fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+        self.image = None
+        if not sonar:
+            ax = fig.add_subplot(projection="3d")
+        else:
+            grid = fig.add_gridspec(1, 2, width_ratios=(2.2, 1))
+            ax = fig.add_subplot(grid[0], projection="3d")
+            ax_s = fig.add_subplot(grid[1])
+            half = apex_deg / 2
+            self.image = ax_s.imshow(np.zeros((2, 2)), cmap="magma", vmin=0, vmax=1,
+                                     extent=(-half, half, -half, half))  # fmt: skip
+            ax_s.set_xlabel("azimuth [deg]")
+            ax_s.set_ylabel("elevation [deg]")
+            ax_s.set_title("sonar")
+            fig.colorbar(self.image, ax=ax_s, orientation="horizontal", fraction=0.06,
+                         pad=0.12, label=f"closeness 1 - d/{sonar_range:g} m")  # fmt: skip
+        self.ax = ax
+        path = scenario.path
+        self.curve = path.position(np.linspace(0, path.length, 300))
+        ax.plot(*self.curve.T, "k--", lw=1)
+        draw_obstacles(ax, scenario, "3d", alpha=0.3, resolution=(12, 7))
+        (self.trail,) = ax.plot([], [], [], color="tab:blue", lw=1.5)
+        self.cone = [ax.plot([], [], [], color="tab:green", lw=0.6)[0] for _ in range(4)]
+        (self.vehicle,) = ax.plot([], [], [], "o", color="tab:blue", ms=5)
+        ax.set_xlabel("north x [m]")
+        ax.set_ylabel("east y [m]")
+        ax.set_zlabel("down z [m]")
+        self.title = fig.suptitle("", fontsize=11)
+
+    def render(self, trail: np.ndarray, x: np.ndarray, title: str | None = None,
+               sonar: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        """(H, W, 3) uint8: the vehicle at state `x` (12,) after `trail` (K, 3); `sonar` a
+        scan's distances (rows, cols) [m] for the panel (kept from the last call if None)."""
+        trail = np.asarray(trail, dtype=float).reshape(-1, 3)
+        self.trail.set_data_3d(trail[:, 0], trail[:, 1], trail[:, 2])
+        p = np.asarray(x[:3], dtype=float)
+        R = Rzyx(x[3], x[4], x[5])
+        half = np.radians(self.apex_deg / 2)
+        corners = ((-half, half), (half, half), (half, -half), (-half, -half))
+        for line, (az, el) in zip(self.cone, corners, strict=True):
+            d_b = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)])
+            seg = np.stack([p, p + self.sonar_range * R @ d_b])
+            line.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
+        self.vehicle.set_data_3d([p[0]], [p[1]], [p[2]])
+        set_equal_3d(self.ax, np.vstack([self.curve, p[None, :]]), min_half=10.0)
+        if sonar is not None and self.image is not None:
+            self.image.set_data(np.clip(1 - np.asarray(sonar) / self.sonar_range, 0, 1))
+        self.title.set_text(title or "")
+        self.fig.canvas.draw()
+        return np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        plt.close(self.fig)
 
 
 def render_frame(scenario: Scenario, trail: np.ndarray, x: np.ndarray, size=(480, 480),
@@ -105,29 +159,11 @@ def render_frame(scenario: Scenario, trail: np.ndarray, x: np.ndarray, size=(480
     """(H, W, 3) uint8 frame, W x H = `size` pixels: a 3D view (equal axes, depth down) of the
     scenario, the vehicle's trail and its sonar cone; with `sonar` (a scan's distances
     (rows, cols) [m]) a closeness panel beside it (1 - d / range, row 0 up, port left)."""
-    dpi = 80
-    fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-    if sonar is None:
-        ax = fig.add_subplot(projection="3d")
-    else:
-        grid = fig.add_gridspec(1, 2, width_ratios=(2.2, 1))
-        ax = fig.add_subplot(grid[0], projection="3d")
-        ax_s = fig.add_subplot(grid[1])
-        half = apex_deg / 2
-        im = ax_s.imshow(np.clip(1 - np.asarray(sonar) / sonar_range, 0, 1), cmap="magma",
-                         vmin=0, vmax=1, extent=(-half, half, -half, half))  # fmt: skip
-        ax_s.set_xlabel("azimuth [deg]")
-        ax_s.set_ylabel("elevation [deg]")
-        ax_s.set_title("sonar")
-        fig.colorbar(im, ax=ax_s, orientation="horizontal", fraction=0.06, pad=0.12,
-                     label=f"closeness 1 - d/{sonar_range:g} m")  # fmt: skip
-    _draw_scene(ax, scenario, trail, x, sonar_range, apex_deg)
-    if title:
-        fig.suptitle(title, fontsize=11)
-    fig.canvas.draw()
-    frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return frame
+    renderer = FrameRenderer(scenario, size, sonar_range, apex_deg, sonar=sonar is not None)
+    try:
+        return renderer.render(trail, x, title, sonar)
+    finally:
+        renderer.close()
 
 
 def _controller_title(meta: dict, scenario: str) -> str:
@@ -172,16 +208,20 @@ def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(1080, 720)):
     apex = float(ro.meta.get("sonar_apex_deg", 140.0))
     end = ro.meta.get("end_reason", "ended")
     frames = []
-    for k in idx:
-        t = float(ro.t[k])
-        scan = None
-        if len(ro.sonar):
-            seen = np.flatnonzero(ro.sonar_t <= t + 1e-9)
-            scan = ro.sonar[seen[-1] if len(seen) else 0]
-        status = f"ended: {end}" if k == len(ro.x) - 1 else "running"
-        title = f"{head}   t = {t:5.1f} s   {status}"
-        frames.append(Image.fromarray(render_frame(scenario, ro.x[: k + 1, :3], ro.x[k], size,
-                                                   rng, apex, title, scan)))  # fmt: skip
+    renderer = FrameRenderer(scenario, size, rng, apex, sonar=len(ro.sonar) > 0)
+    try:
+        for k in idx:
+            t = float(ro.t[k])
+            scan = None
+            if len(ro.sonar):
+                seen = np.flatnonzero(ro.sonar_t <= t + 1e-9)
+                scan = ro.sonar[seen[-1] if len(seen) else 0]
+            status = f"ended: {end}" if k == len(ro.x) - 1 else "running"
+            title = f"{head}   t = {t:5.1f} s   {status}"
+            frames.append(Image.fromarray(renderer.render(ro.x[: k + 1, :3], ro.x[k], title,
+                                                          scan)))  # fmt: skip
+    finally:
+        renderer.close()
     out.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return out
