@@ -101,9 +101,13 @@ def controller_meta(policy, config: EnvConfig) -> dict:
         name = str(path)
     else:
         name = type(policy).__name__
-    lam = None if name == "autopilot" else float(config.reward.lambda_r)
-    return {"controller": name, "lambda_r": lam, "version": config.version,
+    drawn = list(config.reward.lambda_r_range)  # lambda_r drawn per episode in this range
+    lam = None if name == "autopilot" or drawn else float(config.reward.lambda_r)
+    meta = {"controller": name, "lambda_r": lam, "version": config.version,
             "auv3d_version": __version__}  # fmt: skip
+    if drawn and name != "autopilot":
+        meta["lambda_r_range"] = drawn
+    return meta
 
 
 @dataclass
