@@ -205,3 +205,21 @@ def test_cli_evaluate_refuses_negative_save_rollouts_and_repeated_scenarios(tmp_
                  "--out", str(out), "--save-rollouts", "0"]) == 0  # fmt: skip
     assert json.loads((out / "metrics.json").read_text())["beginner"]["episodes"] == 3
     assert not list(out.glob("rollouts/*.npz"))
+
+
+def test_controller_meta_of_a_policy_with_fixed_or_drawn_lambda():
+    from pathlib import Path
+
+    from auv3d.analysis.evaluate import controller_meta
+    from auv3d.envs.config import default_env_config
+
+    class Folder:
+        path = Path("agents/v1/x")
+
+    fixed = default_env_config("v0").replace(reward={"lambda_r": 0.3})
+    m = controller_meta(Folder(), fixed)
+    assert m["controller"] == "agents/v1/x" and m["lambda_r"] == 0.3 and m["version"] == "v0"
+    assert "lambda_r_range" not in m
+    drawn = default_env_config("v1").replace(reward={"lambda_r_range": [0.1, 0.9]})
+    m = controller_meta(Folder(), drawn)
+    assert m["lambda_r"] is None and m["lambda_r_range"] == [0.1, 0.9] and m["version"] == "v1"
