@@ -180,6 +180,16 @@ def test_sonar_view_has_a_labelled_colour_bar_and_the_rays(horizontal, figures):
         plotting.plot_sonar(ro, "unused.png", scan=99)
 
 
+def test_sonar_view_of_a_scan_that_sees_nothing(horizontal, figures):
+    ro = copy.copy(horizontal[0])
+    ro.sonar = np.full_like(ro.sonar, 25.0)  # every ray a miss
+    plotting.plot_sonar(ro, "unused.png", scan=0)
+    top = figures[0].axes[3]
+    rays = [c for c in top.collections if c.get_label().startswith("rays")]
+    assert [len(c.get_segments()) for c in rays] == [225]
+    figures[0].canvas.draw()  # draws without a hit collection
+
+
 def test_cli_plot_draws_the_sonar_view_and_splits_scenes(tmp_path, advanced, capsys):
     files = []
     for name, ro in (("a0", advanced[0]), ("a1", advanced[1])):

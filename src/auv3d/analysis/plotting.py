@@ -276,6 +276,8 @@ def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
     for hit_or_miss, style in ((False, ("tab:gray", 0.3, 0.3)), (True, ("tab:red", 0.7, 0.9))):
         colour, lw, alpha = style
         e = ends[hit == hit_or_miss]
+        if len(e) == 0:  # (matplotlib cannot draw an empty 3D collection)
+            continue
         segs = np.stack([np.broadcast_to(p, e.shape), e], axis=1)  # (rays, 2, 3)
         ax3.add_collection3d(Line3DCollection(segs, colors=colour, linewidths=lw, alpha=alpha))
         name = "rays hit" if hit_or_miss else "rays miss"
