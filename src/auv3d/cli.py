@@ -94,12 +94,20 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     _positive(episodes=args.episodes)
     _non_negative(seed=args.seed, save_rollouts=args.save_rollouts)
+    twice = sorted({s for s in args.scenario if args.scenario.count(s) > 1})
+    if twice:  # refused, not merged: one row per scenario name
+        raise ValueError(f"--scenario {', '.join(twice)} given more than once")
     policy = load_controller(args.policy)
     results = {}
     out = Path(args.out) if args.out else None
+    keep = args.save_rollouts if out is not None else 0  # record only what is saved
     for sc in args.scenario:
-        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=out is not None,
+        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=keep,
                                      progress=_progress(args))  # fmt: skip
+        if metrics["scenario"] in results:
+            name = metrics["scenario"]
+            raise ValueError(f"two scenarios are named {name!r} ({sc} and an earlier one): "
+                             "their rows and rollout files would collide")  # fmt: skip
         results[metrics["scenario"]] = metrics
         if out is not None:
             stem = safe_filename(metrics["scenario"])
@@ -115,14 +123,24 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from auv3d.analysis.plotting import plot_timeseries, plot_trajectory_3d
+    from auv3d.analysis import plotting as pl
     from auv3d.analysis.rollout import Rollout
 
     rollouts = [Rollout.load(p) for p in args.rollout]
     out = Path(args.out)
-    written = [plot_trajectory_3d(rollouts, out / "trajectory_3d.png")]
+    groups = pl.group_by_scene(rollouts)  # one trajectory figure per path and obstacle set
+    if len(groups) > 1:
+        print(f"the rollouts fly {len(groups)} different scenes: one trajectory figure each")
+    written = []
+    for g in groups:
+        name = (
+            "trajectory_3d.png" if len(groups) == 1 else f"{Path(args.rollout[g[0]]).stem}_3d.png"
+        )
+        written.append(pl.plot_trajectory_3d([rollouts[i] for i in g], out / name))
     for path, ro in zip(args.rollout, rollouts, strict=True):
-        written.append(plot_timeseries(ro, out / f"{Path(path).stem}_timeseries.png"))
+        written.append(pl.plot_timeseries(ro, out / f"{Path(path).stem}_timeseries.png"))
+        if len(ro.sonar):  # the sonar view, from the scans the rollout saved
+            written.append(pl.plot_sonar(ro, out / f"{Path(path).stem}_sonar.png"))
     print("wrote " + ", ".join(str(w) for w in written))
     return 0
 

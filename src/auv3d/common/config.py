@@ -199,7 +199,7 @@ def parse_override(item: str) -> tuple[list[str], Any]:
 
 
 def set_nested(d: dict, keys: list[str], value: Any, full: str) -> None:
-    """d[keys[0]][keys[1]]... = value, creating tables on the way; `full` names the override
+    """`d[keys[0]][keys[1]]... = value`, creating tables on the way; `full` names the override
     in errors."""
     for k in keys[:-1]:
         if not isinstance(d.setdefault(k, {}), dict):
