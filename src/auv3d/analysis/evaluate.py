@@ -199,8 +199,7 @@ def evaluate(
                     reward_terms=stack["terms"][:T, i].astype(np.float64),
                     sonar=sonar[keep, i],
                     sonar_t=sonar_step[keep] * h,
-                    obstacle_centers=sc.obstacle_centers.copy(),
-                    obstacle_radii=sc.obstacle_radii.copy(),
+                    **Rollout.obstacle_arrays(sc),
                     meta={
                         "episode": i,
                         "seed": seed + i,

@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from auv3d.analysis.rollout import Rollout  # noqa: E402
+from auv3d.envs.render import draw_cylinder  # noqa: E402
 from auv3d.sim import guidance as gd  # noqa: E402
 from auv3d.world.path import QPMIPath  # noqa: E402
 
@@ -40,7 +41,8 @@ def _set_equal_3d(ax, pts: np.ndarray) -> None:
 
 
 def plot_trajectory_3d(rollouts: Sequence[Rollout], out: str | Path, title: str = "") -> Path:
-    """Path, waypoints, obstacles (spheres) and each rollout's trajectory in one 3D view."""
+    """Path, waypoints, obstacles (spheres, cylinders) and each rollout's trajectory in one 3D
+    view."""
     fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
     first = rollouts[0]
@@ -55,6 +57,10 @@ def plot_trajectory_3d(rollouts: Sequence[Rollout], out: str | Path, title: str 
         s = c[:, None, None] + r * sphere
         ax.plot_surface(*s, color="tab:red", alpha=0.25, linewidth=0)
         pts.append((c + r * np.eye(3)).reshape(-1, 3))
+    cyl = first.cylinders
+    for k in range(cyl.count):
+        pts.append(draw_cylinder(ax, cyl.center[k], cyl.axis[k], cyl.radius[k], cyl.length[k],
+                                 color="tab:red", alpha=0.25))  # fmt: skip
     for ro in rollouts:
         label = ro.meta.get("label", ro.scenario)
         ax.plot(*ro.x[:, :3].T, lw=1.8, label=label)
@@ -175,6 +181,11 @@ def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
     near = np.linalg.norm(ro.obstacle_centers - p, axis=1) < range_m + ro.obstacle_radii + 5
     for c, r in zip(ro.obstacle_centers[near], ro.obstacle_radii[near], strict=True):
         ax3.plot_surface(*(c[:, None, None] + r * sphere), color="tab:blue", alpha=0.15, lw=0)
+    cyl = ro.cylinders
+    reach = np.hypot(cyl.radius, 0.5 * cyl.length)  # bounding-sphere radius
+    for k in np.flatnonzero(np.linalg.norm(cyl.center - p, axis=1) < range_m + reach + 5):
+        draw_cylinder(ax3, cyl.center[k], cyl.axis[k], cyl.radius[k], cyl.length[k], n=12,
+                      color="tab:blue", alpha=0.15)  # fmt: skip
     _set_equal_3d(ax3, np.vstack([p - range_m, p + range_m]))
     ax3.set_xlabel("x [m]")
     ax3.set_ylabel("y [m]")

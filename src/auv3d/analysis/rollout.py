@@ -18,6 +18,7 @@ import numpy as np
 from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.sim import guidance as gd
 from auv3d.sim.simulator import Simulator
+from auv3d.world.obstacles import Cylinders
 from auv3d.world.scenarios import Scenario
 
 __all__ = ["Rollout", "run_autopilot"]
@@ -42,11 +43,34 @@ class Rollout:
     track: np.ndarray  # (T+1, 10) guidance, columns guidance.TRACK_FIELDS
     obstacle_centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     obstacle_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    cylinder_center: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) [m]
+    cylinder_axis: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) unit
+    cylinder_radius: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
+    cylinder_length: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
     reward: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T+1,) (row 0: zero)
     reward_terms: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # (T+1, 7)
     sonar: np.ndarray = field(default_factory=lambda: np.zeros((0, 15, 15)))  # (K, R, C) [m]
     sonar_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) scan times [s]
     meta: dict = field(default_factory=dict)
+
+    @staticmethod
+    def obstacle_arrays(scenario: Scenario) -> dict:
+        """The obstacle fields of a rollout of `scenario` (copies), as keyword arguments."""
+        cyl = scenario.cylinders
+        return {
+            "obstacle_centers": scenario.obstacle_centers.copy(),
+            "obstacle_radii": scenario.obstacle_radii.copy(),
+            "cylinder_center": cyl.center.copy(),
+            "cylinder_axis": cyl.axis.copy(),
+            "cylinder_radius": cyl.radius.copy(),
+            "cylinder_length": cyl.length.copy(),
+        }
+
+    @property
+    def cylinders(self) -> Cylinders:
+        """The capped cylinders of the scene (files written before cylinders existed: none)."""
+        return Cylinders(self.cylinder_center.reshape(-1, 3), self.cylinder_axis.reshape(-1, 3),
+                         self.cylinder_radius, self.cylinder_length)  # fmt: skip
 
     @property
     def tracking_error(self) -> np.ndarray:
@@ -97,7 +121,11 @@ def run_autopilot(
     scenario: Scenario, gains: AutopilotGains | None = None, max_steps: int = MAX_STEPS
 ) -> Rollout:
     """Fly `scenario` with the LOS+PID autopilot until success, end of path, divergence or the
-    time limit; return the recorded episode."""
+    time limit; return the recorded episode.
+
+    Note: this loop has no collision check of its own (it flies through obstacles, spheres and
+    cylinders alike, and records them for the plots); the shared episode rule is to replace
+    these end conditions."""
     sim = Simulator([scenario.path])
     sim.reset(0, scenario.x0, current=scenario.current, current_params=scenario.current_params)
     autopilot = LOSAutopilot(1, gains, h=sim.h)
@@ -139,8 +167,7 @@ def run_autopilot(
         scenario=scenario.name,
         waypoints=scenario.path.waypoints.copy(),
         t=np.arange(n) * sim.h,
-        obstacle_centers=scenario.obstacle_centers,
-        obstacle_radii=scenario.obstacle_radii,
+        **Rollout.obstacle_arrays(scenario),
         meta={
             "controller": "autopilot",
             "success": reason == "success",

@@ -84,8 +84,9 @@ def _convert(tp, value, where: str):
 
 
 def from_dict(cls, data: dict, where: str = ""):
-    """Build dataclass `cls` from a (nested) dict; unknown keys and bad values raise
-    `ConfigError` naming the dotted key."""
+    """Build dataclass `cls` from a (nested) dict; unknown and missing keys and bad values
+    raise `ConfigError` naming the dotted key (a ``__post_init__`` message that starts with a
+    field's name is taken to be about that field)."""
     if not isinstance(data, dict):
         raise ConfigError(f"{where or cls.__name__}: expected a table, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
@@ -97,13 +98,23 @@ def from_dict(cls, data: dict, where: str = ""):
             f"unknown key {prefix}{unknown[0]!s} (valid keys of {cls.__name__}: "
             f"{', '.join(sorted(names))})"
         )
+    required = [f.name for f in dataclasses.fields(cls) if f.init and f.name not in data
+                and f.default is dataclasses.MISSING
+                and f.default_factory is dataclasses.MISSING]  # fmt: skip
+    if required:
+        raise ConfigError(f"missing key {prefix}{required[0]}")
     kwargs = {k: _convert(hints[k], v, f"{prefix}{k}") for k, v in data.items()}
     try:
         return cls(**kwargs)
     except ConfigError:
         raise
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{where or cls.__name__}: {exc}") from None
+        # A range check that starts with its field's name ("radius must be > 0") names the
+        # dotted key; other messages are prefixed with the table.
+        msg = str(exc)
+        if msg.split(" ", 1)[0] in names:
+            raise ConfigError(f"{prefix}{msg}") from None
+        raise ConfigError(f"{where or cls.__name__}: {msg}") from None
 
 
 def read_toml(path: str | Path) -> dict:

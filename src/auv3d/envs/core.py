@@ -321,7 +321,8 @@ class AUVBatch:
         sc = self.source.sample(rng)
         self.scenarios[i] = sc
         self.sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
-        self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii)
+        self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii,
+                                       sc.cylinders)  # fmt: skip
         if sc.current_params is not None and sc.current_params.sigma > 0:
             self.xi[i] = rng.standard_normal(self.xi.shape[1])
         lr = self.config.reward.lambda_r_range

@@ -14,7 +14,13 @@ every kind:
 Adding a shape means adding its arrays here, its branch in `clearance` and `cast_rays`, its
 TOML table (`auv3d.world.scenarios`) and its drawing (`auv3d.analysis.plotting`).
 
-Kinds today: spheres (centre [m], radius [m]).
+Kinds today:
+
+* spheres: centre [m], radius [m];
+* capped cylinders (pillars, pipes): mid-point of the axis [m], unit axis direction, radius [m]
+  and half-length [m] (the caps are the discs at centre +- half_length * axis). Users give
+  the full length (`Cylinders`, TOML ``length``); the batch keeps the half, which the geometry
+  uses.
 """
 
 from __future__ import annotations
@@ -29,13 +35,38 @@ from numba import njit
 from auv3d.vehicle.rotations import rzyx_entries
 
 __all__ = [
+    "Cylinders",
     "ObstacleBatch",
     "cast_rays",
+    "check_cylinders",
     "check_spheres",
     "clearance",
     "pad_obstacles",
     "set_obstacles",
 ]
+
+
+class Cylinders(NamedTuple):
+    """Capped cylinders of one scene, K rows each (K may be 0); `check_cylinders` builds them."""
+
+    center: np.ndarray
+    """(K, 3) NED mid-points of the axes [m]."""
+    axis: np.ndarray
+    """(K, 3) unit axis directions [-]."""
+    radius: np.ndarray
+    """(K,) radii [m]."""
+    length: np.ndarray
+    """(K,) full lengths, cap to cap [m]."""
+
+    @staticmethod
+    def empty() -> Cylinders:
+        """No cylinders."""
+        return Cylinders(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+
+    @property
+    def count(self) -> int:
+        """Number of cylinders K."""
+        return self.radius.shape[0]
 
 
 class ObstacleBatch(NamedTuple):
@@ -47,40 +78,96 @@ class ObstacleBatch(NamedTuple):
     """(N, S) radii [m]."""
     n_spheres: np.ndarray
     """(N,) int64: spheres used by environment n."""
+    cyl_center: np.ndarray
+    """(N, C, 3) NED mid-points of the cylinder axes [m]."""
+    cyl_axis: np.ndarray
+    """(N, C, 3) unit axis directions [-]."""
+    cyl_radius: np.ndarray
+    """(N, C) radii [m]."""
+    cyl_half_length: np.ndarray
+    """(N, C) half-lengths [m]: the caps sit at centre +- half_length * axis."""
+    n_cylinders: np.ndarray
+    """(N,) int64: cylinders used by environment n."""
 
     @staticmethod
-    def empty(num_envs: int, spheres: int = 1) -> ObstacleBatch:
-        """Room for `spheres` spheres per environment (at least 1, so arrays are never empty)."""
-        s = max(int(spheres), 1)
-        return ObstacleBatch(np.zeros((num_envs, s, 3)), np.zeros((num_envs, s)),
-                             np.zeros(num_envs, dtype=np.int64))  # fmt: skip
+    def empty(num_envs: int, spheres: int = 1, cylinders: int = 1) -> ObstacleBatch:
+        """Room for `spheres` spheres and `cylinders` cylinders per environment (at least 1 of
+        each, so arrays are never empty)."""
+        s, k = max(int(spheres), 1), max(int(cylinders), 1)
+        n = num_envs
+        return ObstacleBatch(np.zeros((n, s, 3)), np.zeros((n, s)), np.zeros(n, dtype=np.int64),
+                             np.zeros((n, k, 3)), np.zeros((n, k, 3)), np.zeros((n, k)),
+                             np.zeros((n, k)), np.zeros(n, dtype=np.int64))  # fmt: skip
 
     @property
     def capacity(self) -> int:
         """Spheres each environment can hold."""
         return self.sphere_radius.shape[1]
 
+    @property
+    def cylinder_capacity(self) -> int:
+        """Cylinders each environment can hold."""
+        return self.cyl_radius.shape[1]
 
-def set_obstacles(batch: ObstacleBatch, i: int, centers, radii) -> ObstacleBatch:
-    """Environment i gets spheres (centers (M, 3), radii (M,)); returns the batch, grown if M
-    exceeds its capacity (a new `ObstacleBatch`: the tuple is immutable, its arrays are not)."""
+
+def _grow(a: np.ndarray, rows: int) -> np.ndarray:
+    """a (N, C, ...) with `rows` zero rows appended along axis 1."""
+    return np.concatenate([a, np.zeros((a.shape[0], rows, *a.shape[2:]))], 1)
+
+
+def set_obstacles(batch: ObstacleBatch, i: int, centers, radii,
+                  cylinders: Cylinders | None = None) -> ObstacleBatch:  # fmt: skip
+    """Environment i gets spheres (centers (M, 3), radii (M,)) and `cylinders` (a checked
+    `Cylinders`; None: none); returns the batch, grown if it lacks room (a new `ObstacleBatch`:
+    the tuple is immutable, its arrays are not)."""
     m = len(radii)
     if m > batch.capacity:
         grow = m - batch.capacity
-        N = batch.n_spheres.shape[0]
-        batch = batch._replace(
-            sphere_center=np.concatenate([batch.sphere_center, np.zeros((N, grow, 3))], 1),
-            sphere_radius=np.concatenate([batch.sphere_radius, np.zeros((N, grow))], 1),
-        )
+        batch = batch._replace(sphere_center=_grow(batch.sphere_center, grow),
+                               sphere_radius=_grow(batch.sphere_radius, grow))  # fmt: skip
     batch.sphere_center[i, :m] = centers
     batch.sphere_radius[i, :m] = radii
     batch.n_spheres[i] = m
+    k = 0 if cylinders is None else cylinders.count
+    if k > batch.cylinder_capacity:
+        grow = k - batch.cylinder_capacity
+        batch = batch._replace(
+            cyl_center=_grow(batch.cyl_center, grow),
+            cyl_axis=_grow(batch.cyl_axis, grow),
+            cyl_radius=_grow(batch.cyl_radius, grow),
+            cyl_half_length=_grow(batch.cyl_half_length, grow),
+        )
+    if k:
+        batch.cyl_center[i, :k] = cylinders.center
+        batch.cyl_axis[i, :k] = cylinders.axis
+        batch.cyl_radius[i, :k] = cylinders.radius
+        batch.cyl_half_length[i, :k] = 0.5 * cylinders.length
+    batch.n_cylinders[i] = k
     return batch
 
 
 # --------------------------------------------------------------------------------------------
 # Compiled queries
 # --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def _cylinder_distance(px, py, pz, cx, cy, cz, ax, ay, az, r, h):
+    """Signed distance [m] from (px, py, pz) to the surface of the capped cylinder (centre c,
+    unit axis a, radius r, half-length h); negative inside.
+
+    In the (radial q, axial s) half-plane the solid is the rectangle q <= r, |s| <= h; the
+    distance to a rectangle is the length of the outward excess (max(q - r, 0),
+    max(|s| - h, 0)), or, inside, the larger (least negative) of the two excesses."""
+    vx, vy, vz = px - cx, py - cy, pz - cz
+    s = vx * ax + vy * ay + vz * az
+    # Perpendicular part formed explicitly: |v|^2 - s^2 cancels badly far along the axis.
+    wx, wy, wz = vx - s * ax, vy - s * ay, vz - s * az
+    dq = math.sqrt(wx * wx + wy * wy + wz * wz) - r
+    ds = abs(s) - h
+    if dq <= 0.0 and ds <= 0.0:
+        return max(dq, ds)
+    return math.sqrt(max(dq, 0.0) ** 2 + max(ds, 0.0) ** 2)
 
 
 @njit(cache=True)
@@ -91,6 +178,12 @@ def clearance(ob, n, px, py, pz):
     c, r = ob.sphere_center[n], ob.sphere_radius[n]
     for m in range(ob.n_spheres[n]):
         d = math.sqrt((px - c[m, 0]) ** 2 + (py - c[m, 1]) ** 2 + (pz - c[m, 2]) ** 2) - r[m]
+        best = min(best, d)
+    cc, ca = ob.cyl_center[n], ob.cyl_axis[n]
+    cr, ch = ob.cyl_radius[n], ob.cyl_half_length[n]
+    for m in range(ob.n_cylinders[n]):
+        d = _cylinder_distance(px, py, pz, cc[m, 0], cc[m, 1], cc[m, 2], ca[m, 0], ca[m, 1],
+                               ca[m, 2], cr[m], ch[m])  # fmt: skip
         best = min(best, d)
     return best
 
@@ -147,6 +240,67 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
                         t = c2 / (b + math.sqrt(disc))
                         if t < out[j, i]:
                             out[j, i] = t
+    cc, ca = ob.cyl_center[n], ob.cyl_axis[n]
+    cr, ch = ob.cyl_radius[n], ob.cyl_half_length[n]
+    for m in range(ob.n_cylinders[n]):
+        # Capped cylinder: in {b}, the ray x = t d from the sonar, P = p - c the sonar relative
+        # to the centre, A the axis. Along the axis s(t) = s0 + t k (s0 = P . A, k = d . A);
+        # across it P_perp + t d_perp, so the side |x_perp| = r is the quadratic
+        # (1 - k^2) t^2 + 2 (P . d - s0 k) t + (|P_perp|^2 - r^2) = 0, a hit where |s(t)| <= h;
+        # a cap s = +-h is a plane hit where the perpendicular distance is <= r. From outside
+        # a convex solid the first surface point met is the smallest of these t.
+        r, h = cr[m], ch[m]
+        ox = p_n[0] - cc[m, 0]
+        oy = p_n[1] - cc[m, 1]
+        oz = p_n[2] - cc[m, 2]
+        s0n = ox * ca[m, 0] + oy * ca[m, 1] + oz * ca[m, 2]
+        wx = ox - s0n * ca[m, 0]
+        wy = oy - s0n * ca[m, 1]
+        wz = oz - s0n * ca[m, 2]
+        c2 = wx * wx + wy * wy + wz * wz - r * r  # > 0 iff outside the infinite cylinder
+        above = abs(s0n) - h  # > 0 iff outside the slab between the caps
+        if c2 <= 0.0 and above <= 0.0:
+            for j in range(n_rows):
+                for i in range(n_cols):
+                    out[j, i] = 0.0
+            return
+        # Cull: the bounding sphere (radius sqrt(r^2 + h^2)) lies beyond range.
+        L2 = ox * ox + oy * oy + oz * oz
+        reach = range_m + math.sqrt(r * r + h * h)
+        if L2 > reach * reach:
+            continue
+        # P and A in {b} (v_b = R^T v_n)
+        Px = R00 * ox + R10 * oy + R20 * oz
+        Py = R01 * ox + R11 * oy + R21 * oz
+        Pz = R02 * ox + R12 * oy + R22 * oz
+        Ax = R00 * ca[m, 0] + R10 * ca[m, 1] + R20 * ca[m, 2]
+        Ay = R01 * ca[m, 0] + R11 * ca[m, 1] + R21 * ca[m, 2]
+        Az = R02 * ca[m, 0] + R12 * ca[m, 1] + R22 * ca[m, 2]
+        # Cull: the whole solid lies in x_b < 0, where no ray goes. Its extent along x_b
+        # about the centre is h |A_x| + r sqrt(1 - A_x^2) (the support function), exact.
+        if -Px + h * abs(Ax) + r * math.sqrt(max(1.0 - Ax * Ax, 0.0)) < 0.0:
+            continue
+        for j in range(n_rows):
+            for i in range(n_cols):
+                dx, dy, dz = ray_dirs_b[j, i, 0], ray_dirs_b[j, i, 1], ray_dirs_b[j, i, 2]
+                k = dx * Ax + dy * Ay + dz * Az
+                qb = dx * Px + dy * Py + dz * Pz - s0n * k  # P_perp . d_perp
+                qa = 1.0 - k * k  # |d_perp|^2
+                best = out[j, i]
+                # Side: from outside the infinite cylinder (c2 > 0) both roots have the sign
+                # of -qb, so an entry ahead needs qb < 0; near root without cancellation.
+                if c2 > 0.0 and qb < 0.0 and qa > 0.0:
+                    disc = qb * qb - qa * c2
+                    if disc >= 0.0:
+                        t = c2 / (math.sqrt(disc) - qb)
+                        if t < best and abs(s0n + t * k) <= h:
+                            best = t
+                # Cap: only the cap facing the sonar, reached moving towards it.
+                if above > 0.0 and s0n * k < 0.0:
+                    t = above / abs(k)
+                    if t < best and qa * t * t + 2.0 * qb * t + c2 <= 0.0:
+                        best = t
+                out[j, i] = best
 
 
 # --------------------------------------------------------------------------------------------
@@ -181,17 +335,60 @@ def check_spheres(centers, radii) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(centers), np.ascontiguousarray(radii)
 
 
-def pad_obstacles(
-    obstacles: Sequence[tuple[np.ndarray, np.ndarray]], m_max: int | None = None
-) -> ObstacleBatch:
-    """Pack per-environment sphere sets [(centers (M_n, 3), radii (M_n,)), ...] into an
-    `ObstacleBatch` with room for max M_n (or ``m_max``, at least 1) spheres each."""
-    checked = [check_spheres(c, r) for c, r in obstacles]
-    m_need = max((c.shape[0] for c, _ in checked), default=0)
+def check_cylinders(center, axis, radius, length) -> Cylinders:
+    """Capped cylinders as a `Cylinders` of contiguous float arrays (K, 3), (K, 3), (K,), (K,),
+    axes normalised; bad shapes, NaN / inf, a zero axis and radii or lengths <= 0 are a
+    ValueError naming the cylinder and the field."""
+    center = np.asarray(center, dtype=np.float64)
+    axis = np.asarray(axis, dtype=np.float64)
+    radius = np.asarray(radius, dtype=np.float64)
+    length = np.asarray(length, dtype=np.float64)
+    if center.size == axis.size == radius.size == length.size == 0:
+        return Cylinders.empty()
+    if center.ndim != 2 or center.shape[1] != 3:
+        raise ValueError(f"cylinder center must have shape (K, 3), got {center.shape}")
+    k = center.shape[0]
+    for name, a, shape in (("axis", axis, (k, 3)), ("radius", radius, (k,)),
+                           ("length", length, (k,))):  # fmt: skip
+        if a.shape != shape:
+            raise ValueError(f"cylinder {name} must have shape {shape}, got {a.shape}")
+    for name, a in (("center", center), ("axis", axis), ("radius", radius), ("length", length)):
+        if not _all_finite(a):
+            row = int(np.argwhere(~np.isfinite(a))[0, 0])
+            raise ValueError(f"cylinder {row}: {name} contains NaN or inf ({a[row].tolist()})")
+    for name, a in (("radius", radius), ("length", length)):
+        if a.min() <= 0.0:
+            row = int(np.argmin(a))
+            raise ValueError(f"cylinder {row}: {name} must be > 0, got {a[row]}")
+    norm = np.linalg.norm(axis, axis=1)
+    if norm.min() <= 0.0:
+        row = int(np.argmin(norm))
+        raise ValueError(f"cylinder {row}: axis must be non-zero, got {axis[row].tolist()}")
+    return Cylinders(np.ascontiguousarray(center), np.ascontiguousarray(axis / norm[:, None]),
+                     np.ascontiguousarray(radius), np.ascontiguousarray(length))  # fmt: skip
+
+
+def pad_obstacles(obstacles: Sequence[tuple], m_max: int | None = None) -> ObstacleBatch:
+    """Pack per-environment obstacle sets into an `ObstacleBatch`: each entry is
+    ``(centers (M_n, 3), radii (M_n,))`` for spheres only, or ``(centers, radii, cylinders)``
+    with a `Cylinders` (checked again here); room for max M_n (or ``m_max``, at least 1)
+    spheres and the most cylinders of any entry."""
+    spheres, cylinders = [], []
+    for entry in obstacles:
+        if len(entry) not in (2, 3):
+            raise ValueError(
+                f"an obstacle set is (centers, radii) or (centers, radii, cylinders), "
+                f"got {len(entry)} items"
+            )
+        spheres.append(check_spheres(entry[0], entry[1]))
+        cyl = entry[2] if len(entry) == 3 else None
+        cylinders.append(None if cyl is None else check_cylinders(*cyl))
+    m_need = max((c.shape[0] for c, _ in spheres), default=0)
     m = max(m_need, 1) if m_max is None else m_max
     if m < m_need:
         raise ValueError(f"m_max = {m_max} is smaller than the largest obstacle set ({m_need})")
-    batch = ObstacleBatch.empty(len(checked), m)
-    for n, (c, r) in enumerate(checked):
-        set_obstacles(batch, n, c, r)
+    k = max((0 if c is None else c.count for c in cylinders), default=0)
+    batch = ObstacleBatch.empty(len(spheres), m, k)
+    for n, ((c, r), cyl) in enumerate(zip(spheres, cylinders, strict=True)):
+        set_obstacles(batch, n, c, r, cyl)
     return batch

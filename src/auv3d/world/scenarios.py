@@ -21,19 +21,15 @@ format in the README).
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
+from auv3d.common.config import ConfigError, from_dict, read_toml
 from auv3d.vehicle.current import CurrentParams
+from auv3d.world.obstacles import Cylinders, check_cylinders
 from auv3d.world.path import QPMIPath, closest_kernel, path_eval, random_waypoints
 
 __all__ = [
@@ -47,7 +43,6 @@ __all__ = [
 ]
 
 LEVELS = ("beginner", "intermediate", "proficient", "advanced", "expert")
-TESTS = ("test_path", "test_path_current", "horizontal", "vertical", "deadend")
 TEST_PATH_WAYPOINTS = ((0, 0, 0), (50, 15, 5), (80, 5, -5), (120, 10, 0), (150, 0, 0))
 STRAIGHT_WAYPOINTS = ((0, 0, 0), (50, 0, 0), (100, 0, 0))
 
@@ -100,7 +95,7 @@ class ScenarioConfig:
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """One episode's world: path, start state, obstacles and current."""
+    """One episode's world: path, start state, obstacles (spheres and cylinders) and current."""
 
     name: str
     path: QPMIPath
@@ -114,6 +109,9 @@ class Scenario:
     """Gauss-Markov parameters; None: the current stays constant at V0."""
     dropped_obstacles: int = 0
     """Obstacles the generator could not place within its tries."""
+    cylinders: Cylinders = field(default_factory=Cylinders.empty)
+    """Capped cylinders (checked: unit axes); spheres are `obstacle_centers` / `obstacle_radii`.
+    Random levels draw spheres only."""
 
 
 def start_state(path: QPMIPath, position=None) -> np.ndarray:
@@ -300,6 +298,8 @@ def deadend() -> Scenario:
 
 
 _TESTS = {f.__name__: f for f in (test_path, test_path_current, horizontal, vertical, deadend)}
+"""The named test scenarios: add a function above and its entry here, nowhere else."""
+TESTS = tuple(_TESTS)
 
 
 # --------------------------------------------------------------------------------------------
@@ -307,114 +307,194 @@ _TESTS = {f.__name__: f for f in (test_path, test_path_current, horizontal, vert
 # --------------------------------------------------------------------------------------------
 
 
-def _vec(value, n: int, where: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float) if isinstance(value, list) else None
-    if arr is None or arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{where} must be a list of {n} finite numbers, got {value!r}")
-    return arr
+Vec3 = tuple[float, float, float]
 
 
-def _number(table: dict, key: str, where: str, default=None, minimum=None) -> float:
-    value = table.get(key, default)
-    if value is None:
-        raise ValueError(f"missing key {where}.{key}")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{where}.{key} must be a finite number, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ValueError(f"{where}.{key} must be >= {minimum}, got {value}")
-    return float(value)
+def _check_finite(table, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(table, name)
+        if value is not None and not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be finite, got {value!r}")
 
 
-def _check_keys(table, allowed: set[str], where: str) -> None:
-    if not isinstance(table, dict):
-        raise ValueError(f"{where} must be a table")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ValueError(f"unknown key {where + '.' if where else ''}{unknown[0]} "
-                         f"(allowed: {', '.join(sorted(allowed))})")  # fmt: skip
+def _check_positive(table, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(table, name)
+        if not value > 0:
+            raise ValueError(f"{name} must be > 0, got {value}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class StartTable:
+    """``[start]``: keys left out keep `start_state`'s values."""
+
+    position: Vec3 | None = None
+    """NED start position [m]; default: the first waypoint."""
+    attitude_deg: Vec3 | None = None
+    """[phi, theta, psi] [deg]; default: level, aligned with the path."""
+    velocity: tuple[float, float, float, float, float, float] | None = None
+    """nu_r [m/s, rad/s]; default: at rest."""
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("position", "attitude_deg", "velocity"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class SphereTable:
+    """``[[obstacles]]`` with ``kind = "sphere"`` (the default kind)."""
+
+    kind: str = "sphere"
+    center: Vec3
+    """NED centre [m]."""
+    radius: float
+    """[m], > 0."""
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("center", "radius"))
+        _check_positive(self, ("radius",))
+
+
+@dataclass(frozen=True, kw_only=True)
+class CylinderTable:
+    """``[[obstacles]]`` with ``kind = "cylinder"``: a capped cylinder (pillar, pipe)."""
+
+    kind: str = "cylinder"
+    center: Vec3
+    """NED mid-point of the axis [m]."""
+    radius: float
+    """[m], > 0."""
+    length: float
+    """Cap to cap [m], > 0."""
+    axis: Vec3 = (0.0, 0.0, 1.0)
+    """Direction of the axis (any length but zero); default vertical."""
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("center", "radius", "length", "axis"))
+        _check_positive(self, ("radius", "length"))
+        if not any(self.axis):
+            raise ValueError(f"axis must be non-zero, got {list(self.axis)}")
+
+
+OBSTACLE_TABLES = {"sphere": SphereTable, "cylinder": CylinderTable}
+"""The ``kind`` of an ``[[obstacles]]`` table -> the table it is read as."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class CurrentTable:
+    """``[current]``: constant (``speed``) or Gauss-Markov (``vmin``, ``vmax`` and optional
+    ``mu``, ``sigma``, ``speed0``), in the direction (``alpha_deg``, ``beta_deg``)."""
+
+    speed: float | None = None
+    """Constant current speed [m/s]."""
+    vmin: float | None = None
+    vmax: float | None = None
+    mu: float | None = None
+    sigma: float | None = None
+    speed0: float | None = None
+    """Initial Gauss-Markov speed [m/s]; default: the middle of [vmin, vmax]."""
+    alpha_deg: float = 0.0
+    beta_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        names = ("speed", "vmin", "vmax", "mu", "sigma", "speed0", "alpha_deg", "beta_deg")
+        _check_finite(self, names)
+        for name in names[:6]:
+            value = getattr(self, name)
+            if value is not None and value < 0:
+                raise ValueError(f"{name} must be >= 0, got {value}")
+        if self.speed is not None:
+            for name in names[1:6]:
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name} cannot be combined with speed (a constant current)")
+        else:
+            for name in ("vmin", "vmax"):
+                if getattr(self, name) is None:
+                    raise ValueError(f"{name} is needed for a Gauss-Markov current (or give speed)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScenarioFile:
+    """The tables of a scenario TOML file (format in the README)."""
+
+    name: str | None = None
+    """Default: the file's stem."""
+    waypoints: tuple[Vec3, ...]
+    """NED [m], at least 3."""
+    start: StartTable = field(default_factory=StartTable)
+    obstacles: tuple[dict, ...] = ()
+    """``[[obstacles]]`` tables, read by kind (`OBSTACLE_TABLES`) in `_obstacles`."""
+    current: CurrentTable | None = None
+
+    def __post_init__(self) -> None:
+        if self.name is not None and not self.name:
+            raise ValueError("name must be a non-empty string")
+
+
+def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders]:
+    """Sphere centres, radii and the cylinders of ``[[obstacles]]`` tables."""
+    spheres, cylinders = [], []
+    for i, table in enumerate(tables):
+        where = f"obstacles[{i}]"
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where} must be a table ([[obstacles]])")
+        kind = table.get("kind", "sphere")
+        if kind not in OBSTACLE_TABLES:
+            raise ConfigError(f"{where}.kind must be one of {', '.join(OBSTACLE_TABLES)}, "
+                              f"got {kind!r}")  # fmt: skip
+        ob = from_dict(OBSTACLE_TABLES[kind], table, where)
+        (spheres if kind == "sphere" else cylinders).append(ob)
+    centers = np.array([s.center for s in spheres], dtype=float).reshape(-1, 3)
+    radii = np.array([s.radius for s in spheres], dtype=float)
+    cyl = check_cylinders([c.center for c in cylinders], [c.axis for c in cylinders],
+                          [c.radius for c in cylinders], [c.length for c in cylinders])  # fmt: skip
+    return centers, radii, cyl
+
+
+def _current(c: CurrentTable | None) -> tuple[tuple[float, float, float], CurrentParams | None]:
+    if c is None:
+        return (0.0, 0.0, 0.0), None
+    alpha, beta = math.radians(c.alpha_deg), math.radians(c.beta_deg)
+    if c.speed is not None:
+        return (c.speed, alpha, beta), None
+    defaults = CurrentParams()
+    try:
+        cp = CurrentParams(mu=defaults.mu if c.mu is None else c.mu, V_min=c.vmin, V_max=c.vmax,
+                           sigma=defaults.sigma if c.sigma is None else c.sigma)  # fmt: skip
+    except ValueError as exc:
+        raise ConfigError(f"current: {exc}") from None
+    V0 = 0.5 * (cp.V_min + cp.V_max) if c.speed0 is None else c.speed0
+    return (min(max(V0, cp.V_min), cp.V_max), alpha, beta), cp
 
 
 def _scenario_from_dict(data: dict, default_name: str) -> Scenario:
-    _check_keys(data, {"name", "waypoints", "start", "obstacles", "current"}, "")
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
-    if "waypoints" not in data:
-        raise ValueError("missing key waypoints")
+    f = from_dict(ScenarioFile, data)
     try:
-        path = QPMIPath(data["waypoints"])
+        path = QPMIPath(f.waypoints)
     except ValueError as exc:
-        raise ValueError(f"waypoints: {exc}") from None
-
-    start = data.get("start", {})
-    _check_keys(start, {"position", "attitude_deg", "velocity"}, "start")
+        raise ConfigError(f"waypoints: {exc}") from None
     x0 = start_state(path)
-    if "position" in start:
-        x0[:3] = _vec(start["position"], 3, "start.position")
-    if "attitude_deg" in start:
-        x0[3:6] = np.radians(_vec(start["attitude_deg"], 3, "start.attitude_deg"))
-    if "velocity" in start:
-        x0[6:12] = _vec(start["velocity"], 6, "start.velocity")
-
-    obstacles = data.get("obstacles", [])
-    if not isinstance(obstacles, list):
-        raise ValueError("obstacles must be an array of tables ([[obstacles]])")
-    centers, radii = [], []
-    for i, ob in enumerate(obstacles):
-        where = f"obstacles[{i}]"
-        _check_keys(ob, {"center", "radius"}, where)
-        if "center" not in ob:
-            raise ValueError(f"missing key {where}.center")
-        centers.append(_vec(ob["center"], 3, f"{where}.center"))
-        r = _number(ob, "radius", where)
-        if r <= 0:
-            raise ValueError(f"{where}.radius must be > 0, got {r}")
-        radii.append(r)
-
-    current, cp = (0.0, 0.0, 0.0), None
-    if "current" in data:
-        c = data["current"]
-        _check_keys(c, {"speed", "vmin", "vmax", "mu", "sigma", "speed0", "alpha_deg", "beta_deg"},
-                    "current")  # fmt: skip
-        alpha = math.radians(_number(c, "alpha_deg", "current", 0.0))
-        beta = math.radians(_number(c, "beta_deg", "current", 0.0))
-        if "speed" in c:
-            extra = sorted({"vmin", "vmax", "mu", "sigma", "speed0"} & set(c))
-            if extra:
-                raise ValueError(
-                    f"current.speed (constant) cannot be combined with current.{extra[0]}"
-                )
-            current = (_number(c, "speed", "current", minimum=0.0), alpha, beta)
-        else:
-            defaults = CurrentParams()
-            try:
-                cp = CurrentParams(
-                    mu=_number(c, "mu", "current", defaults.mu, 0.0),
-                    V_min=_number(c, "vmin", "current", minimum=0.0),
-                    V_max=_number(c, "vmax", "current", minimum=0.0),
-                    sigma=_number(c, "sigma", "current", defaults.sigma, 0.0),
-                )
-            except ValueError as exc:
-                raise ValueError(f"current: {exc}") from None
-            V0 = _number(c, "speed0", "current", 0.5 * (cp.V_min + cp.V_max))
-            current = (min(max(V0, cp.V_min), cp.V_max), alpha, beta)
-    return Scenario(name, path, x0, np.array(centers).reshape(-1, 3), np.array(radii),
-                    current, cp)  # fmt: skip
+    if f.start.position is not None:
+        x0[:3] = f.start.position
+    if f.start.attitude_deg is not None:
+        x0[3:6] = np.radians(f.start.attitude_deg)
+    if f.start.velocity is not None:
+        x0[6:12] = f.start.velocity
+    centers, radii, cylinders = _obstacles(f.obstacles)
+    current, cp = _current(f.current)
+    return Scenario(f.name or default_name, path, x0, centers, radii, current, cp,
+                    cylinders=cylinders)  # fmt: skip
 
 
 def load_scenario_file(path: str | Path) -> Scenario:
     """Read a scenario TOML file (format in the README); errors name the file and the key."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"scenario file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: invalid TOML: {exc}") from None
+    if not path.is_file():
+        raise FileNotFoundError(f"scenario file not found: {path}")
+    data = read_toml(path)
     try:
         return _scenario_from_dict(data, path.stem)
     except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 class ScenarioSource:
@@ -446,12 +526,17 @@ class ScenarioSource:
 
     @property
     def max_obstacles(self) -> int:
-        """Upper bound on the obstacles of any episode."""
+        """Upper bound on the spheres of any episode."""
         if self._fixed is not None:
             return len(self._fixed.obstacle_radii)
         k = LEVELS.index(self.name)
         c = self.config
         return int(k >= 1) + c.n_on_path_extra * (k >= 2) + c.n_off_path * (k >= 3)
+
+    @property
+    def max_cylinders(self) -> int:
+        """Upper bound on the cylinders of any episode (random levels have none)."""
+        return 0 if self._fixed is None else self._fixed.cylinders.count
 
     @property
     def has_noisy_current(self) -> bool:
