@@ -674,3 +674,56 @@ def test_ppo_learns_a_few_steps_on_the_vec_env():
     assert model.num_timesteps == 256
     assert len(model.ep_info_buffer) >= 8  # episodes of 32 steps were reported
     assert all(ep["l"] == 32 for ep in model.ep_info_buffer)
+
+
+# --------------------------------------------------------------------------------------------
+# Capped cylinders through the env (geometry itself: tests/world/test_obstacles.py)
+# --------------------------------------------------------------------------------------------
+
+# A vertical pillar r 3 m, 20 m tall, centred 15 m dead ahead of the start on a straight path
+PILLAR_TOML = (
+    STRAIGHT_TOML.replace("straight40", "pillar")
+    + """\
+[[obstacles]]
+kind = "cylinder"
+center = [15, 0, 0]
+radius = 3
+length = 20
+"""
+)
+
+
+def test_cylinder_dead_ahead_reads_closeness_at_reset(toml_file):
+    """The centre ray meets the pillar's side 15 - 3 = 12 m ahead: closeness 1 - 12/25 = 0.52,
+    the largest of the pooled cell it falls in (the neighbouring rays meet it further away)."""
+    env = auv3d.make(scenario=toml_file(PILLAR_TOML))
+    obs, info = env.reset(seed=0)
+    sonar = obs[14:78].reshape(8, 8)
+    assert sonar[3, 3] == pytest.approx(1 - 12 / 25, abs=1e-6)  # float32 observation
+    assert sonar[3, 3] == sonar.max()
+    core = env.unwrapped.core
+    assert core.dist[0, 7, 7] == pytest.approx(12.0, abs=1e-12)
+    assert info["min_clearance"] == pytest.approx(12.0, abs=1e-12)
+    # The batched core, several environments at once, reads the same
+    batch = AUVBatch(3, toml_file(PILLAR_TOML))
+    for i in range(3):
+        batch.seed_env(i, i)
+        batch.reset_env(i)
+    np.testing.assert_allclose(batch.dist[:, 7, 7], 12.0, atol=1e-12)
+    assert list(batch.obstacles.n_cylinders) == [1, 1, 1]
+
+
+def test_collision_with_a_cylinder(toml_file):
+    """Flying the path into the pillar: clearance is the distance to its side, and the episode
+    ends in a collision 1 m before it (the side is at x = 12 m on the path)."""
+    env = PathColav3dEnv(toml_file(PILLAR_TOML))
+    obs, info = env.reset(seed=0)
+    for _ in range(400):
+        obs, _, terminated, truncated, info = env.step(np.zeros(2))
+        x, y, z = info["state"][:3]
+        assert abs(z) < 10.0  # within the pillar's height: the side is the nearest surface
+        assert info["min_clearance"] == pytest.approx(math.hypot(x - 15.0, y) - 3.0, abs=1e-9)
+        if terminated or truncated:
+            break
+    assert terminated and info["collision"] and info["end_reason"] == "collision"
+    assert 10.0 < info["state"][0] < 11.5 and info["min_clearance"] < 1.0

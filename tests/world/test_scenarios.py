@@ -3,13 +3,28 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from auv3d.common.config import dump_toml
+from auv3d.vehicle.current import CurrentParams
 from auv3d.world.path import QPMIPath
-from auv3d.world.scenarios import start_state
+from auv3d.world.scenarios import (
+    LEVELS,
+    TESTS,
+    Scenario,
+    ScenarioSource,
+    load_scenario_file,
+    random_scenario,
+    scenario_to_dict,
+    start_state,
+)
 from auv3d.world.scenarios import test_path as make_test_path
+
+PILLARS = Path(__file__).parents[2] / "scenarios" / "heldout" / "pillars.toml"
+STRAIGHT = "waypoints = [[0,0,0],[50,0,0],[100,0,0]]\n"
 
 
 def test_test_path_waypoints_and_start():
@@ -35,3 +50,111 @@ def test_start_state_aligned_with_path():
     nose = np.array([math.cos(x0[5]) * math.cos(x0[4]), math.sin(x0[5]) * math.cos(x0[4]),
                      -math.sin(x0[4])])  # fmt: skip
     np.testing.assert_allclose(nose, t / np.linalg.norm(t), atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# Scenario files with cylinders; writing scenario files
+# --------------------------------------------------------------------------------------------
+
+
+def test_cylinders_from_a_file_default_axis_vertical(tmp_path):
+    f = tmp_path / "mixed.toml"
+    f.write_text(
+        STRAIGHT
+        + "[[obstacles]]\ncenter = [50, 0, 0]\nradius = 5\n"  # no kind: a sphere
+        + "[[obstacles]]\nkind = 'cylinder'\ncenter = [30, 1, 2]\nradius = 2\nlength = 8\n"
+        + "[[obstacles]]\nkind = 'cylinder'\ncenter = [70, 0, 0]\nradius = 1\nlength = 4\n"
+        + "axis = [3, 4, 0]\n"
+    )
+    sc = load_scenario_file(f)
+    np.testing.assert_array_equal(sc.obstacle_centers, [[50, 0, 0]])
+    np.testing.assert_array_equal(sc.obstacle_radii, [5.0])
+    cyl = sc.cylinders
+    np.testing.assert_array_equal(cyl.center, [[30, 1, 2], [70, 0, 0]])
+    np.testing.assert_allclose(cyl.axis, [[0, 0, 1], [0.6, 0.8, 0]], rtol=1e-15)
+    np.testing.assert_array_equal(cyl.radius, [2.0, 1.0])
+    np.testing.assert_array_equal(cyl.length, [8.0, 4.0])
+    assert ScenarioSource(f).max_cylinders == 2 and ScenarioSource(f).max_obstacles == 1
+
+
+def test_the_pillars_heldout_file_loads():
+    sc = load_scenario_file(PILLARS)
+    assert sc.name == "pillars" and sc.cylinders.count == 4 and len(sc.obstacle_radii) == 0
+    np.testing.assert_allclose(np.linalg.norm(sc.cylinders.axis, axis=1), 1.0, rtol=1e-15)
+
+
+def test_random_levels_and_named_tests_have_no_cylinders():
+    rng = np.random.default_rng(0)
+    for level in LEVELS:
+        assert random_scenario(level, rng).cylinders.count == 0
+        assert ScenarioSource(level).max_cylinders == 0
+    for name in TESTS:  # every named test is reachable by its name
+        assert ScenarioSource(name).sample(rng).cylinders.count == 0
+
+
+def _assert_same_scenario(a: Scenario, b: Scenario) -> None:
+    assert a.name == b.name
+    np.testing.assert_array_equal(a.path.waypoints, b.path.waypoints)
+    np.testing.assert_allclose(a.x0, b.x0, rtol=1e-15, atol=1e-15)
+    np.testing.assert_array_equal(a.obstacle_centers, b.obstacle_centers)
+    np.testing.assert_array_equal(a.obstacle_radii, b.obstacle_radii)
+    for x, y in zip(a.cylinders, b.cylinders, strict=True):  # axes: renormalised, 1 ulp
+        np.testing.assert_allclose(x, y, rtol=1e-15, atol=1e-16)
+    np.testing.assert_allclose(a.current, b.current, rtol=1e-15, atol=1e-15)
+    assert a.current_params == b.current_params
+
+
+@pytest.mark.parametrize("which", ["pillars", "deadend", "test_path_current", "expert", "gm"])
+def test_scenario_file_round_trip(tmp_path, which):
+    """scenario_to_dict -> dump_toml -> load_scenario_file gives the scenario back."""
+    if which == "pillars":
+        sc = load_scenario_file(PILLARS)
+    elif which == "expert":
+        sc = random_scenario("expert", np.random.default_rng(5))
+    elif which == "gm":
+        base = load_scenario_file(PILLARS)
+        x0 = base.x0.copy()
+        x0[3:] = [0.1, -0.2, 0.3, 0.5, 0.01, -0.02, 0.001, 0.002, 0.003]
+        sc = Scenario("gm", base.path, x0, np.array([[60.0, 5, 5]]), np.array([4.0]),
+                      (0.7, 0.3, -0.4), CurrentParams(mu=0.3, V_min=0.5, V_max=0.9, sigma=0.05),
+                      cylinders=base.cylinders)  # fmt: skip
+    else:
+        sc = ScenarioSource(which).sample(np.random.default_rng(0))
+    f = tmp_path / "written.toml"
+    f.write_text(dump_toml(scenario_to_dict(sc)))
+    _assert_same_scenario(sc, load_scenario_file(f))
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[[obstacles]]\nkind = 'cone'\ncenter = [1, 2, 3]\nradius = 1\n",
+         "obstacles[0].kind must be one of sphere, cylinder, got 'cone'"),
+        ("[[obstacles]]\nkind = 'cylinder'\ncenter = [1, 2, 3]\nradius = 1\n",
+         "missing key obstacles[0].length"),
+        ("[[obstacles]]\nkind = 'cylinder'\ncenter = [1, 2, 3]\nradius = 1\nlength = 0\n",
+         "obstacles[0].length must be > 0, got 0.0"),
+        ("[[obstacles]]\ncenter = [1, 2, 3]\nradius = 1\n[[obstacles]]\nkind = 'cylinder'\n"
+         "center = [1, 2, 3]\nradius = -2\nlength = 1\n",
+         "obstacles[1].radius must be > 0, got -2.0"),
+        ("[[obstacles]]\nkind = 'cylinder'\ncenter = [1, 2, 3]\nradius = 1\nlength = 2\n"
+         "axis = [0, 0, 0]\n", "obstacles[0].axis must be non-zero"),
+        ("[[obstacles]]\nkind = 'cylinder'\ncenter = [1, 2, nan]\nradius = 1\nlength = 2\n",
+         "obstacles[0].center must be finite"),
+        ("[[obstacles]]\nkind = 'cylinder'\ncenter = [1, 2, 3]\nradius = 1\nlength = 2\n"
+         "axis = [0, 1]\n", "obstacles[0].axis: expected a list of 3 values"),
+        ("[[obstacles]]\nkind = 'cylinder'\ncenter = [1, 2, 3]\nradius = 1\nlength = 2\n"
+         "height = 3\n", "unknown key obstacles[0].height"),
+        ("[[obstacles]]\ncenter = [1, 2, 3]\nradius = 1\nlength = 2\n",
+         "unknown key obstacles[0].length"),  # a sphere has no length
+        ("[current]\nvmax = 1.0\n", "current.vmin is needed"),
+        ("obstacles = 3\n", "obstacles: expected a list"),
+    ],
+)  # fmt: skip
+def test_scenario_file_errors_are_one_line_naming_the_key(tmp_path, text, message):
+    f = tmp_path / "bad.toml"
+    f.write_text(STRAIGHT + text)
+    with pytest.raises(ValueError) as err:
+        load_scenario_file(f)
+    msg = str(err.value)
+    assert msg.startswith(f"{f}: ") and message in msg and "\n" not in msg

@@ -153,19 +153,34 @@ def _toml_value(v) -> str:
     raise ConfigError(f"cannot write {type(v).__name__} to TOML")
 
 
+def _is_table_array(v) -> bool:
+    return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+
 def dump_toml(data: dict) -> str:
-    """TOML text for a nested dict of scalars and lists (what `dataclasses.asdict` gives);
-    `tomllib.loads(dump_toml(d)) == d` for such dicts."""
+    """TOML text for a nested dict of scalars, lists and lists of dicts (arrays of tables,
+    ``[[name]]``), e.g. what `dataclasses.asdict` gives; `tomllib.loads(dump_toml(d)) == d`
+    for such dicts."""
     lines: list[str] = []
 
-    def table(d: dict, prefix: str) -> None:
-        scalars = {k: v for k, v in d.items() if v is not None and not isinstance(v, dict)}
-        if prefix and scalars:
+    def table(d: dict, prefix: str, array: bool = False) -> None:
+        scalars = {
+            k: v
+            for k, v in d.items()
+            if v is not None and not isinstance(v, dict) and not _is_table_array(v)
+        }
+        if array:
+            lines.append(f"\n[[{prefix}]]")
+        elif prefix and scalars:
             lines.append(f"\n[{prefix}]")
         lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items())
         for k, v in d.items():
+            name = f"{prefix}.{k}" if prefix else k
             if isinstance(v, dict):
-                table(v, f"{prefix}.{k}" if prefix else k)
+                table(v, name)
+            elif _is_table_array(v):
+                for item in v:  # a [name.sub] table after [[name]] belongs to that element
+                    table(item, name, array=True)
 
     table(data, "")
     return "\n".join(lines).lstrip("\n") + "\n"

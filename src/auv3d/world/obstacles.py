@@ -378,7 +378,7 @@ def pad_obstacles(obstacles: Sequence[tuple], m_max: int | None = None) -> Obsta
         if len(entry) not in (2, 3):
             raise ValueError(
                 f"an obstacle set is (centers, radii) or (centers, radii, cylinders), "
-                f"got {len(entry)} items"
+                f"got a tuple of {len(entry)}"
             )
         spheres.append(check_spheres(entry[0], entry[1]))
         cyl = entry[2] if len(entry) == 3 else None

@@ -39,6 +39,7 @@ __all__ = [
     "ScenarioConfig",
     "ScenarioSource",
     "load_scenario_file",
+    "scenario_to_dict",
     "start_state",
 ]
 
@@ -483,6 +484,39 @@ def _scenario_from_dict(data: dict, default_name: str) -> Scenario:
     current, cp = _current(f.current)
     return Scenario(f.name or default_name, path, x0, centers, radii, current, cp,
                     cylinders=cylinders)  # fmt: skip
+
+
+def scenario_to_dict(sc: Scenario) -> dict:
+    """The tables of a scenario file for `sc` (write them with `common.config.dump_toml`):
+    `load_scenario_file` of that file gives `sc` back, up to the rounding of radians -> degrees
+    -> radians in the start attitude and the current's direction."""
+    x0 = sc.x0
+    data = {
+        "name": sc.name,
+        "waypoints": sc.path.waypoints.tolist(),
+        "start": {
+            "position": x0[:3].tolist(),
+            "attitude_deg": np.degrees(x0[3:6]).tolist(),
+            "velocity": x0[6:12].tolist(),
+        },  # fmt: skip
+    }
+    obstacles = [{"center": c.tolist(), "radius": float(r)}
+                 for c, r in zip(sc.obstacle_centers, sc.obstacle_radii, strict=True)]  # fmt: skip
+    cyl = sc.cylinders
+    obstacles += [{"kind": "cylinder", "center": cyl.center[k].tolist(),
+                   "axis": cyl.axis[k].tolist(), "radius": float(cyl.radius[k]),
+                   "length": float(cyl.length[k])} for k in range(cyl.count)]  # fmt: skip
+    if obstacles:
+        data["obstacles"] = obstacles
+    V, alpha, beta = sc.current
+    direction = {"alpha_deg": math.degrees(alpha), "beta_deg": math.degrees(beta)}
+    cp = sc.current_params
+    if cp is not None:
+        data["current"] = {"vmin": cp.V_min, "vmax": cp.V_max, "mu": cp.mu, "sigma": cp.sigma,
+                           "speed0": float(V), **direction}  # fmt: skip
+    elif sc.current != (0.0, 0.0, 0.0):
+        data["current"] = {"speed": float(V), **direction}
+    return data
 
 
 def load_scenario_file(path: str | Path) -> Scenario:
