@@ -11,8 +11,10 @@ every kind:
   clearance statistics),
 * exact ray intersection for the sonar (`cast_rays`).
 
-Adding a shape means adding its arrays here, its branch in `clearance` and `cast_rays`, its
-TOML table (`auv3d.world.scenarios`) and its drawing (`auv3d.analysis.plotting`).
+Adding a shape means adding its arrays here (and to `set_obstacles`), its branch in `clearance`
+and `cast_rays`, its field on `Scenario` and its TOML table (`auv3d.world.scenarios`:
+`OBSTACLE_TABLES`), its arrays in `auv3d.analysis.rollout.Rollout` and its drawing
+(`auv3d.envs.render.draw_cylinder` for cylinders, used by `auv3d.analysis.plotting` too).
 
 Kinds today:
 
