@@ -147,6 +147,8 @@ def test_scenario_file_round_trip(tmp_path, which):
          "height = 3\n", "unknown key obstacles[0].height"),
         ("[[obstacles]]\ncenter = [1, 2, 3]\nradius = 1\nlength = 2\n",
          "unknown key obstacles[0].length"),  # a sphere has no length
+        ("[[obstacles]]\nkind = [1]\ncenter = [1, 2, 3]\nradius = 1\n",
+         "obstacles[0].kind must be one of sphere, cylinder, got [1]"),
         ("[current]\nvmax = 1.0\n", "current.vmin is needed"),
         ("obstacles = 3\n", "obstacles: expected a list"),
     ],

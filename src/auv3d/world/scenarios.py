@@ -439,7 +439,7 @@ def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders]:
         if not isinstance(table, dict):
             raise ConfigError(f"{where} must be a table ([[obstacles]])")
         kind = table.get("kind", "sphere")
-        if kind not in OBSTACLE_TABLES:
+        if not isinstance(kind, str) or kind not in OBSTACLE_TABLES:
             raise ConfigError(f"{where}.kind must be one of {', '.join(OBSTACLE_TABLES)}, "
                               f"got {kind!r}")  # fmt: skip
         ob = from_dict(OBSTACLE_TABLES[kind], table, where)
