@@ -264,12 +264,12 @@ def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
     p = x[:3]
     ends = p + dist[..., None] * d_n  # (rows, cols, 3)
     hit = dist < range_m
-    near = np.linalg.norm(ro.obstacle_centers - p, axis=1) < range_m + ro.obstacle_radii + 5
+    near = (p, range_m + 5)  # obstacles the sonar can reach (and a margin)
     ax3 = fig.add_subplot(grid[0, 1], projection="3d")
     views = {"xy": fig.add_subplot(grid[1, 0]), "xz": fig.add_subplot(grid[1, 1])}
-    draw_obstacles(ax3, ro, "3d", color="tab:blue", alpha=0.15, mask=near, resolution=(12, 7))
+    draw_obstacles(ax3, ro, "3d", color="tab:blue", alpha=0.15, near=near, resolution=(12, 7))
     for view, vax in views.items():
-        draw_obstacles(vax, ro, view, color="tab:blue", alpha=0.15, mask=near)
+        draw_obstacles(vax, ro, view, color="tab:blue", alpha=0.15, near=near)
     from matplotlib.collections import LineCollection
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 

@@ -19,7 +19,7 @@ from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.sim import guidance as gd
 from auv3d.sim.episode import END_REASONS, RUNNING, EpisodeConfig, diverged, episode_end
 from auv3d.sim.simulator import Simulator
-from auv3d.world.obstacles import clearance, pad_obstacles
+from auv3d.world.obstacles import Cylinders, clearance, pad_obstacles
 from auv3d.world.scenarios import Scenario
 
 __all__ = ["Rollout", "run_autopilot"]
@@ -40,11 +40,34 @@ class Rollout:
     track: np.ndarray  # (T+1, 10) guidance, columns guidance.TRACK_FIELDS
     obstacle_centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     obstacle_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    cylinder_center: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) [m]
+    cylinder_axis: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) unit
+    cylinder_radius: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
+    cylinder_length: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
     reward: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T+1,) (row 0: zero)
     reward_terms: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # (T+1, 7)
     sonar: np.ndarray = field(default_factory=lambda: np.zeros((0, 15, 15)))  # (K, R, C) [m]
     sonar_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) scan times [s]
     meta: dict = field(default_factory=dict)
+
+    @staticmethod
+    def obstacle_arrays(scenario: Scenario) -> dict:
+        """The obstacle fields of a rollout of `scenario` (copies), as keyword arguments."""
+        cyl = scenario.cylinders
+        return {
+            "obstacle_centers": scenario.obstacle_centers.copy(),
+            "obstacle_radii": scenario.obstacle_radii.copy(),
+            "cylinder_center": cyl.center.copy(),
+            "cylinder_axis": cyl.axis.copy(),
+            "cylinder_radius": cyl.radius.copy(),
+            "cylinder_length": cyl.length.copy(),
+        }
+
+    @property
+    def cylinders(self) -> Cylinders:
+        """The capped cylinders of the scene (files written before cylinders existed: none)."""
+        return Cylinders(self.cylinder_center.reshape(-1, 3), self.cylinder_axis.reshape(-1, 3),
+                         self.cylinder_radius, self.cylinder_length)  # fmt: skip
 
     @property
     def tracking_error(self) -> np.ndarray:
@@ -110,7 +133,8 @@ def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
     autopilot = LOSAutopilot(1, gains, h=sim.h)
     rng = np.random.default_rng(0)  # only used by a Gauss-Markov current
     fin_max = sim.model.params.fin_max
-    obstacles = pad_obstacles([(scenario.obstacle_centers, scenario.obstacle_radii)])
+    obstacles = pad_obstacles([(scenario.obstacle_centers, scenario.obstacle_radii,
+                               scenario.cylinders)])  # fmt: skip
     cols = {k: [] for k in ("x", "fins", "action", "thrust", "v_c_n", "track")}
 
     def record(action):
@@ -147,8 +171,7 @@ def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
         scenario=scenario.name,
         waypoints=scenario.path.waypoints.copy(),
         t=np.arange(n) * sim.h,
-        obstacle_centers=scenario.obstacle_centers,
-        obstacle_radii=scenario.obstacle_radii,
+        **Rollout.obstacle_arrays(scenario),
         meta={
             "controller": "autopilot",
             "success": reason_name == "success",

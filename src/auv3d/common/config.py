@@ -105,8 +105,9 @@ def _convert(tp, value, where: str):
 
 
 def from_dict(cls, data: dict, where: str = ""):
-    """Build dataclass `cls` from a (nested) dict; unknown keys and bad values raise
-    `ConfigError` naming the dotted key."""
+    """Build dataclass `cls` from a (nested) dict; unknown and missing keys and bad values
+    raise `ConfigError` naming the dotted key (a ``__post_init__`` message that starts with a
+    field's name is taken to be about that field)."""
     if not isinstance(data, dict):
         raise ConfigError(f"{where or cls.__name__}: expected a table, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
@@ -118,13 +119,23 @@ def from_dict(cls, data: dict, where: str = ""):
             f"unknown key {prefix}{unknown[0]!s} (valid keys of {cls.__name__}: "
             f"{', '.join(sorted(names))})"
         )
+    required = [f.name for f in dataclasses.fields(cls) if f.init and f.name not in data
+                and f.default is dataclasses.MISSING
+                and f.default_factory is dataclasses.MISSING]  # fmt: skip
+    if required:
+        raise ConfigError(f"missing key {prefix}{required[0]}")
     kwargs = {k: _convert(hints[k], v, f"{prefix}{k}") for k, v in data.items()}
     try:
         return cls(**kwargs)
     except ConfigError:
         raise
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{where or cls.__name__}: {exc}") from None
+        # A range check that starts with its field's name ("radius must be > 0") names the
+        # dotted key; other messages are prefixed with the table.
+        msg = str(exc)
+        if msg.split(" ", 1)[0] in names:
+            raise ConfigError(f"{prefix}{msg}") from None
+        raise ConfigError(f"{where or cls.__name__}: {msg}") from None
 
 
 def read_toml(path: str | Path) -> dict:
@@ -167,19 +178,34 @@ def _toml_value(v) -> str:
     raise ConfigError(f"cannot write {type(v).__name__} to TOML")
 
 
+def _is_table_array(v) -> bool:
+    return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+
 def dump_toml(data: dict) -> str:
-    """TOML text for a nested dict of scalars and lists (what `dataclasses.asdict` gives);
-    `tomllib.loads(dump_toml(d)) == d` for such dicts."""
+    """TOML text for a nested dict of scalars, lists and lists of dicts (arrays of tables,
+    ``[[name]]``), e.g. what `dataclasses.asdict` gives; `tomllib.loads(dump_toml(d)) == d`
+    for such dicts."""
     lines: list[str] = []
 
-    def table(d: dict, prefix: str) -> None:
-        scalars = {k: v for k, v in d.items() if v is not None and not isinstance(v, dict)}
-        if prefix and scalars:
+    def table(d: dict, prefix: str, array: bool = False) -> None:
+        scalars = {
+            k: v
+            for k, v in d.items()
+            if v is not None and not isinstance(v, dict) and not _is_table_array(v)
+        }
+        if array:
+            lines.append(f"\n[[{prefix}]]")
+        elif prefix and scalars:
             lines.append(f"\n[{prefix}]")
         lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items())
         for k, v in d.items():
+            name = f"{prefix}.{k}" if prefix else k
             if isinstance(v, dict):
-                table(v, f"{prefix}.{k}" if prefix else k)
+                table(v, name)
+            elif _is_table_array(v):
+                for item in v:  # a [name.sub] table after [[name]] belongs to that element
+                    table(item, name, array=True)
 
     table(data, "")
     return "\n".join(lines).lstrip("\n") + "\n"

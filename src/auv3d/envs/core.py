@@ -384,7 +384,8 @@ class AUVBatch:
         self.scenarios[i] = sc
         sim, e = self.sim, self.arrays
         sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
-        self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii)
+        self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii,
+                                       sc.cylinders)  # fmt: skip
         if self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0:
             e.xi[i] = rng.standard_normal(self._xi_chunk)
         lr = self.config.reward.lambda_r_range

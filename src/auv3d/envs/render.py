@@ -17,14 +17,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.patches import Circle, Polygon  # noqa: E402
+from scipy.spatial import ConvexHull  # noqa: E402
 
 from auv3d.vehicle.rotations import Rzyx  # noqa: E402
+from auv3d.world.obstacles import Cylinders  # noqa: E402
 from auv3d.world.scenarios import Scenario  # noqa: E402
 
 __all__ = [
     "VIEWS",
     "FrameRenderer",
+    "draw_cylinder",
     "draw_obstacles",
     "render_frame",
     "render_rollout",
@@ -40,40 +43,103 @@ def _unit_sphere(n_u: int, n_v: int) -> np.ndarray:
 
 
 def draw_obstacles(ax, source, view: str = "3d", color: str = "tab:red", alpha: float = 0.25,
-                   mask=None, resolution: tuple[int, int] = (24, 12)) -> list:  # fmt: skip
-    """Draw the obstacles of `source` (a `Scenario` or a `Rollout`: anything with
-    ``obstacle_centers`` (M, 3) and ``obstacle_radii`` (M,)) on `ax`; returns the artists.
+                   mask=None, resolution: tuple[int, int] = (24, 12),
+                   near=None) -> list:  # fmt: skip
+    """Draw the obstacles of `source` (a `Scenario` or a `Rollout`: spheres in
+    ``obstacle_centers`` (M, 3) / ``obstacle_radii`` (M,), capped cylinders in ``cylinders``)
+    on `ax`; returns the artists.
 
-    `view`: ``"3d"`` (spheres as surfaces on a 3D axes), ``"xy"`` (top view: x north on the
-    horizontal axis, y east on the vertical) or ``"xz"`` (side view: x horizontal, z
-    vertical); the caller orients the axes (see `auv3d.analysis.plotting`). In a view a sphere
-    is drawn as its silhouette, a circle of its radius.
-    `mask` (M,) bool selects obstacles; `resolution` is the 3D mesh (azimuth, polar)."""
+    `view`: ``"3d"`` (surfaces on a 3D axes), ``"xy"`` (top view: x north on the horizontal
+    axis, y east on the vertical) or ``"xz"`` (side view: x horizontal, z vertical); the caller
+    orients the axes (see `auv3d.analysis.plotting`). In a view a sphere is drawn as its
+    silhouette, a circle of its radius, and a cylinder as the outline of its projection.
+    `mask` (M,) bool selects spheres; `near` = (point (3,), distance [m]) keeps only obstacles
+    whose bounding sphere comes that close to the point; `resolution` is the 3D mesh
+    (azimuth, polar)."""
     if view not in VIEWS:
         raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     centers = np.asarray(source.obstacle_centers, dtype=float).reshape(-1, 3)
     radii = np.asarray(source.obstacle_radii, dtype=float).reshape(-1)
+    cyl = getattr(source, "cylinders", None) or Cylinders.empty()
+    keep_cyl = np.ones(cyl.count, dtype=bool)
     if mask is not None:
         centers, radii = centers[mask], radii[mask]
+    if near is not None:
+        p, d = np.asarray(near[0], dtype=float), float(near[1])
+        close = np.linalg.norm(centers - p, axis=1) < d + radii
+        centers, radii = centers[close], radii[close]
+        reach = np.hypot(cyl.radius, 0.5 * cyl.length)  # bounding-sphere radius
+        keep_cyl = np.linalg.norm(cyl.center - p, axis=1) < d + reach
     artists = []
     if view == "3d":
         sphere = _unit_sphere(*resolution)
         for c, r in zip(centers, radii, strict=True):
             s = c[:, None, None] + r * sphere
             artists.append(ax.plot_surface(*s, color=color, alpha=alpha, linewidth=0))
+        for k in np.flatnonzero(keep_cyl):
+            draw_cylinder(ax, cyl.center[k], cyl.axis[k], cyl.radius[k], cyl.length[k],
+                          n=resolution[0], color=color, alpha=alpha)  # fmt: skip
         return artists
     i, j = VIEWS[view]
     for c, r in zip(centers, radii, strict=True):
         patch = Circle((c[i], c[j]), r, facecolor=color, edgecolor=color, alpha=alpha, lw=0.8)
         artists.append(ax.add_patch(patch))
+    for k in np.flatnonzero(keep_cyl):
+        pts = _cylinder_rims(cyl.center[k], cyl.axis[k], cyl.radius[k], cyl.length[k])[:, [i, j]]
+        hull = ConvexHull(pts)  # the projection of a cylinder is the hull of its two rims
+        patch = Polygon(pts[hull.vertices], facecolor=color, edgecolor=color, alpha=alpha,
+                        lw=0.8)  # fmt: skip
+        artists.append(ax.add_patch(patch))
     return artists
 
 
+def _cylinder_frame(axis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit axis a and two unit vectors u, v across it."""
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    # Two unit vectors across the axis: cross with the world axis least aligned with it.
+    u = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
+    u /= np.linalg.norm(u)
+    return a, u, np.cross(a, u)
+
+
+def _cylinder_rims(center, axis, radius: float, length: float, n: int = 48) -> np.ndarray:
+    """(2n, 3) points on the two cap rims of a capped cylinder."""
+    a, u, v = _cylinder_frame(axis)
+    ang = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    ring = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
+    c, h = np.asarray(center, dtype=float), 0.5 * length
+    return np.vstack([c - h * a + radius * ring, c + h * a + radius * ring])
+
+
+def draw_cylinder(ax, center, axis, radius: float, length: float, n: int = 24,
+                  **style) -> np.ndarray:  # fmt: skip
+    """Draw a capped cylinder (mid-point `center` [m], direction `axis` (any non-zero length),
+    `radius` and full `length` [m]) on the 3D axes `ax` as three surfaces: the side and the two
+    caps, `n` facets around; `style` goes to `plot_surface` (color, alpha, ...). Returns the
+    mesh points (P, 3), e.g. for axis limits."""
+    c = np.asarray(center, dtype=float)
+    a, u, v = _cylinder_frame(axis)
+    ang = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    ring = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v  # (n + 1, 3) unit
+    h = 0.5 * length
+    side = c + radius * ring[None, :, :] + np.array([-h, h])[:, None, None] * a  # (2, n + 1, 3)
+    style = {"linewidth": 0, **style}
+    ax.plot_surface(*np.moveaxis(side, -1, 0), **style)
+    for end in (-h, h):
+        cap = c + end * a + np.array([0.0, radius])[:, None, None] * ring[None]  # (2, n + 1, 3)
+        ax.plot_surface(*np.moveaxis(cap, -1, 0), **style)
+    return side.reshape(-1, 3)
+
+
 def obstacle_extent(source) -> np.ndarray:
-    """(2M, 3) points spanning the obstacles' bounding boxes (for axis limits)."""
+    """Points spanning the obstacles (sphere bounding boxes, cylinder rims; for axis limits)."""
     c = np.asarray(source.obstacle_centers, dtype=float).reshape(-1, 3)
     r = np.asarray(source.obstacle_radii, dtype=float).reshape(-1, 1)
-    return np.vstack([c - r, c + r])
+    cyl = getattr(source, "cylinders", None) or Cylinders.empty()
+    rims = [_cylinder_rims(cyl.center[k], cyl.axis[k], cyl.radius[k], cyl.length[k], n=8)
+            for k in range(cyl.count)]  # fmt: skip
+    return np.vstack([c - r, c + r, *rims])
 
 
 def set_equal_3d(ax, pts: np.ndarray, min_half: float = 1.0) -> None:
@@ -199,7 +265,7 @@ def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(1080, 720)):
     if min(size) < 100:
         raise ValueError(f"size must be at least 100 x 100 px, got {size}")
     scenario = Scenario(ro.scenario, QPMIPath(ro.waypoints), ro.x[0], ro.obstacle_centers,
-                        ro.obstacle_radii)  # fmt: skip
+                        ro.obstacle_radii, cylinders=ro.cylinders)  # fmt: skip
     idx = list(range(0, len(ro.x), every))
     if idx[-1] != len(ro.x) - 1:
         idx.append(len(ro.x) - 1)
