@@ -576,3 +576,23 @@ def test_render_before_reset_is_a_clear_error():
 def test_bad_make_vec_seeds_are_one_clear_error(seed):
     with pytest.raises(ValueError, match=r"seed must be None or an integer in \[0, 2\*\*63"):
         auv3d.make_vec(2, seed=seed)
+
+
+def test_evaluate_and_render_override_the_policys_environment_and_say_so(tmp_path, capsys):
+    """A policy flies in its training environment unless --config / --set change it; the
+    change is announced, and a layout the policy cannot read is refused."""
+    agent = str(Path(__file__).resolve().parents[1] / "agents" / "v0" / "lambda0.5")
+    assert main(["evaluate", agent, "--scenario", "test_path", "--episodes", "1",
+                 "--no-progress", "--set", "sonar.range_m=30"]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert (
+        "note: the environment is its training environment changed by --set sonar.range_m=30" in err
+    )
+    cfg = tmp_path / "env.toml"
+    cfg.write_text("[sonar]\npool = 1\n")
+    assert main(["evaluate", agent, "--scenario", "test_path", "--episodes", "1",
+                 "--no-progress", "--config", str(cfg)]) == 2  # fmt: skip
+    assert "the policy observes 78 values" in capsys.readouterr().err
+    assert main(["render", "autopilot", "--scenario", "test_path", "--out",
+                 str(tmp_path / "a.gif"), "--set", "bogus=1", "--no-progress"]) == 2  # fmt: skip
+    assert "unknown key bogus" in capsys.readouterr().err

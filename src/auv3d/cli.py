@@ -86,6 +86,31 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _env_override(args: argparse.Namespace, policy):
+    """The environment `--config FILE` / `--set KEY=VALUE` ask for, on top of the one the
+    policy was trained in (or the v0 defaults); None without either. Says so on stderr."""
+    import dataclasses
+
+    from auv3d.common.config import merge_dicts, parse_override, read_toml, set_nested
+    from auv3d.envs.config import EnvConfig, default_env_config, env_dict, from_dict
+
+    if not (args.config or args.set):
+        return None
+    base = getattr(policy, "env_config", None)
+    data = dataclasses.asdict(base if base is not None else default_env_config("v0"))
+    if args.config:
+        data = merge_dicts(data, env_dict(read_toml(args.config), data["version"]))
+    for item in args.set:
+        keys, value = parse_override(item)
+        set_nested(data, keys, value, item)
+    config = from_dict(EnvConfig, data)
+    what = " ".join(([f"--config {args.config}"] if args.config else [])
+                    + [f"--set {s}" for s in args.set])  # fmt: skip
+    origin = "its training environment" if base is not None else "the v0 defaults"
+    print(f"note: the environment is {origin} changed by {what}", file=sys.stderr)
+    return config
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -98,12 +123,13 @@ def _evaluate(args: argparse.Namespace) -> int:
     if twice:  # refused, not merged: one row per scenario name
         raise ValueError(f"--scenario {', '.join(twice)} given more than once")
     policy = load_controller(args.policy)
+    config = _env_override(args, policy)
     results = {}
     out = Path(args.out) if args.out else None
     keep = args.save_rollouts if out is not None else 0  # record only what is saved
     for sc in args.scenario:
-        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=keep,
-                                     progress=_progress(args))  # fmt: skip
+        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, config=config,
+                                     record=keep, progress=_progress(args))  # fmt: skip
         if metrics["scenario"] in results:
             name = metrics["scenario"]
             raise ValueError(f"two scenarios are named {name!r} ({sc} and an earlier one): "
@@ -176,7 +202,8 @@ def _render(args: argparse.Namespace) -> int:
     _non_negative(seed=args.seed)
     ScenarioSource(args.scenario, EnvConfig().scenario)  # an unknown scenario fails before flying
     policy = load_controller(args.policy)
-    _, rollouts = evaluate(policy, args.scenario, 1, args.seed, record=True,
+    config = _env_override(args, policy)
+    _, rollouts = evaluate(policy, args.scenario, 1, args.seed, config=config, record=True,
                            progress=_progress(args))  # fmt: skip
     saved = rollouts[0].save(out.with_suffix(".npz"))
     ro = Rollout.load(saved)  # animate from the saved file, like every figure
@@ -276,6 +303,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="names or TOML files (default: advanced)")  # fmt: skip
     ev.add_argument("--episodes", type=int, default=100,
                     help="episodes per scenario (default: %(default)s)")  # fmt: skip
+    ev.add_argument("--config", metavar="FILE",
+                    help="EnvConfig TOML changes on top of the policy's training environment "
+                         "(default: none, that environment as it was)")  # fmt: skip
+    ev.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="an EnvConfig change, e.g. sonar.range_m=30 (repeatable)")  # fmt: skip
     ev.add_argument("--seed", type=int, default=1000,
                     help="seed of episode 0 (default: %(default)s)")  # fmt: skip
     ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here (default: none)")
@@ -333,6 +365,11 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("policy", help="policy folder or file, or 'autopilot'")
     rd.add_argument("--scenario", default="deadend",
                     help="name or TOML file (default: %(default)s)")  # fmt: skip
+    rd.add_argument("--config", metavar="FILE",
+                    help="EnvConfig TOML changes on top of the policy's training environment "
+                         "(default: none, that environment as it was)")  # fmt: skip
+    rd.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="an EnvConfig change, e.g. sonar.range_m=30 (repeatable)")  # fmt: skip
     rd.add_argument("--seed", type=int, default=1000,
                     help="seed of the episode (default: %(default)s)")  # fmt: skip
     rd.add_argument("--out", default="episode.gif", help="output .gif (default: %(default)s)")
