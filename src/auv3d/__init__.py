@@ -6,6 +6,9 @@ for 3D Path-following and Collision Avoidance by Autonomous Underwater Vehicles"
 ``import auv3d`` registers the Gymnasium ids ``auv3d/PathColav3d-v0`` (the paper's task) and
 ``auv3d/PathColav3d-v1`` (auv3d's formulation); the environment module and
 Stable-Baselines3 are imported only when an environment is made.
+
+Comments and docstrings cite "model §N": section N of ``docs/model.md``, the model described
+in the project's own words (its sections are numbered like the task's specification).
 """
 
 from auv3d.control.autopilot import AutopilotGains, LOSAutopilot

@@ -303,7 +303,7 @@ def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
 
 
 def plot_sector_weights(out: str | Path, apex_deg: float = 140.0, eps_oa: float = 0.05) -> Path:
-    """beta_oa(theta, psi) = (1 - |theta|/70)(1 - |psi|/70) + eps_oa on a fine grid (spec §5)."""
+    """beta_oa(theta, psi) = (1 - |theta|/70)(1 - |psi|/70) + eps_oa on a fine grid (model §5)."""
     half = apex_deg / 2
     a = np.linspace(-half, half, 141)
     beta = (1 - np.abs(a)[:, None] / half) * (1 - np.abs(a)[None, :] / half) + eps_oa

@@ -1,6 +1,6 @@
 """Environments: the batched core, the Gymnasium env (N = 1) and the SB3 VecEnv.
 
-Two task versions share the core: ``auv3d/PathColav3d-v0`` (the paper's task, spec MODEL.md)
+Two task versions share the core: ``auv3d/PathColav3d-v0`` (the paper's task, docs/model.md)
 and ``auv3d/PathColav3d-v1`` (auv3d's formulation; `PathColav3dEnv`'s card lists every
 difference). `make(..., version="v1")` and `make_vec(..., version="v1")` select it.
 """

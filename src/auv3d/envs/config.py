@@ -62,7 +62,7 @@ class EnvConfig:
     defaults are `presets/env_v1.toml` (`default_env_config("v1")`)."""
 
     version: str = "v0"
-    """Task version: "v0" (the paper's, spec MODEL.md) or "v1"."""
+    """Task version: "v0" (the paper's, docs/model.md) or "v1"."""
     h: float = 0.1
     """Integration and control step [s]."""
     lookahead: float = 3.0

@@ -1,6 +1,6 @@
 """`AUVBatch`: N environments of the paper's task stepped together in one compiled kernel.
 
-Per vehicle and step (spec §1-§7), composed from the per-concept kernels:
+Per vehicle and step (model §1-§7), composed from the per-concept kernels:
 
 1. `simulator.vehicle_step`: fins, PI thrust, RK4, current;
 2. `guidance.track_one`: warm-started closest point, e, h, chi_err, upsilon_err;
@@ -70,10 +70,10 @@ class EnvConsts(NamedTuple):
     range_m: float  # sonar range [m]
     pool: int  # sonar max-pool size
     period: int  # sonar update period [steps]
-    gamma_c: float  # obstacle-reward shape (spec §5)
+    gamma_c: float  # obstacle-reward shape (model §5)
     eps_c: float
     beta_sum: float
-    c_chi: float  # reward weights (spec §5)
+    c_chi: float  # reward weights (model §5)
     c_ups: float
     c_phi: float
     c_p: float
@@ -243,7 +243,7 @@ PARALLEL_MIN_ENVS = 64
 
 @njit(cache=True)
 def _refresh(n, s, vc, pa, ob, sn, e, c):
-    """Sensing and observation of vehicle n right after a reset (the first scan, spec §4)."""
+    """Sensing and observation of vehicle n right after a reset (the first scan, model §4)."""
     x = s.x
     e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
     _sense(n, s, ob, sn, c)

@@ -19,7 +19,7 @@ class PathColav3dEnv(gym.Env):
     """## Description
 
     3D path following and collision avoidance by an AUV with a forward-looking sonar
-    (Havenstrøm, Rasheed & San 2020). A 6-DOF vehicle (spec `MODEL.md` §1) cruises at 1.5 m/s
+    (Havenstrøm, Rasheed & San 2020). A 6-DOF vehicle (`docs/model.md` §1) cruises at 1.5 m/s
     under a PI speed controller; the agent commands rudder and elevator to follow a smooth QPMI
     path (§3) while avoiding spherical obstacles it sees through a 15 x 15-ray sonar (§4).
 
@@ -113,7 +113,7 @@ class PathColav3dEnv(gym.Env):
 
     ## Version history
 
-    * v0: first release (spec `MODEL.md` as of 2026-12; dead end closed as the spec's updated
+    * v0: first release (`docs/model.md` as of 2026-12; dead end closed as the spec's updated
       §8 describes).
     * v1: auv3d's formulation (above), 2026-12.
     """

@@ -1,4 +1,4 @@
-"""The agent's observation (spec §6): 14 normalised states and errors + the 8x8 sonar image.
+"""The agent's observation (model §6): 14 normalised states and errors + the 8x8 sonar image.
 
 Index  quantity                               scale
 0-2    u_r, v_r, w_r       [m/s]              2, 0.3, 0.3

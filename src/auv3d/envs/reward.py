@@ -1,4 +1,4 @@
-"""Per-step reward (spec §5; paper eqs. reward_pf, reward_colav and the full reward).
+"""Per-step reward (model §5; paper eqs. reward_pf, reward_colav and the full reward).
 
     r = lambda r_pf + (1 - lambda) r_oa + c_phi phi^2 + c_p p^2 + c_dr dr^2 + c_ds ds^2
     r_pf = c_chi (chi_err / pi)^2 + c_ups (ups_err / pi)^2

@@ -1,4 +1,4 @@
-"""Forward-looking sonar: a fixed body-frame ray grid cast against spherical obstacles (spec §4).
+"""Forward-looking sonar: a fixed body-frame ray grid cast against spherical obstacles (model §4).
 
 Ray grid (an image seen from behind the vehicle). Row j has elevation theta_j, from
 +apex/2 (row 0, looking up, towards -z_b) down to -apex/2 (last row, looking down); column i has
@@ -8,12 +8,12 @@ defaults: 15 x 15 rays, -70 ... +70 deg in 10 deg steps. In {b}
     d_b(theta, psi) = [cos theta cos psi, cos theta sin psi, -sin theta]
 
 and in NED d_n = R_b^n(phi, theta, psi) d_b with the vehicle's full attitude, roll included
-(spec §10.3: the original ignored roll). The kernel evaluates d_n . (c - p) as d_b . R^T (c - p),
+(model §10.3: the original ignored roll). The kernel evaluates d_n . (c - p) as d_b . R^T (c - p),
 turning each obstacle centre into {b} once instead of rotating every ray: the same number.
 
 Distance along a ray (|d| = 1) from the vehicle position p to the sphere |x - c| = r is the
 smaller root of t^2 - 2 b t + (|c - p|^2 - r^2) = 0, b = d . (c - p): closed form, no marching
-(spec §10.3: the original marched in 1 m steps). The reading is the nearest non-negative hit
+(model §10.3: the original marched in 1 m steps). The reading is the nearest non-negative hit
 over all spheres, `range_m` where nothing is hit within range, and 0 everywhere when p is inside
 (or on) a sphere.
 
@@ -72,7 +72,7 @@ def _check_int(name: str, value, minimum: int) -> None:
 
 @dataclass(frozen=True)
 class SonarConfig:
-    """Forward-looking sonar geometry and timing (spec §4; defaults *(orig)*)."""
+    """Forward-looking sonar geometry and timing (model §4; defaults *(orig)*)."""
 
     n_rows: int = 15
     """Number of elevation rows [-]; row 0 looks up."""
@@ -146,7 +146,7 @@ def _cached_ray_directions(config: SonarConfig) -> np.ndarray:
 
 
 def sector_weights(config: SonarConfig | None = None, eps_oa: float = 0.05) -> np.ndarray:
-    """Sector weights beta (n_rows, n_cols) [-] of the collision-avoidance reward (spec §5):
+    """Sector weights beta (n_rows, n_cols) [-] of the collision-avoidance reward (model §5):
 
         beta_ij = (1 - |theta_j| / (apex/2)) (1 - |psi_i| / (apex/2)) + eps_oa
 
@@ -191,7 +191,7 @@ def scan_batch(ob, p, att, ray_dirs_b, range_m, mask, out):
 
 @njit(cache=True, inline="always")
 def closeness_kernel(d, range_m):
-    """Closeness c = clip(1 - d / d_max, 0, 1) [-] of a distance d [m] (spec §4)."""
+    """Closeness c = clip(1 - d / d_max, 0, 1) [-] of a distance d [m] (model §4)."""
     return min(max(1.0 - d / range_m, 0.0), 1.0)
 
 
@@ -289,7 +289,7 @@ def _check_pool(pool) -> None:
 
 def pooled_closeness(closeness_image, pool: int = 2) -> np.ndarray:
     """``pool`` x ``pool`` max-pool of a closeness image (R, C), zero-padded at the far edges:
-    (15, 15) -> (8, 8) with the defaults (spec §4)."""
+    (15, 15) -> (8, 8) with the defaults (model §4)."""
     img = np.asarray(closeness_image, dtype=np.float64)
     if img.ndim != 2 or img.size == 0:
         raise ValueError(f"closeness_image must be a non-empty 2-D array, got shape {img.shape}")

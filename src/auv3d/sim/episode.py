@@ -1,4 +1,4 @@
-"""The episode rules (spec §7), in one place: when an episode ends, and why.
+"""The episode rules (model §7), in one place: when an episode ends, and why.
 
 One compiled function, `episode_end`, decides for one vehicle after a step and returns the
 end reason (an index into `END_REASONS`); the env kernel, `AUVBatch.end_reason`, the autopilot
@@ -44,7 +44,7 @@ RUNNING, DIVERGED, COLLISION, SUCCESS, END_OF_PATH, REWARD_FLOOR, TIME_LIMIT = r
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """When an episode ends and what a collision does (spec §7)."""
+    """When an episode ends and what a collision does (model §7)."""
 
     success_radius: float = 1.0
     """Success: distance to the last waypoint below this [m] without any collision."""

@@ -1,4 +1,4 @@
-"""Serret-Frenet tracking errors and the 3D LOS guidance law (spec §3; paper eqs. 11-12).
+"""Serret-Frenet tracking errors and the 3D LOS guidance law (model §3; paper eqs. 11-12).
 
     epsilon = R_zyx(0, upsilon_p, chi_p)^T (p - p_path) = [0, e, h]
     chi_d = chi_p + atan(-e / Delta),   upsilon_d = upsilon_p + atan(h / sqrt(e^2 + Delta^2))
@@ -92,7 +92,7 @@ def track_one(i, pa, p, v_n, g, track):
     track[i, U] = u
     for j in range(8):
         track[i, E + j] = r[j]
-    # Distance to the last waypoint (success test, spec §7)
+    # Distance to the last waypoint (success test, model §7)
     end = pa.end
     track[i, DIST_END] = math.sqrt(
         (p[i, 0] - end[i, 0]) ** 2 + (p[i, 1] - end[i, 1]) ** 2 + (p[i, 2] - end[i, 2]) ** 2

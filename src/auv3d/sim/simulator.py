@@ -1,6 +1,6 @@
 """The batched simulation core: N vehicles, each with its own path and current.
 
-One step of every vehicle, in one compiled parallel loop (spec §1-§3):
+One step of every vehicle, in one compiled parallel loop (model §1-§3):
 
 1. fin servos: delta <- (1 - a) delta + a clip(delta_cmd)                 (actuators.fin_lowpass)
 2. thrust from the PI surge-speed controller                               (actuators.speed_pi)

@@ -697,7 +697,7 @@ def _report(r: dict, episodes: int, seed: int) -> str:
         "Rates in %, with 95 % Wilson intervals; tracking error = mean over time of "
         "sqrt(e² + h²), averaged over episodes. The paper's numbers (Tables 3 and 4) stand beside "
         "ours; the paper's agents were trained and evaluated with the original code, whose "
-        "defects (spec §10) this implementation does not repeat, so the numbers compare "
+        "defects (model §10) this implementation does not repeat, so the numbers compare "
         "behaviour, not bit-identical set-ups.",
         "",
         "## Agents",
@@ -740,7 +740,7 @@ def _report(r: dict, episodes: int, seed: int) -> str:
         "",
         "Success is strict here: an episode that collides never counts as a success. The "
         "paper's code counted an episode as a success when it reached the end of the path even "
-        "after a collision (spec §10.8), and the paper's agents were evaluated in the original "
+        "after a collision (model §10.8), and the paper's agents were evaluated in the original "
         "code, so its success rates (and those beside ours) are not held to that rule. Seed "
         "rows: mean ± standard deviation (ddof = 1) over the trained seeds' rates, the shipped "
         "agent included. A λ-conditioned agent flies these at the λ_r given in the agents table.",
@@ -817,7 +817,7 @@ def _report(r: dict, episodes: int, seed: int) -> str:
                          "passed over, under or beside an obstacle), with the tracking error "
                          "along the path.")  # fmt: skip
     lines.append(
-        "The dead end is the closed shell of the updated spec §8 (101 spheres of radius "
+        "The dead end is the closed shell of the updated model §8 (101 spheres of radius "
         "R·Δ/√2 on an 18° grid): no 1 m safety sphere fits through it, so a controller that "
         "holds the path collides and only one that turns back out of the opening escapes. "
         "(The original's 20° grid of R·Δ/2 spheres left 1.76 m gaps on its diagonals.)"
@@ -834,7 +834,7 @@ def _report(r: dict, episodes: int, seed: int) -> str:
         *_figure(
             "sector_weights",
             "weights",
-            "The obstacle reward's sector weight β_oa over the sonar's field of view (spec §5).",
+            "The obstacle reward's sector weight β_oa over the sonar's field of view (model §5).",
         ),
     ]
     h = r.get("heldout")

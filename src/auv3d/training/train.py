@@ -1,4 +1,4 @@
-"""Curriculum training with Stable-Baselines3 PPO on the batched environment (spec §9).
+"""Curriculum training with Stable-Baselines3 PPO on the batched environment (model §9).
 
     auv3d train --lambda-r 0.5 --seed 0 [--preset default|paper] [--config train.toml]
                 [--set ppo.learning_rate=3e-4 ...] [--total-steps N] [--out runs/NAME]

@@ -1,6 +1,6 @@
 """Actuators: fin servos (first-order low-pass) and the PI surge-speed controller.
 
-Spec §1. The agent (or autopilot) commands rudder and elevator; thrust is not learned but set by
+Model §1. The agent (or autopilot) commands rudder and elevator; thrust is not learned but set by
 a PI controller holding the cruise speed, as in the paper.
 """
 
@@ -28,7 +28,7 @@ def fin_lowpass(delta_prev: float, delta_cmd: float, a: float, delta_max: float)
 
 @dataclass(frozen=True)
 class SpeedController:
-    """PI surge-speed controller with anti-windup (spec §1; defaults are the original's)."""
+    """PI surge-speed controller with anti-windup (model §1; defaults are the original's)."""
 
     u_d: float = 1.5
     """Cruise (desired relative surge) speed [m/s]."""

@@ -1,11 +1,11 @@
-"""Ocean current: Gauss-Markov speed with a direction fixed per episode (spec §2).
+"""Ocean current: Gauss-Markov speed with a direction fixed per episode (model §2).
 
     V_c_dot = -mu V_c + w,     v_c^n = V_c [cos a cos b, sin b, sin a cos b]   (Fossen 2011 §8.3)
 
 with a = alpha_c (angle of attack), b = beta_c (sideslip). White noise w of intensity sigma is
 integrated with Euler-Maruyama, V_{k+1} = V_k + h (-mu V_k) + sigma sqrt(h) xi_k, xi_k ~ N(0, 1),
 so the process statistics do not depend on the step (the original drew w without sqrt(h),
-spec §10.6). The speed is kept inside [V_min, V_max] by clipping. Noise is drawn by the caller
+model §10.6). The speed is kept inside [V_min, V_max] by clipping. Noise is drawn by the caller
 from its seeded `numpy.random.Generator` and passed in; compiled code draws nothing.
 """
 

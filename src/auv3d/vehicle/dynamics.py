@@ -18,7 +18,7 @@ Two layers:
   `restoring_forces`, `control_forces`, `J`) for inspection and tests.
 
 tau = [thrust T [N], rudder delta_r [rad], elevator delta_s [rad]]. Sign conventions (from the
-control derivatives of spec §1, fins aft of CO): a positive rudder angle yaws the vehicle to
+control derivatives of model §1, fins aft of CO): a positive rudder angle yaws the vehicle to
 port (r < 0); a positive elevator angle pitches the nose down (q < 0), so the vehicle dives.
 """
 
@@ -125,7 +125,7 @@ def derivative_kernel(x, tau, v_c_n, k, M_inv, out):
     Cnu4 = m * rwv1 - Iww1 - Avv1 - Aww1
     Cnu5 = m * rwv2 - Iww2 - Avv2 - Aww2
 
-    # Hydrodynamic damping and lift forces, -D(nu) nu (spec §1)
+    # Hydrodynamic damping and lift forces, -D(nu) nu (model §1)
     au = abs(u)
     X_D = k.X_u * u + k.X_uu * au * u
     Y_D = (k.Y_v + k.Y_vv * abs(v) + k.Y_uv * au) * v + (k.Y_r + k.Y_rr * abs(r) + k.Y_ur * au) * r
@@ -173,7 +173,7 @@ def derivative_kernel(x, tau, v_c_n, k, M_inv, out):
 
 @njit(cache=True)
 def rk4_kernel(x, tau, v_c_n, h, k, M_inv, work, out):
-    """One classical RK4 step of length h [s], every stage at its own state (spec §10.1 fixed),
+    """One classical RK4 step of length h [s], every stage at its own state (model §10.1 fixed),
     tau and v_c^n held over the step; attitude wrapped with ssa. ``work`` is (5, 12) scratch.
     Returns False if the new state is not finite (``out`` is then left as computed)."""
     k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
@@ -315,7 +315,7 @@ def restoring_forces(eta, params: VehicleParams | None = None) -> np.ndarray:
 
 
 def control_forces(nu, tau, params: VehicleParams | None = None) -> np.ndarray:
-    """B(nu) tau (6,): thrust along x; fin lift grows with u^2 (spec §1)."""
+    """B(nu) tau (6,): thrust along x; fin lift grows with u^2 (model §1)."""
     k = (params or VehicleParams()).coefficients()
     u2 = float(nu[0]) ** 2
     T, dr, ds = (float(t) for t in tau)

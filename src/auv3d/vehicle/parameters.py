@@ -1,6 +1,6 @@
 """The vehicle: parameters of the 6-DOF AUV model and its constant matrices.
 
-Spec ``MODEL.md`` §1 (adapted from da Silva et al. 2007 by Havenstrøm et al. 2020); equations
+``docs/model.md`` §1 (adapted from da Silva et al. 2007 by Havenstrøm et al. 2020); equations
 from Fossen (2011). Origin of {b} at the centre of buoyancy CO; SNAME notation throughout.
 
 `VehicleParams` holds the physical numbers a user may change; `VehicleParams.coefficients()`
@@ -30,7 +30,7 @@ def _skew(a: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class VehicleParams:
-    """Physical parameters of the AUV (spec §1). SI units; defaults are the original's."""
+    """Physical parameters of the AUV (model §1). SI units; defaults are the original's."""
 
     m: float = 18.0
     """Mass [kg]."""
@@ -161,8 +161,8 @@ class VehicleParams:
 
 def added_mass_coefficients(p: VehicleParams) -> np.ndarray:
     """Hydrodynamic derivatives [X_udot, Y_vdot, Z_wdot, K_pdot, M_qdot, N_rdot] of a prolate
-    spheroid from Lamb's k-factors (Fossen 2011 §6.4; spec §1). The eccentricity takes the
-    square root (the original code omitted it, spec §10.2)."""
+    spheroid from Lamb's k-factors (Fossen 2011 §6.4; model §1). The eccentricity takes the
+    square root (the original code omitted it, model §10.2)."""
     a, b = p.L / 2, p.d / 2
     e = math.sqrt(1.0 - (b / a) ** 2)
     log_term = math.log((1 + e) / (1 - e))
@@ -183,7 +183,7 @@ def mass_matrix(p: VehicleParams | None = None) -> np.ndarray:
 class Coefficients(NamedTuple):
     """Derived model constants, flat floats for the numba kernels (see `VehicleParams`).
 
-    Lift derivatives follow the spec §1 table; `*_lift` entries multiply |u| and enter the
+    Lift derivatives follow the model §1 table; `*_lift` entries multiply |u| and enter the
     damping forces with the sign given there (they are already dissipative where they should be).
     """
 
@@ -249,7 +249,7 @@ class Coefficients(NamedTuple):
 
 
 def _coefficients(p: VehicleParams) -> Coefficients:
-    # Body lift (spec §1, da Silva 2007)
+    # Body lift (model §1, da Silva 2007)
     Z_uwb = -0.5 * p.rho * math.pi * (p.d / 2) ** 2 * p.C_LB
     M_uwb = -(-0.65 * p.L - p.x_b) * Z_uwb
     Y_uvb = Z_uwb

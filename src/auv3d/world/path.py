@@ -1,4 +1,4 @@
-"""QPMI path: quadratic polynomial interpolation with linear membership blending (spec §3).
+"""QPMI path: quadratic polynomial interpolation with linear membership blending (model §3).
 
 Chu et al. (2015), "Path planning based on quadratic polynomial interpolation with
 membership functions". Through waypoints p_0 ... p_{n-1} with knots u_k = cumulative chord
@@ -8,7 +8,7 @@ span [u_k, u_{k+1}] it is the blend
 
     P(u) = (1 - w) Q_k(u) + w Q_{k+1}(u),     w = (u - u_k) / (u_{k+1} - u_k)
 
-whose derivative includes dw/du (spec §10.5): P' = (1-w) Q_k' + w Q_{k+1}' + (Q_{k+1} - Q_k) / du.
+whose derivative includes dw/du (model §10.5): P' = (1-w) Q_k' + w Q_{k+1}' + (Q_{k+1} - Q_k) / du.
 Both quadratics meet in p_k and p_{k+1}, so the blend is C^1 at the knots.
 
 The path parameter u in [0, u_{n-1}] is a chord-length parameter; as in the original,
@@ -351,7 +351,7 @@ def random_waypoints(
     max_azimuth_deg: float = 45.0,
     max_elevation_deg: float = 45.0,
 ) -> np.ndarray:
-    """Random waypoints (spec §8): from the origin, each `segment` m from the last, with
+    """Random waypoints (model §8): from the origin, each `segment` m from the last, with
     absolute azimuth ~ U(-45, 45) deg and elevation ~ U(-45, 45) deg (positive = up, -z)."""
     if n < 3 or segment <= 0:
         raise ValueError(f"need n >= 3 waypoints and segment > 0, got n={n}, segment={segment}")

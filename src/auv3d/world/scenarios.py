@@ -1,4 +1,4 @@
-"""Scenarios: paths, start states, obstacles and currents (spec §8).
+"""Scenarios: paths, start states, obstacles and currents (model §8).
 
 Training levels, drawn from a seeded `numpy.random.Generator`:
 
@@ -50,7 +50,7 @@ STRAIGHT_WAYPOINTS = ((0, 0, 0), (50, 0, 0), (100, 0, 0))
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    """Numbers of the random training levels (spec §8; defaults are the original's)."""
+    """Numbers of the random training levels (model §8; defaults are the original's)."""
 
     n_waypoints: int = 7
     segment_length: float = 50.0
@@ -117,7 +117,7 @@ class Scenario:
 
 def start_state(path: QPMIPath, position=None) -> np.ndarray:
     """At rest at `position` (default: the first waypoint), zero roll, pitch and yaw aligned
-    with the path at its start (spec §8)."""
+    with the path at its start (model §8)."""
     chi_p, ups_p = path.direction_angles(0.0)
     p = path.waypoints[0] if position is None else np.asarray(position, dtype=float)
     x0 = np.zeros(12)
@@ -270,12 +270,12 @@ def vertical() -> Scenario:
     return _straight("vertical", [(50.0, 0.0, -30.0 + 10 * i) for i in range(7)])
 
 
-DEADEND_RADIUS = 25.0  # [m] radius R of the half-shell (spec §8)
+DEADEND_RADIUS = 25.0  # [m] radius R of the half-shell (model §8)
 DEADEND_GRID = 11  # grid values of a and b, -90 ... 90 deg (18 deg apart)
 
 
 def deadend_shell(R: float = DEADEND_RADIUS, n: int = DEADEND_GRID):
-    """Centres and radii of the closed dead end (spec §8): spheres at (30 + R cos a cos b,
+    """Centres and radii of the closed dead end (model §8): spheres at (30 + R cos a cos b,
     R cos a sin b, -R sin a) for a, b on an n x n grid over [-90, 90] deg, the repeated poles
     dropped (101 spheres for n = 11), each of radius R delta / sqrt(2) (delta the grid step in
     rad) so that every point of the shell surface lies inside a sphere: the diagonal of a grid
