@@ -157,87 +157,99 @@ def _observe(n, s, vc, pa, sn, e, c):
                            e.obs_flags, e.obs_scales, e.obs)  # fmt: skip
 
 
-def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
-    """One step of every active vehicle: s `VehicleState`, vc `VehicleConsts`, k / M_inv the
-    vehicle model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`,
-    e `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`."""
+@njit(cache=True)
+def _step_env(n, action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
+    """One step of vehicle n: s `VehicleState`, vc `VehicleConsts`, k / M_inv the vehicle
+    model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`, e
+    `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`."""
     x, track, terms, stats, flags = s.x, s.track, e.terms, e.stats, e.flags
-    for n in prange(x.shape[0]):
-        if not e.active[n]:  # finished earlier within a repeated action (v1)
-            continue
-        if c.residual:  # v1: the action corrects the autopilot's command
-            cr, cs = residual_command(n, action, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR],
-                                      x[n, 11], x[n, 10], e.ap_int, e.ap_gains,
-                                      c.residual_scale, vc.h)  # fmt: skip
-        else:
-            cr, cs = action[n, 0], action[n, 1]
-        e.fin_cmd[n, 0] = cr * vc.fin_max
-        e.fin_cmd[n, 1] = cs * vc.fin_max
-        xi_n = e.xi[n, e.steps[n] % e.xi.shape[1]]
-        vehicle_step(n, s, e.fin_cmd, xi_n, vc, k, M_inv)
-        e.steps[n] += 1
-        if diverged(x[n], s.finite[n], ep):
-            # No NaN or runaway number leaves the kernel: the episode ends with a penalty.
-            s.finite[n] = False
-            for j in range(terms.shape[1]):
-                terms[n, j] = 0.0
-            terms[n, TERMINAL] = ep.penalty
-            for j in range(e.obs.shape[1]):
-                e.obs[n, j] = 0.0
-            e.reward[n] = ep.penalty
-            stats[n, RETURN] += ep.penalty
-            e.reason[n] = DIVERGED
-            flags[n, SUCCESS] = False
-            flags[n, TERMINATED] = True
-            flags[n, TRUNCATED] = False
-            continue
-        track_one(n, pa, x, s.v_n, g, track)
-        e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
-        if e.steps[n] % c.period == 0:
-            _sense(n, s, ob, sn, c)
-        ex, hv = track[n, gd.E], track[n, gd.H]
-        reward_terms_one(n, e.lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
-                         track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], sn.r_oa[n], x[n, 3],
-                         x[n, 9], s.fins[n, 0] / vc.fin_max, s.fins[n, 1] / vc.fin_max,
-                         terms)  # fmt: skip
-        terms[n, CROSS_TRACK] = (cross_track_reward(e.lam[n], c.c_track, c.track_sigma, ex, hv)
-                                 if c.c_track != 0.0 else 0.0)  # fmt: skip
-        _observe(n, s, vc, pa, sn, e, c)
-        # Terminal rewards of this step, then the episode rules (sim.episode) decide
-        collision = e.clearance[n] < ep.safety_radius
-        terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
-        flags[n, COLLIDED] |= collision
-        success = track[n, gd.DIST_END] < ep.success_radius and not flags[n, COLLIDED]
-        if success:  # v1's arrival term (zero in v0)
-            terms[n, ARRIVAL] = c.success_bonus
-        elif track[n, gd.U] >= pa.length[n] - ep.end_margin:
-            terms[n, ARRIVAL] = c.c_miss * track[n, gd.DIST_END]
-        else:
-            terms[n, ARRIVAL] = 0.0
-        r = 0.0
+    if not e.active[n]:  # finished earlier within a repeated action (v1)
+        return
+    if c.residual:  # v1: the action corrects the autopilot's command
+        cr, cs = residual_command(n, action, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR],
+                                  x[n, 11], x[n, 10], e.ap_int, e.ap_gains,
+                                  c.residual_scale, vc.h)  # fmt: skip
+    else:
+        cr, cs = action[n, 0], action[n, 1]
+    e.fin_cmd[n, 0] = cr * vc.fin_max
+    e.fin_cmd[n, 1] = cs * vc.fin_max
+    xi_n = e.xi[n, e.steps[n] % e.xi.shape[1]]
+    vehicle_step(n, s, e.fin_cmd, xi_n, vc, k, M_inv)
+    e.steps[n] += 1
+    if diverged(x[n], s.finite[n], ep):
+        # No NaN or runaway number leaves the kernel: the episode ends with a penalty.
+        s.finite[n] = False
         for j in range(terms.shape[1]):
-            r += terms[n, j]
-        e.reward[n] = r
-        stats[n, RETURN] += r
-        stats[n, SHAPED] += r - terms[n, TERMINAL]
-        stats[n, ERR_SUM] += math.sqrt(ex * ex + hv * hv)
-        stats[n, IAE_E] += abs(ex) * vc.h
-        stats[n, IAE_H] += abs(hv) * vc.h
-        stats[n, EFFORT] += (s.fins[n, 0] ** 2 + s.fins[n, 1] ** 2) / vc.fin_max**2 * vc.h
-        stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], e.clearance[n])
-        reason = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
-                             pa.length[n], e.steps[n], stats[n, SHAPED], ep)  # fmt: skip
-        e.reason[n] = reason
-        flags[n, SUCCESS] = reason == REASON_SUCCESS
-        flags[n, TERMINATED] = is_terminal(reason)
-        flags[n, TRUNCATED] = is_truncation(reason)
+            terms[n, j] = 0.0
+        terms[n, TERMINAL] = ep.penalty
+        for j in range(e.obs.shape[1]):
+            e.obs[n, j] = 0.0
+        e.reward[n] = ep.penalty
+        stats[n, RETURN] += ep.penalty
+        e.reason[n] = DIVERGED
+        flags[n, SUCCESS] = False
+        flags[n, TERMINATED] = True
+        flags[n, TRUNCATED] = False
+        return
+    track_one(n, pa, x, s.v_n, g, track)
+    e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+    if e.steps[n] % c.period == 0:
+        _sense(n, s, ob, sn, c)
+    ex, hv = track[n, gd.E], track[n, gd.H]
+    reward_terms_one(n, e.lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
+                     track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], sn.r_oa[n], x[n, 3],
+                     x[n, 9], s.fins[n, 0] / vc.fin_max, s.fins[n, 1] / vc.fin_max,
+                     terms)  # fmt: skip
+    terms[n, CROSS_TRACK] = (cross_track_reward(e.lam[n], c.c_track, c.track_sigma, ex, hv)
+                             if c.c_track != 0.0 else 0.0)  # fmt: skip
+    _observe(n, s, vc, pa, sn, e, c)
+    # Terminal rewards of this step, then the episode rules (sim.episode) decide
+    collision = e.clearance[n] < ep.safety_radius
+    terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
+    flags[n, COLLIDED] |= collision
+    success = track[n, gd.DIST_END] < ep.success_radius and not flags[n, COLLIDED]
+    if success:  # v1's arrival term (zero in v0)
+        terms[n, ARRIVAL] = c.success_bonus
+    elif track[n, gd.U] >= pa.length[n] - ep.end_margin:
+        terms[n, ARRIVAL] = c.c_miss * track[n, gd.DIST_END]
+    else:
+        terms[n, ARRIVAL] = 0.0
+    r = 0.0
+    for j in range(terms.shape[1]):
+        r += terms[n, j]
+    e.reward[n] = r
+    stats[n, RETURN] += r
+    stats[n, SHAPED] += r - terms[n, TERMINAL]
+    stats[n, ERR_SUM] += math.sqrt(ex * ex + hv * hv)
+    stats[n, IAE_E] += abs(ex) * vc.h
+    stats[n, IAE_H] += abs(hv) * vc.h
+    stats[n, EFFORT] += (s.fins[n, 0] ** 2 + s.fins[n, 1] ** 2) / vc.fin_max**2 * vc.h
+    stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], e.clearance[n])
+    reason = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
+                         pa.length[n], e.steps[n], stats[n, SHAPED], ep)  # fmt: skip
+    e.reason[n] = reason
+    flags[n, SUCCESS] = reason == REASON_SUCCESS
+    flags[n, TERMINATED] = is_terminal(reason)
+    flags[n, TRUNCATED] = is_truncation(reason)
 
 
-# The same body compiled twice: threads pay off only for larger batches, and only with more
-# than one thread (benchmarks/bench_threads.py: on 2 cores the parallel kernel never won
-# below 64 envs, idle or busy).
-_step_parallel = njit(cache=True, parallel=True)(_step_body)
-_step_serial = njit(cache=True)(_step_body)
+# Threads pay off only for larger batches. The parallel loop only calls the per-env step:
+# numba's parallel compilation of the whole body inline lost the body's writes through the
+# structs (a 64-env batch never advanced; tests/envs/test_kernel.py runs both kernels).
+@njit(cache=True, parallel=True)
+def _step_parallel(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
+    for n in prange(s.x.shape[0]):
+        _step_env(n, action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c)
+
+
+@njit(cache=True)
+def _step_serial(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
+    for n in range(s.x.shape[0]):
+        _step_env(n, action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c)
+
+
+# The parallel kernel runs from this many envs, and only with more than one thread
+# (benchmarks/bench_threads.py: on 2 cores it never won below 64 envs, idle or busy).
 PARALLEL_MIN_ENVS = 64
 
 
