@@ -260,7 +260,7 @@ def test_reproduce_end_to_end(tmp_path, templates):
     # The paper's published numbers stand beside ours, for v0 and v1 at the same lambda_r
     assert report.count("| paper λ_r=0.5 | success | 100 | 100 | 86 | 59 | 86 |") == 3
     assert "0.45 | 0.52 | 15 %" in report
-    assert "spec §10.8" in report and "evaluated in the original code" in report
+    assert "model §10.8" in report and "evaluated in the original code" in report
     # Agents table: folder, version, lambda, seeds, budget and wall time
     assert (f"| v0 λ_r=0.9 | `{agents / 'v0' / 'lambda0.9'}` | v0 | 0.9 | 2 (seed0, seed1) | "
             "1,000 | 1,000, 1,001 | 10 s | 21 s |") in report  # fmt: skip

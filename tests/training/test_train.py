@@ -590,7 +590,7 @@ def test_nan_in_env_and_curriculum_tables_too():
 
 
 def test_huge_integers_are_config_errors():
-    with pytest.raises(ConfigError, match=r"env.episode: max_steps must be in \[1, 10000000\]"):
+    with pytest.raises(ConfigError, match=r"env.episode.max_steps must be in \[1, 10\^7\]"):
         resolve_config("default", None, ["env.episode.max_steps=9223372036854775807"])
     from auv3d.envs.config import EnvConfig, from_dict
 
