@@ -86,6 +86,15 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _env_options(parser: argparse.ArgumentParser) -> None:
+    """--config / --set: changes to the environment a policy flies in (see `_env_override`)."""
+    parser.add_argument("--config", metavar="FILE",
+                        help="EnvConfig TOML changes on top of the policy's training "
+                             "environment (default: none, that environment as it was)")  # fmt: skip
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="an EnvConfig change, e.g. sonar.range_m=30 (repeatable)")  # fmt: skip
+
+
 def _env_override(args: argparse.Namespace, policy):
     """The environment `--config FILE` / `--set KEY=VALUE` ask for, on top of the one the
     policy was trained in (or the v0 defaults); None without either. Says so on stderr."""
@@ -303,11 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="names or TOML files (default: advanced)")  # fmt: skip
     ev.add_argument("--episodes", type=int, default=100,
                     help="episodes per scenario (default: %(default)s)")  # fmt: skip
-    ev.add_argument("--config", metavar="FILE",
-                    help="EnvConfig TOML changes on top of the policy's training environment "
-                         "(default: none, that environment as it was)")  # fmt: skip
-    ev.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="an EnvConfig change, e.g. sonar.range_m=30 (repeatable)")  # fmt: skip
+    _env_options(ev)
     ev.add_argument("--seed", type=int, default=1000,
                     help="seed of episode 0 (default: %(default)s)")  # fmt: skip
     ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here (default: none)")
@@ -365,11 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("policy", help="policy folder or file, or 'autopilot'")
     rd.add_argument("--scenario", default="deadend",
                     help="name or TOML file (default: %(default)s)")  # fmt: skip
-    rd.add_argument("--config", metavar="FILE",
-                    help="EnvConfig TOML changes on top of the policy's training environment "
-                         "(default: none, that environment as it was)")  # fmt: skip
-    rd.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="an EnvConfig change, e.g. sonar.range_m=30 (repeatable)")  # fmt: skip
+    _env_options(rd)
     rd.add_argument("--seed", type=int, default=1000,
                     help="seed of the episode (default: %(default)s)")  # fmt: skip
     rd.add_argument("--out", default="episode.gif", help="output .gif (default: %(default)s)")

@@ -17,7 +17,7 @@ import numpy as np
 
 from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.sim import guidance as gd
-from auv3d.sim.episode import END_REASONS, RUNNING, EpisodeConfig, diverged, episode_end
+from auv3d.sim.episode import DIVERGED, END_REASONS, RUNNING, EpisodeConfig, diverged, episode_end
 from auv3d.sim.simulator import Simulator
 from auv3d.world.obstacles import Cylinders, clearance, pad_obstacles
 from auv3d.world.scenarios import Scenario
@@ -157,7 +157,7 @@ def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
         sim.step(action * fin_max, xi)
         steps += 1
         if diverged(sim.x[0], sim.finite[0], rules):
-            reason = END_REASONS.index("diverged")
+            reason = DIVERGED
             break
         record(action[0])
         tr = sim.track[0]

@@ -41,7 +41,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit, prange
 
-from auv3d.world.obstacles import cast_rays, pad_obstacles
+from auv3d.world.obstacles import all_finite, cast_rays, pad_obstacles
 
 __all__ = [
     "SonarConfig",
@@ -240,16 +240,11 @@ def pool_closeness_batch(dist, range_m, pool, out):
 # --------------------------------------------------------------------------------------------
 
 
-def _all_finite(a: np.ndarray) -> bool:
-    # A sum is NaN/inf when any element is; only then is the elementwise test needed.
-    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
-
-
 def _vector(name: str, a, n: int) -> np.ndarray:
     arr = np.asarray(a, dtype=np.float64)
     if arr.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
-    if not _all_finite(arr):
+    if not all_finite(arr):
         raise ValueError(f"{name} contains NaN or inf: {arr}")
     return np.ascontiguousarray(arr)
 

@@ -37,6 +37,7 @@ from numba import njit
 from auv3d.vehicle.rotations import rzyx_entries
 
 __all__ = [
+    "all_finite",
     "Cylinders",
     "ObstacleBatch",
     "cast_rays",
@@ -310,7 +311,8 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
 # --------------------------------------------------------------------------------------------
 
 
-def _all_finite(a: np.ndarray) -> bool:
+def all_finite(a: np.ndarray) -> bool:
+    """Whether every element of `a` is finite (the sonar's input checks use it too)."""
     # A sum is NaN/inf when any element is; only then is the elementwise test needed.
     return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
 
@@ -326,10 +328,10 @@ def check_spheres(centers, radii) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"centers must have shape (M, 3), got {centers.shape}")
     if radii.shape != (centers.shape[0],):
         raise ValueError(f"radii must have shape ({centers.shape[0]},), got {radii.shape}")
-    if not _all_finite(centers):
+    if not all_finite(centers):
         row = int(np.argwhere(~np.isfinite(centers))[0, 0])
         raise ValueError(f"centers contain NaN or inf (row {row}: {centers[row].tolist()})")
-    if not _all_finite(radii):
+    if not all_finite(radii):
         raise ValueError(f"radii contain NaN or inf (index {int(np.argmax(~np.isfinite(radii)))})")
     if radii.min() < 0.0:
         k = int(np.argmin(radii))
@@ -355,7 +357,7 @@ def check_cylinders(center, axis, radius, length) -> Cylinders:
         if a.shape != shape:
             raise ValueError(f"cylinder {name} must have shape {shape}, got {a.shape}")
     for name, a in (("center", center), ("axis", axis), ("radius", radius), ("length", length)):
-        if not _all_finite(a):
+        if not all_finite(a):
             row = int(np.argwhere(~np.isfinite(a))[0, 0])
             raise ValueError(f"cylinder {row}: {name} contains NaN or inf ({a[row].tolist()})")
     for name, a in (("radius", radius), ("length", length)):
