@@ -30,7 +30,7 @@ def _bench(args: argparse.Namespace) -> int:
             raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
         run_train_bench(tuple(args.preset), args.train_steps, json_path=args.json)
     else:
-        run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json)
+        run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json, noise=args.noise)
     return 0
 
 
@@ -77,7 +77,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     results = {}
     out = Path(args.out) if args.out else None
     for sc in args.scenario:
-        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=out is not None)
+        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, record=out is not None,
+                                     noise=args.noise)  # fmt: skip
         results[metrics["scenario"]] = metrics
         if out is not None:
             for ro in rollouts[: args.save_rollouts]:
@@ -206,6 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--scenario", nargs="+", default=["advanced"], help="names or TOML files")
     ev.add_argument("--episodes", type=int, default=100)
     ev.add_argument("--seed", type=int, default=1000)
+    ev.add_argument("--noise", type=float, default=None,
+                    help="sensor noise level: 0 exact, 1 realistic, 2 twice as bad")  # fmt: skip
     ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here")
     ev.add_argument(
         "--save-rollouts",
@@ -308,6 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="batch sizes (default: %(default)s)",
     )
     bench.add_argument("--seconds", type=float, default=2.0, help="time per measurement")
+    bench.add_argument("--noise", type=float, default=None, help="also measure the batched env "
+                       "with every sensor model on at this level; report the ratio")  # fmt: skip
     bench.add_argument("--json", help="write the records to this JSON file")
     bench.add_argument(
         "--train",

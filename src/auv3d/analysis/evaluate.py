@@ -102,6 +102,8 @@ class _Recorder:
     sonar: list
     sonar_step: list
     steps: list
+    meas: list  # the measured / estimated state row (sensors.navigation), with noise on
+    track_est: list  # guidance from the estimate, with noise on
 
 
 def evaluate(
@@ -111,6 +113,7 @@ def evaluate(
     seed: int = 1000,
     config: EnvConfig | None = None,
     record: bool = True,
+    noise: float | None = None,
 ) -> tuple[dict, list]:
     """Run `episodes` episodes of `scenario` at once; returns (metrics, rollouts).
 
@@ -118,11 +121,15 @@ def evaluate(
     is evaluated in it, anything else under the defaults.
     `metrics` has at least episodes, success_rate, collision_rate, success_ci95,
     collision_ci95, mean_tracking_error_m; `rollouts` is a list of `Rollout` (empty unless
-    `record`)."""
+    `record`). `noise` sets the sensor noise level (`SensorConfig.noise`) on that
+    environment; with noise on, rollouts also hold the estimate (`meas`, `track_est`)."""
+    from auv3d.envs import with_noise
     from auv3d.envs.core import AUVBatch
 
     if config is None:  # a policy flies in the environment it was trained in
         config = getattr(policy, "env_config", None)
+    if noise is not None:
+        config = with_noise(config, getattr(config, "version", "v0"), noise)
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     core = AUVBatch(episodes, scenario, config=config)
@@ -142,7 +149,8 @@ def evaluate(
     running = np.ones(N, dtype=bool)
     summaries: list[dict | None] = [None] * N
     end_step = np.zeros(N, dtype=np.int64)
-    rec = _Recorder(*([] for _ in range(11)))
+    rec = _Recorder(*([] for _ in range(13)))
+    estimating = core.nav_consts.nav_on
     period = core.config.sonar.update_period_steps
 
     def snapshot(action, reward):
@@ -156,6 +164,9 @@ def evaluate(
         rec.reward.append(np.asarray(reward, dtype=np.float32))
         rec.terms.append(core.terms.astype(np.float32))
         rec.steps.append(core.steps.copy())
+        if estimating:
+            rec.meas.append(core.arrays.meas.astype(np.float32))
+            rec.track_est.append(core.nav.track.astype(np.float32))
 
     obs = core.obs.copy()
     if record:
@@ -191,6 +202,7 @@ def evaluate(
         sonar = np.stack(rec.sonar)
         sonar_step = np.asarray(rec.sonar_step) * core.repeat
         steps = np.stack(rec.steps)
+        est = {k: np.stack(getattr(rec, k)) for k in ("meas", "track_est")} if estimating else {}
         h = core.config.h
         for i in range(N):
             T = end_step[i] + 1
@@ -206,6 +218,7 @@ def evaluate(
                         for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward")
                     },
                     reward_terms=stack["terms"][:T, i].astype(np.float64),
+                    **{k: v[:T, i].astype(np.float64) for k, v in est.items()},
                     sonar=sonar[keep, i],
                     sonar_t=sonar_step[keep] * h,
                     obstacle_centers=sc.obstacle_centers.copy(),
@@ -216,6 +229,7 @@ def evaluate(
                         "success": summaries[i]["success"],
                         "end_reason": summaries[i]["end_reason"],
                         "h": h,
+                        "noise": core.config.sensors.noise,
                     },
                 )
             )

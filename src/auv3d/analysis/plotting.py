@@ -20,6 +20,8 @@ from auv3d.sim import guidance as gd  # noqa: E402
 from auv3d.world.path import QPMIPath  # noqa: E402
 
 __all__ = [
+    "estimation_errors",
+    "plot_estimation_errors",
     "plot_front",
     "plot_lambda_fits",
     "plot_sector_weights",
@@ -261,4 +263,39 @@ def plot_front(curves: Sequence[dict], out: str | Path, points: Sequence[dict] =
     axes[0].legend(fontsize=8, loc="best")
     axes[0].set_title("success against tracking error")
     axes[1].set_title("collision against tracking error")
+    return _save(fig, out)
+
+
+def estimation_errors(ro: Rollout) -> dict[str, np.ndarray]:
+    """Estimate minus truth per sample of a rollout recorded with sensor noise on: horizontal
+    position [m], depth [m], heading [deg], current (norm) [m/s], course error chi_err [deg]."""
+    if ro.meas.shape[0] != ro.x.shape[0]:
+        raise ValueError("this rollout holds no state estimate (recorded with sensor noise 0)")
+    m, x = ro.meas, ro.x
+    wrap = np.angle(np.exp(1j * (m[:, 5] - x[:, 5])))
+    return {
+        "position_m": np.hypot(m[:, 0] - x[:, 0], m[:, 1] - x[:, 1]),
+        "depth_m": m[:, 2] - x[:, 2],
+        "heading_deg": np.degrees(wrap),
+        "current_m_s": np.linalg.norm(m[:, 12:15] - ro.v_c_n, axis=1),
+        "chi_err_deg": np.degrees(
+            np.angle(np.exp(1j * (ro.track_est[:, gd.CHI_ERR] - ro.track[:, gd.CHI_ERR])))
+        ),
+    }
+
+
+def plot_estimation_errors(ro: Rollout, out: str | Path) -> Path:
+    """Navigation errors (estimate - truth) over time: position, depth, heading, current and
+    the course error the observation carries (`estimation_errors`)."""
+    err = estimation_errors(ro)
+    labels = {"position_m": "horizontal position [m]", "depth_m": "depth [m]",
+              "heading_deg": "heading [deg]", "current_m_s": "current |error| [m/s]",
+              "chi_err_deg": "course error χ̃ [deg]"}  # fmt: skip
+    fig, axes = plt.subplots(len(err), 1, figsize=(9, 2.2 * len(err)), sharex=True)
+    for ax, (k, v) in zip(axes, err.items(), strict=True):
+        ax.plot(ro.t, v, lw=1)
+        ax.set_ylabel(labels[k], fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title(f"{ro.scenario}: estimation error, noise {ro.meta.get('noise', '?')}")
     return _save(fig, out)

@@ -44,6 +44,10 @@ class Rollout:
     reward_terms: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # (T+1, 7)
     sonar: np.ndarray = field(default_factory=lambda: np.zeros((0, 15, 15)))  # (K, R, C) [m]
     sonar_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) scan times [s]
+    # With sensor noise on: the state estimate (sensors.navigation MEASURED_NAMES) and the
+    # guidance computed from it; empty under exact sensing.
+    meas: np.ndarray = field(default_factory=lambda: np.zeros((0, 15)))  # (T+1, 15)
+    track_est: np.ndarray = field(default_factory=lambda: np.zeros((0, 10)))  # (T+1, 10)
     meta: dict = field(default_factory=dict)
 
     @property

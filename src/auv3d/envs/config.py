@@ -1,7 +1,8 @@
 """Typed, validated configuration: nested frozen dataclasses filled from dicts or TOML files.
 
 Each concept owns its dataclass (`VehicleParams`, `SpeedController`, `CurrentParams`,
-`SonarConfig`, `RewardConfig`, `ObservationConfig`, `ScenarioConfig`, `EpisodeConfig`) and
+`SonarConfig`, `RewardConfig`, `ObservationConfig`, `ScenarioConfig`, `EpisodeConfig`,
+`SensorConfig`, `RandomizationConfig`) and
 validates its own ranges in ``__post_init__``. `EnvConfig` groups them; `from_dict` fills any
 such tree and turns every problem into one `ConfigError` line naming the file and the key.
 """
@@ -25,11 +26,13 @@ from auv3d.common.config import (
 from auv3d.envs.action import ActionConfig
 from auv3d.envs.observation import ObservationConfig
 from auv3d.envs.reward import RewardConfig
+from auv3d.sensors.navigation import SensorConfig
 from auv3d.sensors.sonar import SonarConfig
 from auv3d.sim.episode import EpisodeConfig
 from auv3d.vehicle.actuators import SpeedController
 from auv3d.vehicle.current import CurrentParams
 from auv3d.vehicle.parameters import VehicleParams
+from auv3d.vehicle.randomization import RandomizationConfig
 from auv3d.world.scenarios import ScenarioConfig
 
 __all__ = [
@@ -76,6 +79,10 @@ class EnvConfig:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     action: ActionConfig = field(default_factory=ActionConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    """Sensor models and navigation; `sensors.noise = 0` (default): exact sensing."""
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    """Per-episode vehicle-model scales and current at every level (default: off)."""
 
     def __post_init__(self) -> None:
         if self.version not in VERSIONS:

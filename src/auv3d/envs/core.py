@@ -36,8 +36,15 @@ from auv3d.envs.reward import (
     obstacle_reward,
     reward_terms_one,
 )
-from auv3d.sensors.navigation import MEASURED_DIM, measure_state
+from auv3d.sensors.navigation import (
+    MEASURED_DIM,
+    NavArrays,
+    measure_state,
+    nav_reset,
+    navigate,
+)
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
+from auv3d.sensors.sonar_noise import corrupt_scan
 from auv3d.sim import guidance as gd
 from auv3d.sim.episode import (
     DIVERGED,
@@ -51,6 +58,7 @@ from auv3d.sim.episode import (
 from auv3d.sim.episode import SUCCESS as REASON_SUCCESS
 from auv3d.sim.guidance import track_one
 from auv3d.sim.simulator import Simulator, vehicle_step
+from auv3d.vehicle.current import CurrentParams, GaussMarkovCurrent
 from auv3d.vehicle.rotations import ssa
 from auv3d.world.obstacles import ObstacleBatch, set_obstacles
 from auv3d.world.obstacles import clearance as obstacle_clearance
@@ -132,19 +140,45 @@ COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
 
 
 @njit(cache=True)
-def _sense(n, s, ob, sn, c):
-    """Sonar scan of vehicle n, its pooled closeness image and r_oa."""
+def _sense(n, s, ob, sn, c, nv, nc, step):
+    """Sonar scan of vehicle n, its pooled closeness image and r_oa. The scan is cast from
+    the true pose (the sensor is on the vehicle); r_oa reads the true distances sn.dist, the
+    observation's image the measured ones (sensors.sonar_noise; latency: the previous scan)."""
     x = s.x
     scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
-    pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
+    if nc.sonar_on or nc.latency:
+        img = nv.dist_meas[n]
+        if nc.sonar_on:
+            js = nc.scans if step == 0 else ((step - 1) % nc.chunk) // nc.period
+            corrupt_scan(sn.dist[n], nv.sw[n, js], nv.su[n, js], c.range_m, nc.sonar_s0,
+                         nc.sonar_frac, nc.p_drop, nc.p_clutter, img)  # fmt: skip
+        else:
+            img[:, :] = sn.dist[n]
+        if nc.latency:  # the observation shows the previous scan (the first: itself)
+            prev = nv.dist_prev[n]
+            if step == 0:
+                prev[:, :] = img
+            pool_closeness_kernel(prev, c.range_m, c.pool, sn.pooled[n])
+            prev[:, :] = img
+        else:
+            pool_closeness_kernel(img, c.range_m, c.pool, sn.pooled[n])
+    else:
+        pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
     sn.r_oa[n] = obstacle_reward(sn.dist[n], sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 
 @njit(cache=True)
-def _observe(n, s, vc, pa, sn, e, c):
-    """The observation of vehicle n, from its measured state and sonar image."""
-    measure_state(n, s.x, s.v_c_n, e.meas)
-    tr = s.track
+def _observe(n, s, vc, pa, g, sn, e, c, nv, nc):
+    """The observation of vehicle n, from its measured state and sonar image. With the
+    navigation models on, the guidance errors it carries come from the estimated position
+    and ground velocity (nv.track); else from the truth."""
+    if nc.nav_on:
+        navigate(n, e.steps[n], s.x, s.v_n, nv, nc, e.meas)
+        track_one(n, pa, nv.p_est, nv.v_est, g, nv.track)
+        tr = nv.track
+    else:
+        measure_state(n, s.x, s.v_c_n, e.meas)
+        tr = s.track
     observe_one(n, e.meas, tr[n, gd.CHI_ERR], tr[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
     if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
         for a in range(e.ahead_d.shape[0]):  # the path's turn ahead, from the closest point
@@ -157,15 +191,21 @@ def _observe(n, s, vc, pa, sn, e, c):
                            e.obs_flags, e.obs_scales, e.obs)  # fmt: skip
 
 
-def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
+def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
     """One step of every active vehicle: s `VehicleState`, vc `VehicleConsts`, k / M_inv the
     vehicle model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`,
-    e `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`."""
+    e `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`, nv / nc the sensor models'
+    `NavArrays` / `NavConsts` (sensors.navigation)."""
     x, track, terms, stats, flags = s.x, s.track, e.terms, e.stats, e.flags
     for n in prange(x.shape[0]):
         if not e.active[n]:  # finished earlier within a repeated action (v1)
             continue
-        if c.residual:  # v1: the action corrects the autopilot's command
+        if c.residual and nc.nav_on:  # the autopilot flies on the estimate, as the agent
+            cr, cs = residual_command(n, action, nv.track[n, gd.CHI_ERR],
+                                      nv.track[n, gd.UPS_ERR], e.meas[n, 11], e.meas[n, 10],
+                                      e.ap_int, e.ap_gains, c.residual_scale,
+                                      vc.h)  # fmt: skip
+        elif c.residual:  # v1: the action corrects the autopilot's command
             cr, cs = residual_command(n, action, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR],
                                       x[n, 11], x[n, 10], e.ap_int, e.ap_gains,
                                       c.residual_scale, vc.h)  # fmt: skip
@@ -194,7 +234,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
         track_one(n, pa, x, s.v_n, g, track)
         e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
         if e.steps[n] % c.period == 0:
-            _sense(n, s, ob, sn, c)
+            _sense(n, s, ob, sn, c, nv, nc, e.steps[n])
         ex, hv = track[n, gd.E], track[n, gd.H]
         reward_terms_one(n, e.lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], sn.r_oa[n], x[n, 3],
@@ -202,7 +242,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
                          terms)  # fmt: skip
         terms[n, CROSS_TRACK] = (cross_track_reward(e.lam[n], c.c_track, c.track_sigma, ex, hv)
                                  if c.c_track != 0.0 else 0.0)  # fmt: skip
-        _observe(n, s, vc, pa, sn, e, c)
+        _observe(n, s, vc, pa, g, sn, e, c, nv, nc)
         # Terminal rewards of this step, then the episode rules (sim.episode) decide
         collision = e.clearance[n] < ep.safety_radius
         terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
@@ -240,12 +280,16 @@ PARALLEL_MIN_ENVS = 16
 
 
 @njit(cache=True)
-def _refresh(n, s, vc, pa, ob, sn, e, c):
+def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
     """Sensing and observation of vehicle n right after a reset (the first scan, spec §4)."""
     x = s.x
     e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
-    _sense(n, s, ob, sn, c)
-    _observe(n, s, vc, pa, sn, e, c)
+    if nc.nav_on:  # the estimator starts from a fix; its closest point from the truth's
+        nav_reset(n, x, nv, nc)
+        for j in range(s.track.shape[1]):
+            nv.track[n, j] = s.track[n, j]
+    _sense(n, s, ob, sn, c, nv, nc, 0)
+    _observe(n, s, vc, pa, g, sn, e, c, nv, nc)
 
 
 def _placeholder_path(n_waypoints: int) -> QPMIPath:
@@ -313,7 +357,10 @@ class AUVBatch:
         self.obs_dim = len(self.obs_names)
         # Current-speed noise from the env's generator, one column per step, drawn in chunks
         # of at most XI_CHUNK steps (a long time limit does not pre-allocate its whole noise).
-        noisy = self.source.has_noisy_current
+        rz = cfg.randomization
+        self._current_everywhere = rz.current_all_levels and self.source.is_random
+        noisy = self.source.has_noisy_current or (self._current_everywhere
+                                                  and self.source_current().sigma > 0)  # fmt: skip
         self._xi_chunk = min(ep.max_steps, XI_CHUNK) if noisy else 1
         self.arrays = EnvArrays(
             fin_cmd=np.zeros((N, 2)), steps=np.zeros(N, dtype=np.int64),
@@ -331,6 +378,11 @@ class AUVBatch:
             obs_scales=np.array([ob.track_error_scale, ob.distance_scale]),
             active=np.ones(N, dtype=np.bool_),
         )  # fmt: skip
+        # Sensor models and navigation (sensors.navigation); exact sensing: nothing drawn
+        self.nav_consts = cfg.sensors.consts(cfg.h, s.range_m, s.update_period_steps)
+        self.nav = NavArrays.empty(N, self.nav_consts, cfg.sensors, (s.n_rows, s.n_cols))
+        self._nav_rngs: list[np.random.Generator | None] = [None] * N
+        self._noisy_current = np.zeros(N, dtype=np.bool_)
         e = self.arrays  # the public per-env arrays, under their old names
         self.obs, self.reward, self.terms, self.steps = e.obs, e.reward, e.terms, e.steps
         self.stats, self.flags, self.lam, self.clearance = e.stats, e.flags, e.lam, e.clearance
@@ -365,11 +417,28 @@ class AUVBatch:
         sim, e = self.sim, self.arrays
         sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
         self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii)
-        if self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0:
+        noisy = self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0
+        if noisy:
             e.xi[i] = rng.standard_normal(self._xi_chunk)
         lr = self.config.reward.lambda_r_range
         if lr:  # v1: a lambda-conditioned policy sees a new trade-off every episode
             e.lam[i] = rng.uniform(lr[0], lr[1])
+        # Domain randomisation and sensor noise draw after everything above, so that an
+        # episode's world is the same with them on or off.
+        rz = self.config.randomization
+        if self._current_everywhere and sc.current_params is None:
+            cur = GaussMarkovCurrent.random(rng, self.source_current())
+            sim.reset(i, sc.x0, None, (cur.V, cur.alpha, cur.beta), cur.params)
+            noisy = self._xi_chunk > 1 and cur.params.sigma > 0
+            if noisy:
+                e.xi[i] = rng.standard_normal(self._xi_chunk)
+        self._noisy_current[i] = noisy
+        sim.scales[i] = 1.0
+        if rz.scales_model:
+            rz.draw(rng, sim.scales[i])
+        if self.nav_consts.nav_on:  # its own stream, seeded from the env's generator
+            self._nav_rngs[i] = np.random.default_rng(rng.integers(2**63))
+            self._draw_sensor_noise(i, first=True)
         e.ap_int[i] = 0.0
         e.steps[i] = 0
         e.terms[i] = 0.0
@@ -377,13 +446,29 @@ class AUVBatch:
         e.flags[i] = False
         e.reason[i] = 0
         self.t_start[i] = time.perf_counter()
-        _refresh(i, sim.state, sim.consts, sim.paths.arrays, self.obstacles, self.sonar, e,
-                 self.consts)  # fmt: skip
+        _refresh(i, sim.state, sim.consts, sim.paths.arrays, sim.guidance, self.obstacles,
+                 self.sonar, e, self.consts, self.nav, self.nav_consts)  # fmt: skip
         e.stats[i, MIN_CLEARANCE] = e.clearance[i]
         if not self._start_checked and not self.source.is_random:
             # A fixed scenario is checked once; random levels are built to pass (tested).
             self._check_start(i)
             self._start_checked = True
+
+    def source_current(self) -> CurrentParams:
+        """The Gauss-Markov parameters random levels draw their current with."""
+        return self.source.current_params or CurrentParams()
+
+    def _draw_sensor_noise(self, i: int, first: bool) -> None:
+        """Env i's next chunk of sensor-noise draws from its sensor generator (first: the
+        whole buffer, the reset's rows included)."""
+        nv, nc, g = self.nav, self.nav_consts, self._nav_rngs[i]
+        k = nc.chunk + 1 if first else nc.chunk
+        g.standard_normal(out=nv.wn[i, :k])
+        g.random(out=nv.un[i, :k])
+        if nc.sonar_on:
+            k = nc.scans + 1 if first else nc.scans
+            g.standard_normal(out=nv.sw[i, :k])
+            g.random(out=nv.su[i, :k])
 
     def _check_start(self, i: int) -> None:
         sim = self.sim
@@ -411,20 +496,22 @@ class AUVBatch:
         sim, e = self.sim, self.arrays
         if self._xi_chunk > 1:
             self._refill_noise()
+        if self.nav_consts.nav_on:
+            k = self.nav_consts.chunk
+            for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
+                self._draw_sensor_noise(i, first=False)
         kernel = _step_parallel if self._parallel else _step_serial
         kernel(a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
                sim.guidance, self.obstacles, self.sonar, e, self.episode_consts,
-               self.consts)  # fmt: skip
+               self.consts, self.nav, self.nav_consts)  # fmt: skip
         return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
 
     def _refill_noise(self) -> None:
         """Next chunk of current-speed draws for envs that used up theirs (only episodes
         longer than XI_CHUNK steps get here)."""
         e, k = self.arrays, self._xi_chunk
-        for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
-            sc = self.scenarios[i]
-            if sc is not None and sc.current_params is not None and sc.current_params.sigma > 0:
-                e.xi[i] = self.rngs[i].standard_normal(k)
+        for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0) & self._noisy_current):
+            e.xi[i] = self.rngs[i].standard_normal(k)
 
     def step(self, actions):
         """One decision: the action held for `action.repeat` steps of h (v0: one step); the
@@ -474,6 +561,9 @@ class AUVBatch:
             "lambda_r": float(self.lam[i]),
             "step": int(self.steps[i]),
         }
+        if self.nav_consts.nav_on:  # what the vehicle believes, beside the truth above
+            info["position_estimate"] = self.nav.p_est[i].copy()
+            info["current_estimate"] = self.nav.c_est[i].copy()
         if done:
             n = max(int(self.steps[i]), 1)
             info["end_reason"] = self.end_reason(i)

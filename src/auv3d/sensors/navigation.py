@@ -1,27 +1,316 @@
 """Navigation: where the true state becomes what the vehicle believes about itself.
 
 The observation is built from a *measured* state, never from the simulator's truth directly:
-`measure_state` fills, per vehicle, the row
+`measure_state` (exact sensing) or `navigate` (sensor models and a state estimate) fill, per
+vehicle, the row
 
     meas[n] = [eta (6), nu_r (6), v_c^n (3)]   (NED position [m], Euler angles [rad],
                                                  velocities relative to the water [m/s],
                                                  rates [rad/s], NED current [m/s])
 
 that `auv3d.envs.observation.observe_one` reads, beside the sonar image that
-`auv3d.sensors.sonar` produces. Today's models are exact (the paper's assumption: "all states,
-including the ocean current, available for feedback"), so the row is the truth; sensor noise,
-drift, dropouts and a state estimator plug in here, behind the same row.
+`auv3d.sensors.sonar` (and `auv3d.sensors.sonar_noise`) produce.
+
+Exact sensing is the default (the paper's assumption: "all states, including the ocean
+current, available for feedback"): `SensorConfig.noise = 0` draws nothing and the row is the
+truth, bit for bit. With ``noise > 0`` every model below is on, its numbers (the *realistic*
+values, `SensorConfig`'s defaults) multiplied by `noise`: 0 exact, 1 realistic, 2 twice as
+bad. A model is switched off on its own by setting its numbers to 0.
+
+Sensor models (1 sigma at noise = 1; datasheet-class values for a small AUV):
+
+=================  ==========================================  ===============================
+sensor             model                                        class of device, typical spec
+=================  ==========================================  ===============================
+AHRS attitude      white 0.2 deg roll/pitch, 0.5 deg heading;   MEMS AHRS (Xsens MTi-300,
+                   bias: turn-on 0.1 / 1.0 deg, random walk     VectorNav VN-100 class): roll/
+                   0.005 / 0.02 deg/sqrt(s)                     pitch 0.2-0.3 deg, heading
+                                                                0.5-1 deg RMS dynamic
+AHRS rates         white 0.05 deg/s; bias: turn-on 0.05 deg/s,  MEMS gyro: noise density
+                   random walk 0.002 deg/s/sqrt(s)              ~0.01 deg/s/sqrt(Hz), in-run
+                                                                bias ~10 deg/h
+DVL bottom track   0.2 % of speed + 1 mm/s; 1 % of pings lost   600 kHz-1 MHz DVL (Nortek
+                   (the last reading is held)                   DVL1000, Teledyne Pathfinder
+                                                                class): +-0.2 % +-1 mm/s
+DVL water track    0.5 % of speed + 5 mm/s (same pings)         water-track mode of the same:
+                                                                ~+-0.5 % +-5 mm/s
+depth              white 0.05 m                                 piezo-resistive pressure
+                                                                sensor, 0.05 % of a 100 m FS
+position fix       every 30 s, white 1 m per horizontal axis    USBL (Sonardyne Micro-Ranger,
+                                                                Evologics class): ~1 % of a
+                                                                100 m slant range
+sonar (per ray)    range: 0.05 m + 1 % of range; 2 % missed     multibeam forward-looking
+                   returns; 0.5 % spurious returns at uniform   sonar (Tritech Gemini,
+                   ranges; optional one-scan latency            Blueprint Oculus class)
+=================  ==========================================  ===============================
+
+Navigation (`navigate`, all batched in the compiled env step): attitude, rates and depth are
+the AHRS's and the pressure sensor's readings; the water-relative velocity nu_r is the DVL's
+water track. The horizontal position is dead reckoning, p += h/2 (v_prev + v) with
+v = R(Theta_measured) v_bottom-track, and a per-axis scalar Kalman filter blends in the
+position fixes (its variance grows by (h (sigma_v + U sigma_psi))^2 a step). The ocean current
+is estimated by a per-axis Kalman filter on the difference of the two DVL modes,
+z = R(Theta_measured) (v_bottom - v_water) = v_c^n + noise, with a random-walk current model
+(process noise `current_process_sigma`), starting from the prior v_c^n = 0 (the vehicle does
+not know the current at launch). The guidance errors the observation carries (chi_err,
+upsilon_err, v1's e, h, distance to the end) are computed, in `auv3d.envs.core`, from this
+estimated position and ground velocity; reward and episode rules keep the truth.
+
+Random numbers: compiled code draws none. `AUVBatch` draws standard normals and uniforms for
+each episode in chunks (`NavArrays.wn`, `un`, `sw`, `su`) from a generator seeded once per
+episode from the env's own generator, so the same seed gives the same noise, and noise 0 draws
+nothing.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
 from numba import njit
 
-__all__ = ["MEASURED_DIM", "MEASURED_NAMES", "measure_state"]
+from auv3d.vehicle.rotations import rzyx_entries, ssa
+
+__all__ = [
+    "MEASURED_DIM",
+    "MEASURED_NAMES",
+    "NOISE_COLUMNS",
+    "NavArrays",
+    "NavConsts",
+    "SensorConfig",
+    "measure_state",
+    "nav_reset",
+    "navigate",
+]
 
 MEASURED_NAMES = ("x_n", "y_n", "z_n", "phi", "theta", "psi", "u_r", "v_r", "w_r", "p", "q",
                   "r", "v_c_north", "v_c_east", "v_c_down")  # fmt: skip
 MEASURED_DIM = len(MEASURED_NAMES)
+
+# Columns of one step's standard normals NavArrays.wn[n, j]
+ATT, RATE, BIAS, DVL_G, DVL_W, DEPTH, FIX = 0, 3, 6, 12, 15, 18, 19
+NOISE_COLUMNS = 21
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor models and navigation (section ``[sensors]``); `noise` scales every model.
+
+    The numbers are the realistic values at noise = 1 (module docstring: sources); with the
+    default noise = 0 all are off and sensing is exact."""
+
+    noise: float = 0.0
+    """Noise level [-]: 0 exact (default), 1 realistic, 2 twice the realistic numbers."""
+    attitude_sigma_deg: float = 0.2
+    """AHRS roll and pitch white noise [deg], 1 sigma."""
+    heading_sigma_deg: float = 0.5
+    """AHRS heading white noise [deg], 1 sigma."""
+    attitude_bias_deg: float = 0.1
+    """AHRS roll and pitch turn-on bias [deg], 1 sigma, drawn per episode."""
+    heading_bias_deg: float = 1.0
+    """AHRS heading turn-on bias [deg], 1 sigma, drawn per episode."""
+    attitude_bias_walk_deg: float = 0.005
+    """Roll and pitch bias random walk [deg/sqrt(s)]."""
+    heading_bias_walk_deg: float = 0.02
+    """Heading bias random walk [deg/sqrt(s)]."""
+    rate_sigma_deg_s: float = 0.05
+    """Gyro white noise [deg/s], 1 sigma."""
+    rate_bias_deg_s: float = 0.05
+    """Gyro turn-on bias [deg/s], 1 sigma, drawn per episode."""
+    rate_bias_walk_deg_s: float = 0.002
+    """Gyro bias random walk [deg/s/sqrt(s)]."""
+    dvl_sigma_frac: float = 0.002
+    """DVL bottom-track noise, proportional part [-] of the speed over ground."""
+    dvl_sigma_m_s: float = 0.001
+    """DVL bottom-track noise, constant part [m/s]."""
+    dvl_water_sigma_frac: float = 0.005
+    """DVL water-track noise, proportional part [-] of the speed through the water."""
+    dvl_water_sigma_m_s: float = 0.005
+    """DVL water-track noise, constant part [m/s]."""
+    dvl_dropout: float = 0.01
+    """Probability [-] that a step's DVL ping is lost (the last reading is held)."""
+    depth_sigma_m: float = 0.05
+    """Pressure-depth white noise [m], 1 sigma."""
+    fix_period_s: float = 30.0
+    """Time between position fixes (USBL) [s]; not scaled by `noise`."""
+    fix_sigma_m: float = 1.0
+    """Position-fix noise per horizontal axis [m], 1 sigma."""
+    current_process_sigma: float = 0.02
+    """Current estimator's random-walk process noise [m/s/sqrt(s)] (a filter tuning, not
+    scaled by `noise`)."""
+    current_prior_sigma: float = 0.5
+    """Current estimator's prior uncertainty [m/s] about v_c^n = 0 (not scaled)."""
+    sonar_sigma_m: float = 0.05
+    """Sonar range noise, constant part [m], 1 sigma (on rays that hit)."""
+    sonar_sigma_frac: float = 0.01
+    """Sonar range noise, proportional part [-] of the range."""
+    sonar_dropout: float = 0.02
+    """Probability [-] that a ray misses its return (reads the maximum range)."""
+    sonar_clutter: float = 0.005
+    """Probability [-] that a ray reads a spurious return at a uniform random range."""
+    sonar_latency: bool = False
+    """Observe the previous scan instead of the latest (one scan of latency), at any noise."""
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if name == "sonar_latency":
+                if not isinstance(value, bool):
+                    raise ValueError(f"sensors.{name} must be true or false, got {value!r}")
+                continue
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+            ):
+                raise ValueError(f"sensors.{name} must be a finite number >= 0, got {value!r}")
+        for name in ("dvl_dropout", "sonar_dropout", "sonar_clutter"):
+            if getattr(self, name) > 1.0:
+                raise ValueError(f"sensors.{name} is a probability in [0, 1], got "
+                                 f"{getattr(self, name)!r}")  # fmt: skip
+        if self.fix_period_s <= 0:
+            raise ValueError(f"sensors.fix_period_s must be > 0 s, got {self.fix_period_s!r}")
+
+    @property
+    def navigation_on(self) -> bool:
+        """Whether the navigation models (AHRS, DVL, depth, fixes, estimator) run."""
+        return self.noise > 0
+
+    @property
+    def sonar_noise_on(self) -> bool:
+        """Whether the sonar image is corrupted (range noise, dropouts, clutter)."""
+        s = self
+        return self.noise > 0 and (s.sonar_sigma_m + s.sonar_sigma_frac + s.sonar_dropout
+                                   + s.sonar_clutter) > 0  # fmt: skip
+
+    @property
+    def exact(self) -> bool:
+        """True: the observation is the truth (no model on, no latency)."""
+        return not (self.navigation_on or self.sonar_noise_on or self.sonar_latency)
+
+    def consts(self, h: float, range_m: float, period: int) -> NavConsts:
+        """The compiled step's scalars at this noise level, for step h [s], sonar range [m]
+        and update period [steps]."""
+        k = self.noise
+        p_drop = min(k * self.sonar_dropout, 1.0)
+        steps, scans = chunk_sizes(period)
+        return NavConsts(
+            enabled=not self.exact,
+            nav_on=self.navigation_on,
+            sonar_on=self.sonar_noise_on,
+            latency=self.sonar_latency,
+            h=float(h),
+            dvl_frac=k * self.dvl_sigma_frac,
+            dvl_floor=k * self.dvl_sigma_m_s,
+            dvlw_frac=k * self.dvl_water_sigma_frac,
+            dvlw_floor=k * self.dvl_water_sigma_m_s,
+            p_dvl_drop=min(k * self.dvl_dropout, 1.0),
+            depth_sigma=k * self.depth_sigma_m,
+            fix_steps=max(1, round(self.fix_period_s / h)),
+            fix_sigma=k * self.fix_sigma_m,
+            current_q=self.current_process_sigma,
+            current_p0=self.current_prior_sigma**2,
+            sonar_s0=k * self.sonar_sigma_m,
+            sonar_frac=k * self.sonar_sigma_frac,
+            p_drop=p_drop,
+            p_clutter=min(k * self.sonar_clutter, 1.0 - p_drop),
+            range_m=float(range_m),
+            chunk=steps,
+            scans=scans,
+            period=int(period),
+        )
+
+    def sigma_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(white, turn-on bias, bias walk) of [phi, theta, psi, p, q, r] at this noise level,
+        in rad, rad/s and per sqrt(s)."""
+        k = self.noise * DEG
+        a, hd, r = self.attitude_sigma_deg, self.heading_sigma_deg, self.rate_sigma_deg_s
+        white = k * np.array([a, a, hd, r, r, r])
+        a, hd, r = self.attitude_bias_deg, self.heading_bias_deg, self.rate_bias_deg_s
+        bias0 = k * np.array([a, a, hd, r, r, r])
+        a, hd = self.attitude_bias_walk_deg, self.heading_bias_walk_deg
+        r = self.rate_bias_walk_deg_s
+        walk = k * np.array([a, a, hd, r, r, r])
+        return white, bias0, walk
+
+
+CHUNK_STEPS = 100  # steps of sensor noise drawn at a time (about)
+MAX_CHUNK_SCANS = 16
+
+
+def chunk_sizes(period: int) -> tuple[int, int]:
+    """(steps, scans) of one chunk of sensor noise: a whole number of sonar periods, so that
+    scan m of a chunk uses row m of its sonar draws."""
+    scans = min(MAX_CHUNK_SCANS, max(1, CHUNK_STEPS // period))
+    return scans * period, scans
+
+
+class NavConsts(NamedTuple):
+    """Scalars of the sensor models and the estimator (`SensorConfig.consts`)."""
+
+    enabled: bool  # anything but exact sensing
+    nav_on: bool  # AHRS, DVL, depth, fixes and the estimator
+    sonar_on: bool  # sonar range noise, dropout, clutter
+    latency: bool  # one scan of sonar latency
+    h: float  # step [s]
+    dvl_frac: float  # bottom-track sigma = frac |v| + floor [m/s]
+    dvl_floor: float
+    dvlw_frac: float  # water-track sigma = frac |v_r| + floor [m/s]
+    dvlw_floor: float
+    p_dvl_drop: float  # probability a ping is lost
+    depth_sigma: float  # [m]
+    fix_steps: int  # steps between position fixes
+    fix_sigma: float  # [m] per horizontal axis
+    current_q: float  # current random-walk sigma [m/s/sqrt(s)]
+    current_p0: float  # prior variance of the current [m^2/s^2]
+    sonar_s0: float  # range sigma = s0 + frac d [m]
+    sonar_frac: float
+    p_drop: float  # missed-return probability per ray
+    p_clutter: float  # spurious-return probability per ray
+    range_m: float  # sonar range [m]
+    chunk: int  # steps of noise per chunk (rows 0..chunk-1; row chunk: the reset's)
+    scans: int  # scans per chunk (row scans: the reset's)
+    period: int  # sonar update period [steps]
+
+
+class NavArrays(NamedTuple):
+    """Per-env sensor noise draws, sensor memories and the estimator state."""
+
+    wn: np.ndarray  # (N, K+1, 21) standard normals per step, columns ATT ... FIX
+    un: np.ndarray  # (N, K+1) uniforms per step (DVL dropout)
+    sw: np.ndarray  # (N, S+1, R, C) standard normals per scan and ray
+    su: np.ndarray  # (N, S+1, R, C) uniforms per scan and ray
+    white: np.ndarray  # (6,) AHRS white-noise sigmas [rad, rad/s]
+    bias0: np.ndarray  # (6,) turn-on bias sigmas
+    walk: np.ndarray  # (6,) bias random-walk sigmas [per sqrt(s)]
+    bias: np.ndarray  # (N, 6) AHRS biases of the episode, [phi, theta, psi, p, q, r]
+    dvl: np.ndarray  # (N, 6) last DVL reading: bottom track v_g^b, water track v_r (body)
+    dvl_ok: np.ndarray  # (N,) bool: the last ping was received
+    p_est: np.ndarray  # (N, 3) estimated NED position [m]
+    P_pos: np.ndarray  # (N,) variance of the horizontal position estimate per axis [m^2]
+    v_est: np.ndarray  # (N, 3) estimated NED ground velocity [m/s]
+    c_est: np.ndarray  # (N, 3) estimated NED current [m/s]
+    P_c: np.ndarray  # (N,) variance of the current estimate per axis [m^2/s^2]
+    track: np.ndarray  # (N, 10) guidance from the estimate (columns guidance.TRACK_FIELDS)
+    dist_meas: np.ndarray  # (N, R, C) the measured (noisy) sonar image [m]
+    dist_prev: np.ndarray  # (N, R, C) the previous measured image (latency) [m]
+
+    @staticmethod
+    def empty(num: int, nc: NavConsts, sensors: SensorConfig, shape: tuple[int, int]):
+        """Buffers for `num` envs; noise buffers only as large as the models on need."""
+        K = nc.chunk if nc.nav_on else 0
+        S = nc.scans if nc.sonar_on else 0
+        R, C = shape if (nc.sonar_on or nc.latency) else (1, 1)
+        white, bias0, walk = sensors.sigma_arrays()
+        return NavArrays(
+            wn=np.zeros((num, K + 1, NOISE_COLUMNS)), un=np.ones((num, K + 1)),
+            sw=np.zeros((num, S + 1, R, C)), su=np.ones((num, S + 1, R, C)),
+            white=white, bias0=bias0, walk=walk, bias=np.zeros((num, 6)),
+            dvl=np.zeros((num, 6)), dvl_ok=np.ones(num, dtype=np.bool_),
+            p_est=np.zeros((num, 3)), P_pos=np.zeros(num), v_est=np.zeros((num, 3)),
+            c_est=np.zeros((num, 3)), P_c=np.zeros(num), track=np.zeros((num, 10)),
+            dist_meas=np.zeros((num, R, C)), dist_prev=np.zeros((num, R, C)),
+        )  # fmt: skip
 
 
 @njit(cache=True)
@@ -32,3 +321,113 @@ def measure_state(n, x, v_c_n, meas):
         meas[n, j] = x[n, j]
     for j in range(3):
         meas[n, 12 + j] = v_c_n[n, j]
+
+
+@njit(cache=True)
+def noise_row(step, chunk):
+    """Row of the per-step draws used at `step` (1, 2, ... within the episode; 0: the reset)."""
+    return chunk if step == 0 else (step - 1) % chunk
+
+
+@njit(cache=True)
+def nav_reset(n, x, nv, nc):
+    """Start vehicle n's estimator at a reset: turn-on AHRS biases, a position fix, the
+    current prior (zero, variance current_p0)."""
+    w = nv.wn[n, nc.chunk]
+    for a in range(6):
+        nv.bias[n, a] = nv.bias0[a] * w[BIAS + a]
+    nv.p_est[n, 0] = x[n, 0] + nc.fix_sigma * w[FIX]
+    nv.p_est[n, 1] = x[n, 1] + nc.fix_sigma * w[FIX + 1]
+    nv.p_est[n, 2] = x[n, 2]
+    nv.P_pos[n] = nc.fix_sigma * nc.fix_sigma
+    for a in range(3):
+        nv.c_est[n, a] = 0.0
+    nv.P_c[n] = nc.current_p0
+    nv.dvl_ok[n] = True
+
+
+@njit(cache=True)
+def navigate(n, step, x, v_n, nv, nc, meas):
+    """One step of vehicle n's sensors and estimator (module docstring), writing the measured
+    row meas[n] and the estimated NED position and ground velocity nv.p_est[n], nv.v_est[n].
+
+    x (N, 12) true state, v_n (N, 3) true NED ground velocity; step: the episode's step count
+    (0 at a reset: readings only, no integration, no fix, no current update)."""
+    h = nc.h
+    j = noise_row(step, nc.chunk)
+    w = nv.wn[n, j]
+    b = nv.bias[n]
+    if step > 0:  # AHRS biases drift (random walk)
+        sh = math.sqrt(h)
+        for a in range(6):
+            b[a] += nv.walk[a] * sh * w[BIAS + a]
+    phi = ssa(x[n, 3] + b[0] + nv.white[0] * w[ATT])
+    theta = ssa(x[n, 4] + b[1] + nv.white[1] * w[ATT + 1])
+    psi = ssa(x[n, 5] + b[2] + nv.white[2] * w[ATT + 2])
+    # DVL: bottom track v_g^b = R^T v_n and water track nu_r (linear part), one ping a step
+    d = nv.dvl[n]
+    ok = step == 0 or nv.un[n, j] >= nc.p_dvl_drop  # the reset's first ping is received
+    if ok:
+        R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(x[n, 3], x[n, 4], x[n, 5])
+        vx, vy, vz = v_n[n, 0], v_n[n, 1], v_n[n, 2]
+        g0 = R00 * vx + R10 * vy + R20 * vz
+        g1 = R01 * vx + R11 * vy + R21 * vz
+        g2 = R02 * vx + R12 * vy + R22 * vz
+        sg = nc.dvl_frac * math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) + nc.dvl_floor
+        u, v, ww = x[n, 6], x[n, 7], x[n, 8]
+        sw = nc.dvlw_frac * math.sqrt(u * u + v * v + ww * ww) + nc.dvlw_floor
+        d[0] = g0 + sg * w[DVL_G]
+        d[1] = g1 + sg * w[DVL_G + 1]
+        d[2] = g2 + sg * w[DVL_G + 2]
+        d[3] = u + sw * w[DVL_W]
+        d[4] = v + sw * w[DVL_W + 1]
+        d[5] = ww + sw * w[DVL_W + 2]
+    else:
+        sg = nc.dvl_floor
+        sw = nc.dvlw_floor
+    nv.dvl_ok[n] = ok
+    # Estimated NED ground velocity from the (held) bottom track and the measured attitude
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(phi, theta, psi)
+    ve0 = R00 * d[0] + R01 * d[1] + R02 * d[2]
+    ve1 = R10 * d[0] + R11 * d[1] + R12 * d[2]
+    ve2 = R20 * d[0] + R21 * d[1] + R22 * d[2]
+    p = nv.p_est[n]
+    ve = nv.v_est[n]
+    if step > 0:
+        # Dead reckoning (trapezoid) and the growth of its variance
+        p[0] += 0.5 * h * (ve[0] + ve0)
+        p[1] += 0.5 * h * (ve[1] + ve1)
+        U = math.hypot(ve0, ve1)
+        drift = h * (sg + U * math.sqrt(nv.white[2] ** 2 + nv.bias0[2] ** 2))
+        nv.P_pos[n] += drift * drift
+        if step % nc.fix_steps == 0:  # position fix (USBL): a scalar Kalman update per axis
+            Rf = nc.fix_sigma * nc.fix_sigma
+            S = nv.P_pos[n] + Rf
+            K = nv.P_pos[n] / S if S > 0.0 else 1.0
+            p[0] += K * (x[n, 0] + nc.fix_sigma * w[FIX] - p[0])
+            p[1] += K * (x[n, 1] + nc.fix_sigma * w[FIX + 1] - p[1])
+            nv.P_pos[n] *= 1.0 - K
+        # Current: random-walk prediction, then the DVL's two modes as its measurement
+        nv.P_c[n] += nc.current_q * nc.current_q * h
+        if ok:
+            dx, dy, dz = d[0] - d[3], d[1] - d[4], d[2] - d[5]
+            z0 = R00 * dx + R01 * dy + R02 * dz
+            z1 = R10 * dx + R11 * dy + R12 * dz
+            z2 = R20 * dx + R21 * dy + R22 * dz
+            Rc = sg * sg + sw * sw
+            S = nv.P_c[n] + Rc
+            K = nv.P_c[n] / S if S > 0.0 else 1.0
+            c = nv.c_est[n]
+            c[0] += K * (z0 - c[0])
+            c[1] += K * (z1 - c[1])
+            c[2] += K * (z2 - c[2])
+            nv.P_c[n] *= 1.0 - K
+    p[2] = x[n, 2] + nc.depth_sigma * w[DEPTH]  # depth from the pressure sensor
+    ve[0], ve[1], ve[2] = ve0, ve1, ve2
+    m = meas[n]
+    m[0], m[1], m[2] = p[0], p[1], p[2]
+    m[3], m[4], m[5] = phi, theta, psi
+    m[6], m[7], m[8] = d[3], d[4], d[5]
+    for a in range(3):
+        m[9 + a] = x[n, 9 + a] + b[3 + a] + nv.white[3 + a] * w[RATE + a]
+        m[12 + a] = nv.c_est[n, a]

@@ -4,7 +4,7 @@ One step of every vehicle, in one compiled parallel loop (spec §1-§3):
 
 1. fin servos: delta <- (1 - a) delta + a clip(delta_cmd)                 (actuators.fin_lowpass)
 2. thrust from the PI surge-speed controller                               (actuators.speed_pi)
-3. RK4 over h with tau = [T, delta_r, delta_s] and the current held         (dynamics.rk4_kernel)
+3. RK4 over h with tau = [T, delta_r, delta_s] and the current held         (dynamics.rk4_scaled)
 4. current speed: Gauss-Markov step with caller-drawn noise                 (current)
 5. warm-started closest point and LOS guidance                             (guidance.track_batch)
 
@@ -24,7 +24,7 @@ from numba import njit, prange
 from auv3d.sim import guidance as gd
 from auv3d.vehicle.actuators import SpeedController, fin_filter_gain, fin_lowpass, speed_pi
 from auv3d.vehicle.current import CurrentParams, current_velocity_ned, gauss_markov_step
-from auv3d.vehicle.dynamics import STATE_DIM, VehicleModel, ned_velocity, rk4_kernel
+from auv3d.vehicle.dynamics import STATE_DIM, VehicleModel, ned_velocity, rk4_scaled
 from auv3d.vehicle.parameters import VehicleParams
 from auv3d.world.path import SEARCH_AHEAD, SEARCH_BACK, SEARCH_SPACING, PathBatch, QPMIPath
 
@@ -70,6 +70,9 @@ class VehicleState(NamedTuple):
     """(N, 10) guidance, columns `guidance.TRACK_FIELDS`."""
     work: np.ndarray
     """(N, 5, 12) RK4 scratch."""
+    scales: np.ndarray
+    """(N, 4) model scale factors [inertia, damping, fin lift, thrust] (domain randomisation,
+    `auv3d.vehicle.randomization`; ones: the nominal vehicle, bit for bit)."""
 
 
 @njit(cache=True)
@@ -84,11 +87,13 @@ def vehicle_step(n, s, fin_cmd, xi_n, c, k, M_inv):
     fins[n, 0] = fin_lowpass(fins[n, 0], fin_cmd[n, 0], c.a_fin, c.fin_max)
     fins[n, 1] = fin_lowpass(fins[n, 1], fin_cmd[n, 1], c.a_fin, c.fin_max)
     frac, s.integral[n] = speed_pi(x[n, 6], s.integral[n], c.u_d, c.K_p, c.K_i, c.e_scale, c.h)
-    s.tau[n, 0] = frac * c.thrust_max
+    sc = s.scales[n]
+    s.tau[n, 0] = frac * c.thrust_max * sc[3]
     s.tau[n, 1] = fins[n, 0]
     s.tau[n, 2] = fins[n, 1]
     # 3: dynamics
-    s.finite[n] = rk4_kernel(x[n], s.tau[n], s.v_c_n[n], c.h, k, M_inv, s.work[n], x[n])
+    s.finite[n] = rk4_scaled(x[n], s.tau[n], s.v_c_n[n], c.h, k, M_inv, sc[0], sc[1], sc[2],
+                             s.work[n], x[n])  # fmt: skip
     # 4: current speed for the next step; current = [mu, sigma, V_min, V_max, alpha, beta]
     cur = s.current[n]
     s.V_c[n] = gauss_markov_step(s.V_c[n], xi_n, cur[0], cur[1], c.h, cur[2], cur[3])
@@ -149,9 +154,10 @@ class Simulator:
         self.track = np.zeros((N, len(gd.TRACK_FIELDS)))
         self.finite = np.ones(N, dtype=np.bool_)
         self._work = np.zeros((N, 5, STATE_DIM))
+        self.scales = np.ones((N, 4))  # per-vehicle model scales (domain randomisation)
         self.state = VehicleState(self.x, self.fins, self.integral, self.tau, self.V_c,
                                   self.current, self.v_c_n, self.v_n, self.finite, self.track,
-                                  self._work)  # fmt: skip
+                                  self._work, self.scales)  # fmt: skip
         self.guidance = gd.GuidanceConsts(SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING,
                                           self.lookahead)  # fmt: skip
         self._zeros = np.zeros(N)

@@ -2,6 +2,10 @@
 
 Figures are env-steps per second of wall time, including auto-resets, with the thread count
 numba uses; the single env of each scenario is the baseline its batched figures are divided by.
+
+With `noise` (``auv3d bench --noise 1``), each batched figure is measured twice back to back,
+with exact sensing and with every sensor model on at that level (navigation, current
+estimator, sonar noise and one scan of latency), and the second is divided by the first.
 """
 
 from __future__ import annotations
@@ -38,10 +42,18 @@ def _single(scenario: str, seconds: float) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def _batched(scenario: str, num_envs: int, seconds: float) -> float:
+def _noisy_config(noise: float):
+    """Every sensor model on at level `noise`, one scan of sonar latency included."""
+    from auv3d.envs.config import EnvConfig
+
+    return EnvConfig().replace(sensors={"noise": float(noise), "sonar_latency": True})
+
+
+def _batched(scenario: str, num_envs: int, seconds: float, noise: float | None = None) -> float:
     from auv3d.envs.vec_env import AUVVecEnv
 
-    env = AUVVecEnv(num_envs, scenario, seed=0)
+    config = None if noise is None else _noisy_config(noise)
+    env = AUVVecEnv(num_envs, scenario, config=config, seed=0)
     env.reset()
     actions = np.random.default_rng(0).uniform(-1, 1, (16, num_envs, 2)).astype(np.float32)
     for k in range(20):
@@ -54,11 +66,14 @@ def _batched(scenario: str, num_envs: int, seconds: float) -> float:
 
 
 def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: float = 2.0,
-                  json_path: str | Path | None = None, echo=print) -> list[dict]:  # fmt: skip
+                  json_path: str | Path | None = None, echo=print,
+                  noise: float | None = None) -> list[dict]:  # fmt: skip
     import numba
 
     threads = numba.get_num_threads()
     echo(f"machine: {platform.machine()}, {os.cpu_count()} CPUs; numba threads: {threads}")
+    if noise is not None:
+        return _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads)
     echo(f"{'scenario':12s} {'mode':8s} {'num_envs':>8s} {'env-steps/s':>14s} {'x single':>9s}")
     records = []
     for sc in scenarios:
@@ -110,6 +125,26 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
         records.append(rec)
         echo(f"{preset:8s} num_envs {cfg.num_envs:4d}  {rate:10,.0f} env-steps/s "
              f"({stage['steps']:,} steps in {stage['wall_time_s']:.1f} s)")  # fmt: skip
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
+        echo(f"wrote {json_path}")
+    return records
+
+
+def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads) -> list[dict]:
+    _noisy_config(noise)  # a bad level fails before any measurement
+    echo(f"{'scenario':12s} {'num_envs':>8s} {'exact steps/s':>14s} "
+         f"{'noise ' + format(noise, 'g') + ' steps/s':>18s} {'ratio':>6s}")  # fmt: skip
+    records = []
+    for sc in scenarios:
+        for N in batch_sizes:
+            exact = _batched(sc, N, seconds)
+            noisy = _batched(sc, N, seconds, noise)
+            records.append({"scenario": sc, "mode": "batched", "num_envs": N, "noise": noise,
+                            "exact_steps_per_s": exact, "noisy_steps_per_s": noisy,
+                            "ratio": noisy / exact, "threads": threads})  # fmt: skip
+            echo(f"{sc:12s} {N:8d} {exact:14,.0f} {noisy:18,.0f} {noisy / exact:6.2f}")
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(records, indent=2) + "\n")

@@ -46,6 +46,8 @@ __all__ = [
     "rk4_step",
     "state_derivative",
     "derivative_kernel",
+    "derivative_scaled",
+    "rk4_scaled",
 ]
 
 STATE_DIM = 12
@@ -96,6 +98,16 @@ def ned_velocity(x, v_c_n):
 @njit(cache=True)
 def derivative_kernel(x, tau, v_c_n, k, M_inv, out):
     """Write dx/dt of one vehicle into ``out`` (12,). Scalar form of the module equations."""
+    derivative_scaled(x, tau, v_c_n, k, M_inv, 1.0, 1.0, 1.0, out)
+
+
+@njit(cache=True)
+def derivative_scaled(x, tau, v_c_n, k, M_inv, s_m, s_d, s_f, out):
+    """`derivative_kernel` of a vehicle whose model is scaled (domain randomisation,
+    `auv3d.vehicle.randomization`): inertia (rigid-body and added mass, so M and C) by s_m,
+    hydrodynamic damping D by s_d, fin lift by s_f; weight and buoyancy are kept. Each factor
+    multiplies its term once (and M^-1 is divided by s_m), so all-ones give the unscaled
+    bits: x * 1.0 and x / 1.0 are exact."""
     phi, theta = x[3], x[4]
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     T, delta_r, delta_s = tau[0], tau[1], tau[2]
@@ -147,12 +159,12 @@ def derivative_kernel(x, tau, v_c_n, k, M_inv, out):
 
     # Control forces B(nu) tau
     uu = u * u
-    f0 = T + X_D - Cnu0 - g0
-    f1 = k.Y_uudr * uu * delta_r + Y_D - Cnu1 - g1
-    f2 = k.Z_uuds * uu * delta_s + Z_D - Cnu2 - g2
-    f3 = K_D - Cnu3 - g3
-    f4 = k.M_uuds * uu * delta_s + M_D - Cnu4 - g4
-    f5 = k.N_uudr * uu * delta_r + N_D - Cnu5 - g5
+    f0 = T + s_d * X_D - s_m * Cnu0 - g0
+    f1 = s_f * k.Y_uudr * uu * delta_r + s_d * Y_D - s_m * Cnu1 - g1
+    f2 = s_f * k.Z_uuds * uu * delta_s + s_d * Z_D - s_m * Cnu2 - g2
+    f3 = s_d * K_D - s_m * Cnu3 - g3
+    f4 = s_f * k.M_uuds * uu * delta_s + s_d * M_D - s_m * Cnu4 - g4
+    f5 = s_f * k.N_uudr * uu * delta_r + s_d * N_D - s_m * Cnu5 - g5
     for i in range(6):
         out[6 + i] = (
             M_inv[i, 0] * f0
@@ -161,7 +173,7 @@ def derivative_kernel(x, tau, v_c_n, k, M_inv, out):
             + M_inv[i, 3] * f3
             + M_inv[i, 4] * f4
             + M_inv[i, 5] * f5
-        )
+        ) / s_m
 
     # Kinematics: p_dot = R_b^n v_r + v_c^n, Theta_dot = T(Theta) w (Fossen 2011 eq. 2.40)
     out[0], out[1], out[2] = ned_velocity(x, v_c_n)
@@ -176,17 +188,23 @@ def rk4_kernel(x, tau, v_c_n, h, k, M_inv, work, out):
     """One classical RK4 step of length h [s], every stage at its own state (spec §10.1 fixed),
     tau and v_c^n held over the step; attitude wrapped with ssa. ``work`` is (5, 12) scratch.
     Returns False if the new state is not finite (``out`` is then left as computed)."""
+    return rk4_scaled(x, tau, v_c_n, h, k, M_inv, 1.0, 1.0, 1.0, work, out)
+
+
+@njit(cache=True)
+def rk4_scaled(x, tau, v_c_n, h, k, M_inv, s_m, s_d, s_f, work, out):
+    """`rk4_kernel` on `derivative_scaled` (model scales s_m, s_d, s_f; all 1: unscaled)."""
     k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
-    derivative_kernel(x, tau, v_c_n, k, M_inv, k1)
+    derivative_scaled(x, tau, v_c_n, k, M_inv, s_m, s_d, s_f, k1)
     for i in range(STATE_DIM):
         xs[i] = x[i] + 0.5 * h * k1[i]
-    derivative_kernel(xs, tau, v_c_n, k, M_inv, k2)
+    derivative_scaled(xs, tau, v_c_n, k, M_inv, s_m, s_d, s_f, k2)
     for i in range(STATE_DIM):
         xs[i] = x[i] + 0.5 * h * k2[i]
-    derivative_kernel(xs, tau, v_c_n, k, M_inv, k3)
+    derivative_scaled(xs, tau, v_c_n, k, M_inv, s_m, s_d, s_f, k3)
     for i in range(STATE_DIM):
         xs[i] = x[i] + h * k3[i]
-    derivative_kernel(xs, tau, v_c_n, k, M_inv, k4)
+    derivative_scaled(xs, tau, v_c_n, k, M_inv, s_m, s_d, s_f, k4)
     finite = True
     for i in range(STATE_DIM):
         out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

@@ -1,0 +1,52 @@
+"""Sonar measurement model: range noise, missed and spurious returns match their numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auv3d.sensors.sonar_noise import corrupt_scan
+
+RANGE = 25.0
+
+
+def _corrupt(dist, s0=0.0, frac=0.0, p_drop=0.0, p_clutter=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    w, u = rng.standard_normal(dist.shape), rng.random(dist.shape)
+    out = np.empty_like(dist)
+    corrupt_scan(dist, w, u, RANGE, s0, frac, p_drop, p_clutter, out)
+    return out
+
+
+def test_range_noise_grows_with_range_as_configured():
+    s0, frac = 0.05, 0.01
+    for d in (2.0, 10.0, 20.0):
+        dist = np.full((400, 400), d)
+        out = _corrupt(dist, s0, frac)
+        std = (out - d).std()
+        assert abs(std / (s0 + frac * d) - 1.0) < 0.02, (d, std)
+        assert abs((out - d).mean()) < 0.01
+
+
+def test_no_noise_is_the_truth_and_misses_stay_misses():
+    dist = np.random.default_rng(1).uniform(0, RANGE, (15, 15))
+    dist[0] = RANGE
+    assert np.array_equal(_corrupt(dist), dist)
+    out = _corrupt(dist, 0.5, 0.1)
+    assert np.all(out[0] == RANGE)  # noise only on rays that hit
+    assert np.all((out >= 0) & (out <= RANGE))
+
+
+def test_dropout_rate_and_clutter_rate_and_clutter_ranges():
+    dist = np.full((500, 500), 10.0)
+    out = _corrupt(dist, p_drop=0.02, p_clutter=0.05)
+    n = dist.size
+    dropped = np.mean(out == RANGE)
+    assert abs(dropped - 0.02) < 4 * np.sqrt(0.02 * 0.98 / n)
+    nearer = np.mean(out < 10.0)  # clutter in [0, 10) of [0, 25): 0.05 * 10 / 25
+    assert abs(nearer - 0.02) < 4 * np.sqrt(0.02 * 0.98 / n)
+    # On an empty view every spurious return shows, at a uniform range
+    free = _corrupt(np.full((500, 500), RANGE), p_clutter=0.05)
+    spurious = free[free < RANGE]
+    assert abs(spurious.size / n - 0.05) < 4 * np.sqrt(0.05 * 0.95 / n)
+    assert abs(spurious.mean() - RANGE / 2) < 0.3
+    assert abs(spurious.std() - RANGE / np.sqrt(12)) < 0.3
