@@ -1,0 +1,275 @@
+"""Sensor models and navigation in the batched env: the noise has its configured statistics,
+noise 0 is the exact env bit for bit, the same seed gives the same noise, the estimator
+converges, and the truth (state, reward, episode rules) never sees the noise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auv3d.envs.config import ConfigError, EnvConfig, from_dict
+from auv3d.envs.core import AUVBatch
+from auv3d.envs.observation import observation_layout
+from auv3d.sensors.navigation import SensorConfig
+from auv3d.sensors.sonar import pool_closeness_kernel
+from auv3d.sim import guidance as gd
+from auv3d.vehicle.rotations import Rzyx
+
+DEG = math.pi / 180
+H = 0.1
+# Every number of a model (the others of SensorConfig are timing and filter tuning)
+MODEL_FIELDS = [f for f, v in SensorConfig().__dict__.items()
+                if f not in ("noise", "fix_period_s", "current_process_sigma",
+                             "current_prior_sigma", "sonar_latency")]  # fmt: skip
+
+
+def only(noise: float = 1.0, **numbers) -> EnvConfig:
+    """Noise `noise` with only the given model numbers non-zero."""
+    sensors = {f: 0.0 for f in MODEL_FIELDS} | numbers | {"noise": noise}
+    return EnvConfig().replace(sensors=sensors)
+
+
+def batch(n: int, scenario: str = "beginner", config: EnvConfig | None = None, seed: int = 0):
+    b = AUVBatch(n, scenario, config=config)
+    for i in range(n):
+        b.seed_env(i, seed + i)
+        b.reset_env(i)
+    return b
+
+
+def run(b: AUVBatch, steps: int, actions=None, **getters):
+    """Step with zero (or the given) actions; stack what each getter returns after each step."""
+    out = {k: [] for k in getters}
+    a = np.zeros((b.num_envs, 2)) if actions is None else actions
+    for t in range(steps):
+        b.step(a if a.ndim == 2 else a[t])
+        for k, g in getters.items():
+            out[k].append(np.array(g(b), copy=True))
+    return {k: np.stack(v) for k, v in out.items()}
+
+
+def wrap(a):
+    return np.angle(np.exp(1j * a))
+
+
+# --- statistics of each model -----------------------------------------------------------------
+
+
+def test_ahrs_white_noise_has_the_configured_sigma():
+    b = batch(64, config=only(attitude_sigma_deg=0.2, heading_sigma_deg=0.5,
+                              rate_sigma_deg_s=0.05))  # fmt: skip
+    r = run(b, 200, meas=lambda b: b.arrays.meas, x=lambda b: b.sim.x)
+    att = wrap(r["meas"][..., 3:6] - r["x"][..., 3:6]).reshape(-1, 3).std(axis=0)
+    rates = (r["meas"][..., 9:12] - r["x"][..., 9:12]).reshape(-1, 3).std(axis=0)
+    np.testing.assert_allclose(att / DEG, [0.2, 0.2, 0.5], rtol=0.03)
+    np.testing.assert_allclose(rates / DEG, [0.05, 0.05, 0.05], rtol=0.03)
+
+
+def test_ahrs_bias_random_walk_and_turn_on_bias():
+    walk = dict(
+        attitude_bias_walk_deg=0.005, heading_bias_walk_deg=0.02, rate_bias_walk_deg_s=0.002
+    )
+    b = batch(64, config=only(**walk))
+    r = run(b, 200, bias=lambda b: b.nav.bias)
+    steps = np.diff(r["bias"], axis=0).reshape(-1, 6).std(axis=0)
+    expect = np.array([0.005, 0.005, 0.02, 0.002, 0.002, 0.002]) * DEG * math.sqrt(H)
+    np.testing.assert_allclose(steps, expect, rtol=0.03)
+    # noise 2: twice the numbers
+    b2 = batch(64, config=only(2.0, **walk))
+    r2 = run(b2, 200, bias=lambda b: b.nav.bias)
+    np.testing.assert_allclose(np.diff(r2["bias"], axis=0).reshape(-1, 6).std(axis=0),
+                               2 * expect, rtol=0.03)  # fmt: skip
+    b = batch(600, config=only(heading_bias_deg=1.0, rate_bias_deg_s=0.05))
+    np.testing.assert_allclose(b.nav.bias[:, 2].std() / DEG, 1.0, rtol=0.12)
+    np.testing.assert_allclose(b.nav.bias[:, 3:].std() / DEG, 0.05, rtol=0.08)
+    assert np.all(b.nav.bias[:, :2] == 0.0)
+
+
+def test_dvl_noise_grows_with_speed_and_pings_drop_out_at_the_rate():
+    p = 0.05
+    cfg = only(dvl_sigma_frac=0.002, dvl_sigma_m_s=0.001, dvl_water_sigma_frac=0.005,
+               dvl_water_sigma_m_s=0.005, dvl_dropout=p)  # fmt: skip
+    b = batch(64, config=cfg)
+    r = run(b, 200, meas=lambda b: b.arrays.meas, x=lambda b: b.sim.x, v_n=lambda b: b.sim.v_n,
+            dvl=lambda b: b.nav.dvl, ok=lambda b: b.nav.dvl_ok)  # fmt: skip
+    ok = r["ok"]
+    n = ok.size
+    assert abs((~ok).mean() - p) < 4 * math.sqrt(p * (1 - p) / n)
+    # water track: the observation's nu_r
+    vr = r["x"][..., 6:9]
+    sig = 0.005 * np.linalg.norm(vr, axis=-1, keepdims=True) + 0.005
+    z = ((r["meas"][..., 6:9] - vr) / sig)[ok]
+    np.testing.assert_allclose(z.std(axis=0), 1.0, rtol=0.03)
+    # bottom track: v_g^b = R^T v_n
+    R = np.array([[Rzyx(*x[3:6]) for x in xs] for xs in r["x"]])
+    vg = np.einsum("tnji,tnj->tni", R, r["v_n"])
+    sig = 0.002 * np.linalg.norm(vg, axis=-1, keepdims=True) + 0.001
+    z = ((r["dvl"][..., :3] - vg) / sig)[ok]
+    np.testing.assert_allclose(z.std(axis=0), 1.0, rtol=0.03)
+    # a lost ping holds the last reading
+    t, i = np.nonzero(~ok[1:])
+    assert t.size > 0
+    np.testing.assert_array_equal(r["meas"][t + 1, i, 6:9], r["meas"][t, i, 6:9])
+
+
+def test_depth_noise_and_the_noise_scale():
+    for noise in (0.5, 1.0, 2.0):
+        b = batch(32, config=only(noise, depth_sigma_m=0.05))
+        r = run(b, 200, meas=lambda b: b.arrays.meas, x=lambda b: b.sim.x)
+        std = (r["meas"][..., 2] - r["x"][..., 2]).std()
+        assert abs(std / (0.05 * noise) - 1) < 0.03, (noise, std)
+
+
+def test_noise_free_models_dead_reckon_the_truth():
+    # Navigation on with every sensor perfect: dead reckoning, current and guidance follow the
+    # truth (up to the trapezoid rule against RK4), from the first step on.
+    b = batch(8, "expert", only())
+    r = run(b, 300, p=lambda b: b.nav.p_est, x=lambda b: b.sim.x, c=lambda b: b.nav.c_est,
+            vc=lambda b: b.sim.v_c_n, tr=lambda b: b.nav.track,
+            true_tr=lambda b: b.sim.track)  # fmt: skip
+    assert np.abs(r["p"] - r["x"][..., :3]).max() < 0.02
+    assert np.abs(r["c"] - r["vc"]).max() < 1e-9
+    assert (
+        np.abs(wrap(r["tr"][..., gd.CHI_ERR] - r["true_tr"][..., gd.CHI_ERR])).max() < 1e-2
+    )  # 2 cm at 3 m
+
+
+def test_position_fixes_bound_the_dead_reckoning_drift():
+    def err_at_60s(fix_period):
+        cfg = only(heading_bias_deg=5.0, fix_sigma_m=0.5).replace(
+            sensors={"fix_period_s": fix_period}
+        )
+        b = batch(32, config=cfg)
+        r = run(b, 600, p=lambda b: b.nav.p_est, x=lambda b: b.sim.x)
+        return np.hypot(*(r["p"][-1, :, :2] - r["x"][-1, :, :2]).T).mean()
+
+    drift, fixed = err_at_60s(1e6), err_at_60s(30.0)
+    assert drift > 4.0  # 60 s at 1.5 m/s with a 5 deg heading bias: ~7 m
+    assert fixed < 0.6 * drift
+
+
+def test_current_estimate_converges_from_the_zero_prior():
+    b = batch(32, "expert", EnvConfig().replace(sensors={"noise": 1.0}))
+    err0 = np.linalg.norm(b.nav.c_est - b.sim.v_c_n, axis=1)
+    assert np.all(b.nav.c_est == 0.0) and err0.min() >= 0.5  # expert: 0.5 <= V_c <= 1 m/s
+    r = run(b, 200, c=lambda b: b.nav.c_est, vc=lambda b: b.sim.v_c_n)
+    late = np.linalg.norm(r["c"][100:] - r["vc"][100:], axis=-1)  # after 10 s
+    assert late.mean() < err0.mean() / 10, (late.mean(), err0.mean())
+    # and the observation's current is that estimate
+    assert np.allclose(b.arrays.meas[:, 12:15], b.nav.c_est)
+
+
+# --- determinism, exactness and the truth ---------------------------------------------------
+
+
+def _episode(config, scenario="expert", seed=0, n=4, steps=300):
+    b = batch(n, scenario, config, seed)
+    acts = np.random.default_rng(5).uniform(-1, 1, (steps, n, 2))
+    return run(b, steps, acts, obs=lambda b: b.obs, reward=lambda b: b.reward,
+               x=lambda b: b.sim.x, terms=lambda b: b.terms)  # fmt: skip
+
+
+def test_noise_zero_is_the_exact_env_bit_for_bit():
+    ref = _episode(None)
+    cfg = EnvConfig().replace(
+        sensors={"noise": 0.0, "dvl_dropout": 0.5, "sonar_clutter": 0.3, "heading_sigma_deg": 9},
+        randomization={"inertia": [1.0, 1.0], "thrust": [1.0, 1.0]},
+    )
+    got = _episode(cfg)
+    for k in ref:
+        assert np.array_equal(ref[k], got[k]), k
+    b = batch(2, config=cfg)
+    assert b.nav.wn.shape[1] == 1 and b.nav.sw.size == 2  # nothing drawn beyond placeholders
+
+
+def test_same_seed_same_noise_and_different_seed_different_noise():
+    cfg = EnvConfig().replace(sensors={"noise": 1.0})
+    a, b = _episode(cfg, "test_path"), _episode(cfg, "test_path")
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    c = _episode(cfg, "test_path", seed=100)  # a fixed scenario: same world, other noise
+    assert not np.array_equal(a["obs"], c["obs"])
+
+
+def test_truth_reward_and_sonar_reward_ignore_the_noise():
+    # With fixed actions the motion does not depend on the observation: state, reward terms
+    # (r_oa from the true distances included) and the Gauss-Markov current stay bit for bit.
+    def go(cfg):
+        b = batch(4, "expert", cfg)
+        return run(b, 300, x=lambda b: b.sim.x, terms=lambda b: b.terms, obs=lambda b: b.obs,
+                   r_oa=lambda b: b.r_oa, dist=lambda b: b.dist)  # fmt: skip
+
+    ref = go(None)
+    noisy = go(EnvConfig().replace(sensors={"noise": 2.0, "sonar_latency": True}))
+    for k in ("x", "terms", "r_oa", "dist"):
+        assert np.array_equal(ref[k], noisy[k]), k
+    assert not np.array_equal(ref["obs"], noisy["obs"])
+
+
+def test_observation_guidance_comes_from_the_estimate():
+    b = batch(8, "expert", EnvConfig().replace(sensors={"noise": 2.0}))
+    run(b, 50)
+    lay = observation_layout(b.config)
+    chi = lay.index("chi_err")
+    est = np.clip(b.nav.track[:, gd.CHI_ERR] / math.pi, -1, 1).astype(np.float32)
+    assert np.array_equal(b.obs[:, chi], est)
+    assert not np.allclose(b.nav.track[:, gd.CHI_ERR], b.sim.track[:, gd.CHI_ERR], atol=1e-6)
+
+
+def test_sonar_latency_shows_the_previous_scan():
+    period = 10
+    ref = batch(2, "deadend")
+    lag = batch(2, "deadend", EnvConfig().replace(sensors={"sonar_latency": True}))
+    assert lag.nav_consts.enabled and not lag.nav_consts.nav_on
+    np.testing.assert_array_equal(ref.pooled, lag.pooled)  # the first scan shows itself
+    previous = ref.pooled.copy()
+    hit = False
+    for _ in range(40):
+        run(ref, period)
+        run(lag, period)
+        np.testing.assert_array_equal(lag.pooled, previous)
+        hit |= not np.array_equal(previous, ref.pooled)
+        previous = ref.pooled.copy()
+    assert hit  # the image changed between scans, so the test could fail
+
+
+def test_sonar_noise_corrupts_only_the_observed_image():
+    cfg = only(sonar_sigma_m=0.05, sonar_sigma_frac=0.01, sonar_dropout=0.02, sonar_clutter=0.005)
+    b = batch(2, "deadend", cfg)
+    assert b.nav_consts.sonar_on
+    out = np.empty(b.pooled.shape[1:])
+    pool_closeness_kernel(b.nav.dist_meas[0], b.config.sonar.range_m, b.config.sonar.pool, out)
+    np.testing.assert_array_equal(out, b.pooled[0])
+    assert not np.array_equal(b.nav.dist_meas, b.dist)
+
+
+# --- configuration ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "section, message",
+    [
+        ({"noise": -1}, "sensors.noise must be a finite number >= 0"),
+        ({"dvl_dropout": 1.5}, "sensors.dvl_dropout is a probability"),
+        ({"fix_period_s": 0}, "sensors.fix_period_s must be > 0"),
+        ({"sonar_latency": 1}, "sonar_latency"),
+        ({"nosie": 1}, "nosie"),
+    ],
+)
+def test_bad_sensor_config_is_one_clear_error(section, message):
+    with pytest.raises((ConfigError, ValueError), match=message):
+        from_dict(EnvConfig, {"sensors": section})
+
+
+def test_make_and_make_vec_take_a_noise_level():
+    import auv3d
+
+    env = auv3d.make("beginner", noise=1.0)
+    assert env.unwrapped.config.sensors.noise == 1.0
+    env.close()
+    venv = auv3d.make_vec(2, "beginner", noise=0.5, version="v1")
+    assert venv.config.sensors.noise == 0.5 and venv.config.version == "v1"
+    with pytest.raises(ValueError, match="noise must be a number >= 0"):
+        auv3d.make("beginner", noise=-1)
