@@ -181,7 +181,7 @@ def test_noise_zero_is_the_exact_env_bit_for_bit():
     for k in ref:
         assert np.array_equal(ref[k], got[k]), k
     b = batch(2, config=cfg)
-    assert b.nav.wn.shape[1] == 1 and b.nav.sw.size == 2  # nothing drawn beyond placeholders
+    assert b.nav.wn.shape[1] == 1 and b.nav.su.size == 2  # nothing drawn beyond placeholders
 
 
 def test_same_seed_same_noise_and_different_seed_different_noise():

@@ -4,27 +4,39 @@ from __future__ import annotations
 
 import numpy as np
 
-from auv3d.sensors.sonar_noise import corrupt_scan
+from auv3d.sensors.sonar_noise import corrupt_scan, normal_ppf
 
 RANGE = 25.0
 
 
 def _corrupt(dist, s0=0.0, frac=0.0, p_drop=0.0, p_clutter=0.0, seed=0):
-    rng = np.random.default_rng(seed)
-    w, u = rng.standard_normal(dist.shape), rng.random(dist.shape)
+    u = np.random.default_rng(seed).random(dist.shape)
     out = np.empty_like(dist)
-    corrupt_scan(dist, w, u, RANGE, s0, frac, p_drop, p_clutter, out)
+    corrupt_scan(dist, u, RANGE, s0, frac, p_drop, p_clutter, out)
     return out
+
+
+def test_normal_ppf_inverts_the_normal_cdf():
+    import math
+
+    for v, x in ((0.5, 0.0), (0.975, 1.959963984540054), (0.01, -2.3263478740408408),
+                 (0.999, 3.090232306167813), (0.1587, -0.9998150936147446)):  # fmt: skip
+        assert abs(normal_ppf(v) - x) < 1e-8 * max(1.0, abs(x)), v
+    vs = np.random.default_rng(0).random(200_000)
+    w = np.array([normal_ppf(v) for v in vs[:20_000]])
+    assert abs(w.std() - 1) < 0.02 and abs(w.mean()) < 0.02
+    assert math.isfinite(normal_ppf(0.0)) and normal_ppf(0.0) < -6.9
 
 
 def test_range_noise_grows_with_range_as_configured():
     s0, frac = 0.05, 0.01
     for d in (2.0, 10.0, 20.0):
         dist = np.full((400, 400), d)
-        out = _corrupt(dist, s0, frac)
-        std = (out - d).std()
+        out = _corrupt(dist, s0, frac, p_drop=0.02, p_clutter=0.01)
+        normal = (out != RANGE) & (out >= d - 6 * (s0 + frac * d))  # neither missed nor clutter
+        std = (out - d)[normal].std()
         assert abs(std / (s0 + frac * d) - 1.0) < 0.02, (d, std)
-        assert abs((out - d).mean()) < 0.01
+        assert abs((out - d)[normal].mean()) < 0.01
 
 
 def test_no_noise_is_the_truth_and_misses_stay_misses():

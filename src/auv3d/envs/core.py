@@ -150,8 +150,8 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
         img = nv.dist_meas[n]
         if nc.sonar_on:
             js = nc.scans if step == 0 else ((step - 1) % nc.chunk) // nc.period
-            corrupt_scan(sn.dist[n], nv.sw[n, js], nv.su[n, js], c.range_m, nc.sonar_s0,
-                         nc.sonar_frac, nc.p_drop, nc.p_clutter, img)  # fmt: skip
+            corrupt_scan(sn.dist[n], nv.su[n, js], c.range_m, nc.sonar_s0, nc.sonar_frac,
+                         nc.p_drop, nc.p_clutter, img)  # fmt: skip
         else:
             img[:, :] = sn.dist[n]
         if nc.latency:  # the observation shows the previous scan (the first: itself)
@@ -168,13 +168,47 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
 
 
 @njit(cache=True)
+def _newton_closest(kn, qc, qb, qa, m, u, px, py, pz, back, ahead):
+    """One Newton step on P'(u) . (P(u) - p) = 0 from u, limited to [u - back, u + ahead]
+    and to the path."""
+    P, D, DD = path_eval(kn, qc, qb, qa, m, u)
+    rx, ry, rz = P[0] - px, P[1] - py, P[2] - pz
+    gv = D[0] * rx + D[1] * ry + D[2] * rz
+    gg = DD[0] * rx + DD[1] * ry + DD[2] * rz + D[0] * D[0] + D[1] * D[1] + D[2] * D[2]
+    if gg <= 0.0:
+        return u
+    du = min(max(-gv / gg, -back), ahead)
+    return min(max(u + du, kn[0]), kn[m - 1])
+
+
+@njit(cache=True)
+def _track_estimate(n, pa, p, v_n, g, track):
+    """Guidance of vehicle n's estimated position p[n] and ground velocity v_n[n] into
+    track[n]. Its closest point follows from the last one by one Newton step
+    (`_newton_closest`): two path evaluations instead of the truth's windowed search. The
+    estimate moves about 0.15 m a step, so one quadratic step keeps it converged, and after a
+    position fix it catches up within a few steps (tests/sensors/test_navigation.py compares
+    it with the truth's)."""
+    u = _newton_closest(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], track[n, gd.U],
+                        p[n, 0], p[n, 1], p[n, 2], g.back, g.ahead)  # fmt: skip
+    P, D, _ = path_eval(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], u)
+    r = gd.guidance_kernel(P, D, p[n], v_n[n], g.lookahead)
+    track[n, gd.U] = u
+    for j in range(8):
+        track[n, gd.E + j] = r[j]
+    end = pa.end
+    track[n, gd.DIST_END] = math.sqrt((p[n, 0] - end[n, 0]) ** 2 + (p[n, 1] - end[n, 1]) ** 2
+                                      + (p[n, 2] - end[n, 2]) ** 2)  # fmt: skip
+
+
+@njit(cache=True)
 def _observe(n, s, vc, pa, g, sn, e, c, nv, nc):
     """The observation of vehicle n, from its measured state and sonar image. With the
     navigation models on, the guidance errors it carries come from the estimated position
     and ground velocity (nv.track); else from the truth."""
     if nc.nav_on:
         navigate(n, e.steps[n], s.x, s.v_n, nv, nc, e.meas)
-        track_one(n, pa, nv.p_est, nv.v_est, g, nv.track)
+        _track_estimate(n, pa, nv.p_est, nv.v_est, g, nv.track)
         tr = nv.track
     else:
         measure_state(n, s.x, s.v_c_n, e.meas)
@@ -467,7 +501,6 @@ class AUVBatch:
         g.random(out=nv.un[i, :k])
         if nc.sonar_on:
             k = nc.scans + 1 if first else nc.scans
-            g.standard_normal(out=nv.sw[i, :k])
             g.random(out=nv.su[i, :k])
 
     def _check_start(self, i: int) -> None:

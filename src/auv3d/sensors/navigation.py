@@ -57,7 +57,7 @@ upsilon_err, v1's e, h, distance to the end) are computed, in `auv3d.envs.core`,
 estimated position and ground velocity; reward and episode rules keep the truth.
 
 Random numbers: compiled code draws none. `AUVBatch` draws standard normals and uniforms for
-each episode in chunks (`NavArrays.wn`, `un`, `sw`, `su`) from a generator seeded once per
+each episode in chunks (`NavArrays.wn`, `un`, `su`) from a generator seeded once per
 episode from the env's own generator, so the same seed gives the same noise, and noise 0 draws
 nothing.
 """
@@ -208,6 +208,7 @@ class SensorConfig:
             depth_sigma=k * self.depth_sigma_m,
             fix_steps=max(1, round(self.fix_period_s / h)),
             fix_sigma=k * self.fix_sigma_m,
+            psi_sigma=k * DEG * math.hypot(self.heading_sigma_deg, self.heading_bias_deg),
             current_q=self.current_process_sigma,
             current_p0=self.current_prior_sigma**2,
             sonar_s0=k * self.sonar_sigma_m,
@@ -261,6 +262,7 @@ class NavConsts(NamedTuple):
     depth_sigma: float  # [m]
     fix_steps: int  # steps between position fixes
     fix_sigma: float  # [m] per horizontal axis
+    psi_sigma: float  # heading uncertainty (white and turn-on bias) [rad], for the DR variance
     current_q: float  # current random-walk sigma [m/s/sqrt(s)]
     current_p0: float  # prior variance of the current [m^2/s^2]
     sonar_s0: float  # range sigma = s0 + frac d [m]
@@ -278,7 +280,6 @@ class NavArrays(NamedTuple):
 
     wn: np.ndarray  # (N, K+1, 21) standard normals per step, columns ATT ... FIX
     un: np.ndarray  # (N, K+1) uniforms per step (DVL dropout)
-    sw: np.ndarray  # (N, S+1, R, C) standard normals per scan and ray
     su: np.ndarray  # (N, S+1, R, C) uniforms per scan and ray
     white: np.ndarray  # (6,) AHRS white-noise sigmas [rad, rad/s]
     bias0: np.ndarray  # (6,) turn-on bias sigmas
@@ -304,7 +305,7 @@ class NavArrays(NamedTuple):
         white, bias0, walk = sensors.sigma_arrays()
         return NavArrays(
             wn=np.zeros((num, K + 1, NOISE_COLUMNS)), un=np.ones((num, K + 1)),
-            sw=np.zeros((num, S + 1, R, C)), su=np.ones((num, S + 1, R, C)),
+            su=np.ones((num, S + 1, R, C)),
             white=white, bias0=bias0, walk=walk, bias=np.zeros((num, 6)),
             dvl=np.zeros((num, 6)), dvl_ok=np.ones(num, dtype=np.bool_),
             p_est=np.zeros((num, 3)), P_pos=np.zeros(num), v_est=np.zeros((num, 3)),
@@ -398,7 +399,7 @@ def navigate(n, step, x, v_n, nv, nc, meas):
         p[0] += 0.5 * h * (ve[0] + ve0)
         p[1] += 0.5 * h * (ve[1] + ve1)
         U = math.hypot(ve0, ve1)
-        drift = h * (sg + U * math.sqrt(nv.white[2] ** 2 + nv.bias0[2] ** 2))
+        drift = h * (sg + U * nc.psi_sigma)
         nv.P_pos[n] += drift * drift
         if step % nc.fix_steps == 0:  # position fix (USBL): a scalar Kalman update per axis
             Rf = nc.fix_sigma * nc.fix_sigma

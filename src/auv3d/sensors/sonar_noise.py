@@ -1,39 +1,77 @@
 """Sonar measurement models: range noise growing with range, missed and spurious returns.
 
 Applied per ray to the true distance image d (R, C) [m] of a scan, before closeness and
-pooling; the caller draws the random numbers (one standard normal w and one uniform u per ray
-and scan) and passes them in:
+pooling. The caller draws one uniform u on [0, 1) per ray and scan (compiled code draws no
+random numbers) and the ray reads
 
-    u < p_drop                      missed return: the ray reads the range d_max
-    p_drop <= u < p_drop + p_clut   spurious return at r = (u - p_drop) / p_clut d_max, uniform
-                                    on [0, d_max): the ray reads min(d', r), the first echo
-    otherwise                       d' = clip(d + (s0 + frac d) w, 0, d_max) on a hit (d < d_max),
+    u < p_drop                      a missed return: the range d_max
+    p_drop <= u < p_drop + p_clut   a spurious return at r = (u - p_drop) / p_clut d_max,
+                                    uniform on [0, d_max): min(d, r), the first echo
+    otherwise                       clip(d + (s0 + frac d) w, 0, d_max) on a hit (d < d_max),
                                     d_max where nothing is hit
 
-The clutter range reuses u: given that u fell in the clutter band, it is uniform in it. The
-obstacle-avoidance reward r_oa keeps the *true* distances (the reward is the designer's, not
-the vehicle's); only the observation sees the measured image (`auv3d.envs.core`).
+with w = Phi^-1(v), v = (u - p) / (1 - p), p = p_drop + p_clut: given that u fell in the last
+band, v is uniform on [0, 1) and independent of the band, so w is a standard normal, and one
+draw per ray serves all three models (the sonar's share of the noise draws halves).
+Phi^-1 is Acklam's rational approximation (relative error below 1.2e-9), v clipped to
+[1e-12, 1 - 1e-12] (|w| <= 7).
+
+The obstacle-avoidance reward r_oa keeps the *true* distances (the reward is the designer's,
+not the vehicle's); only the observation sees the measured image (`auv3d.envs.core`).
 """
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
-__all__ = ["corrupt_scan"]
+__all__ = ["corrupt_scan", "normal_ppf"]
+
+_A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
+      1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)  # fmt: skip
+_B = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
+      6.680131188771972e01, -1.328068155288572e01)  # fmt: skip
+_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
+      -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00)  # fmt: skip
+_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00, 3.754408661907416e00)
+_P_LOW = 0.02425
 
 
 @njit(cache=True)
-def corrupt_scan(dist, w, u, range_m, s0, frac, p_drop, p_clutter, out):
-    """Measured image into out (R, C) [m] from the true distances dist (R, C) [m], per-ray
-    standard normals w (R, C) and uniforms u (R, C) on [0, 1)."""
+def _tail(q):
+    num = ((((_C[0] * q + _C[1]) * q + _C[2]) * q + _C[3]) * q + _C[4]) * q + _C[5]
+    return num / ((((_D[0] * q + _D[1]) * q + _D[2]) * q + _D[3]) * q + 1.0)
+
+
+@njit(cache=True)
+def normal_ppf(v):
+    """Inverse standard-normal CDF Phi^-1(v) for v in (0, 1) (Acklam's approximation)."""
+    v = min(max(v, 1e-12), 1.0 - 1e-12)
+    if v < _P_LOW:
+        return _tail(math.sqrt(-2.0 * math.log(v)))
+    if v > 1.0 - _P_LOW:
+        return -_tail(math.sqrt(-2.0 * math.log(1.0 - v)))
+    q = v - 0.5
+    r = q * q
+    num = (((((_A[0] * r + _A[1]) * r + _A[2]) * r + _A[3]) * r + _A[4]) * r + _A[5]) * q
+    return num / (((((_B[0] * r + _B[1]) * r + _B[2]) * r + _B[3]) * r + _B[4]) * r + 1.0)
+
+
+@njit(cache=True)
+def corrupt_scan(dist, u, range_m, s0, frac, p_drop, p_clutter, out):
+    """Measured image into out (R, C) [m] from the true distances dist (R, C) [m] and
+    per-ray uniforms u (R, C) on [0, 1) (module docstring)."""
+    p = p_drop + p_clutter
     for a in range(dist.shape[0]):
         for b in range(dist.shape[1]):
             d = dist[a, b]
             uu = u[a, b]
-            if d < range_m:
-                d = min(max(d + (s0 + frac * d) * w[a, b], 0.0), range_m)
             if uu < p_drop:
                 d = range_m
-            elif uu < p_drop + p_clutter:
+            elif uu < p:
                 d = min(d, (uu - p_drop) / p_clutter * range_m)
+            elif d < range_m and (s0 > 0.0 or frac > 0.0):
+                w = normal_ppf((uu - p) / (1.0 - p))
+                d = min(max(d + (s0 + frac * d) * w, 0.0), range_m)
             out[a, b] = d
