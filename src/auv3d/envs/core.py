@@ -7,7 +7,14 @@ Per vehicle and step (spec §1-§7), composed from the per-concept kernels:
 3. clearance to the nearest obstacle surface;
 4. every `sonar.update_period_steps` steps `sonar.scan_kernel`, the pooled closeness image and
    the obstacle-avoidance reward r_oa (held between scans);
-5. `reward.reward_terms_one` and `observation.observe_one`.
+5. `reward.reward_terms_one` and `observation.observe_one`, the observation from the measured
+   state of `sensors.navigation` (exact by default; with `[sensors] noise > 0` the sensor
+   models, dead reckoning and the current filter, the guidance errors from the estimated
+   position, the sonar image through `sensors.sonar_noise`). Reward and episode rules always
+   read the truth.
+
+Domain randomisation (`[randomization]`) scales the vehicle model per episode
+(`VehicleState.scales`, drawn at `reset_env` after every other draw of the episode).
 
 Termination, truncation, info dictionaries and resets are NumPy / Python on top. Neither
 gymnasium nor torch is imported here: `PathColav3dEnv` (Gymnasium, N = 1) and `AUVVecEnv`
