@@ -269,7 +269,16 @@ def test_make_and_make_vec_take_a_noise_level():
     env = auv3d.make("beginner", noise=1.0)
     assert env.unwrapped.config.sensors.noise == 1.0
     env.close()
-    venv = auv3d.make_vec(2, "beginner", noise=0.5, version="v1")
+    venv = auv3d.make_vec(2, "beginner", noise=0.5, version="v1", seed=0)
     assert venv.config.sensors.noise == 0.5 and venv.config.version == "v1"
+    obs = venv.reset()
+    for _ in range(20):  # v1's residual autopilot flies on the estimate
+        obs, reward, _, _ = venv.step(np.zeros((2, 2), dtype=np.float32))
+    assert np.isfinite(obs).all() and np.isfinite(reward).all()
+    core = venv.core
+    lay = observation_layout(core.config)
+    if "e" in lay.names:  # v1's cross-track error comes from the estimate too
+        e_obs = obs[:, lay.index("e")] * core.config.observation.track_error_scale
+        np.testing.assert_allclose(e_obs, np.clip(core.nav.track[:, gd.E], -5, 5), atol=1e-5)
     with pytest.raises(ValueError, match="noise must be a number >= 0"):
         auv3d.make("beginner", noise=-1)

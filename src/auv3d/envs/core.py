@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+import types
 from pathlib import Path
 from typing import NamedTuple
 
@@ -237,7 +238,12 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
     vehicle model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`,
     e `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`, nv / nc the sensor models'
     `NavArrays` / `NavConsts` (sensors.navigation)."""
+    # Every array the loop writes is bound to a name here: in the parallel compilation, a
+    # write through the struct (e.steps[n] += 1) was seen to be lost (numba 0.68 parfors; the
+    # serial compilation keeps it); writes through these names, as below, are kept.
     x, track, terms, stats, flags = s.x, s.track, e.terms, e.stats, e.flags
+    fin_cmd, steps, reward, reason, clearance = e.fin_cmd, e.steps, e.reward, e.reason, e.clearance
+    obs, finite = e.obs, s.finite
     for n in prange(x.shape[0]):
         if not e.active[n]:  # finished earlier within a repeated action (v1)
             continue
@@ -252,30 +258,30 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
                                       c.residual_scale, vc.h)  # fmt: skip
         else:
             cr, cs = action[n, 0], action[n, 1]
-        e.fin_cmd[n, 0] = cr * vc.fin_max
-        e.fin_cmd[n, 1] = cs * vc.fin_max
-        xi_n = e.xi[n, e.steps[n] % e.xi.shape[1]]
-        vehicle_step(n, s, e.fin_cmd, xi_n, vc, k, M_inv)
-        e.steps[n] += 1
-        if diverged(x[n], s.finite[n], ep):
+        fin_cmd[n, 0] = cr * vc.fin_max
+        fin_cmd[n, 1] = cs * vc.fin_max
+        xi_n = e.xi[n, steps[n] % e.xi.shape[1]]
+        vehicle_step(n, s, fin_cmd, xi_n, vc, k, M_inv)
+        steps[n] += 1
+        if diverged(x[n], finite[n], ep):
             # No NaN or runaway number leaves the kernel: the episode ends with a penalty.
-            s.finite[n] = False
+            finite[n] = False
             for j in range(terms.shape[1]):
                 terms[n, j] = 0.0
             terms[n, TERMINAL] = ep.penalty
-            for j in range(e.obs.shape[1]):
-                e.obs[n, j] = 0.0
-            e.reward[n] = ep.penalty
+            for j in range(obs.shape[1]):
+                obs[n, j] = 0.0
+            reward[n] = ep.penalty
             stats[n, RETURN] += ep.penalty
-            e.reason[n] = DIVERGED
+            reason[n] = DIVERGED
             flags[n, SUCCESS] = False
             flags[n, TERMINATED] = True
             flags[n, TRUNCATED] = False
             continue
         track_one(n, pa, x, s.v_n, g, track)
-        e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
-        if e.steps[n] % c.period == 0:
-            _sense(n, s, ob, sn, c, nv, nc, e.steps[n])
+        clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+        if steps[n] % c.period == 0:
+            _sense(n, s, ob, sn, c, nv, nc, steps[n])
         ex, hv = track[n, gd.E], track[n, gd.H]
         reward_terms_one(n, e.lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], sn.r_oa[n], x[n, 3],
@@ -285,7 +291,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
                                  if c.c_track != 0.0 else 0.0)  # fmt: skip
         _observe(n, s, vc, pa, g, sn, e, c, nv, nc)
         # Terminal rewards of this step, then the episode rules (sim.episode) decide
-        collision = e.clearance[n] < ep.safety_radius
+        collision = clearance[n] < ep.safety_radius
         terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
         flags[n, COLLIDED] |= collision
         success = track[n, gd.DIST_END] < ep.success_radius and not flags[n, COLLIDED]
@@ -298,25 +304,34 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         r = 0.0
         for j in range(terms.shape[1]):
             r += terms[n, j]
-        e.reward[n] = r
+        reward[n] = r
         stats[n, RETURN] += r
         stats[n, SHAPED] += r - terms[n, TERMINAL]
         stats[n, ERR_SUM] += math.sqrt(ex * ex + hv * hv)
         stats[n, IAE_E] += abs(ex) * vc.h
         stats[n, IAE_H] += abs(hv) * vc.h
         stats[n, EFFORT] += (s.fins[n, 0] ** 2 + s.fins[n, 1] ** 2) / vc.fin_max**2 * vc.h
-        stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], e.clearance[n])
-        reason = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
-                             pa.length[n], e.steps[n], stats[n, SHAPED], ep)  # fmt: skip
-        e.reason[n] = reason
-        flags[n, SUCCESS] = reason == REASON_SUCCESS
-        flags[n, TERMINATED] = is_terminal(reason)
-        flags[n, TRUNCATED] = is_truncation(reason)
+        stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], clearance[n])
+        why = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
+                             pa.length[n], steps[n], stats[n, SHAPED], ep)  # fmt: skip
+        reason[n] = why
+        flags[n, SUCCESS] = why == REASON_SUCCESS
+        flags[n, TERMINATED] = is_terminal(why)
+        flags[n, TRUNCATED] = is_truncation(why)
+
+
+def _variant(fn, name: str):
+    """`fn` under another name: numba names its cache files after the function, so the
+    serial and parallel compilations of one body must not share one (sharing them, the
+    serial dispatcher was seen loading code that dropped the kernel's writes to e.steps)."""
+    f = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    f.__qualname__ = name
+    return f
 
 
 # The same body compiled twice: threads pay off only for larger batches.
-_step_parallel = njit(cache=True, parallel=True)(_step_body)
-_step_serial = njit(cache=True)(_step_body)
+_step_parallel = njit(cache=True, parallel=True)(_variant(_step_body, "_step_body_parallel"))
+_step_serial = njit(cache=True)(_variant(_step_body, "_step_body_serial"))
 PARALLEL_MIN_ENVS = 16
 
 
