@@ -24,7 +24,22 @@ def _run(n, config, steps=30):
     out = []
     for t in range(steps):
         b.step(acts[t])
-        out.append((b.obs[:2].copy(), b.reward[:2].copy(), b.steps[:2].copy(), b.sim.x[:2].copy()))
+        out.append(
+            [
+                a[:2].copy()
+                for a in (
+                    b.obs,
+                    b.reward,
+                    b.steps,
+                    b.sim.x,
+                    b.clearance,
+                    b.stats,
+                    b.flags,
+                    b.terms,
+                    b.arrays.reason,
+                )
+            ]
+        )
     return b, out
 
 
@@ -35,6 +50,20 @@ def test_parallel_batch_equals_serial_batch(noise):
     ser, b = _run(2, cfg)
     assert par._parallel and not ser._parallel
     assert np.all(par.steps == 30) and np.all(par.arrays.fin_cmd != 0)
-    for (o1, r1, s1, x1), (o2, r2, s2, x2) in zip(a, b, strict=True):
-        assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
-        assert np.array_equal(s1, s2) and np.array_equal(x1, x2)
+    for got, want in zip(a, b, strict=True):
+        for g, w in zip(got, want, strict=True):
+            assert np.array_equal(g, w)
+
+
+def test_parallel_batch_records_why_episodes_end():
+    # deadend with the fins at rest: the vehicle flies into the wall (a collision)
+    for n in (2, PARALLEL_MIN_ENVS):
+        b = AUVBatch(n, "deadend")
+        for i in range(n):
+            b.seed_env(i, i)
+            b.reset_env(i)
+        for _ in range(2000):
+            b.step(np.zeros((n, 2)))
+            if b.flags[0, 2]:
+                break
+        assert b.end_reason(0) == "collision", n

@@ -233,6 +233,13 @@ def _observe(n, s, vc, pa, g, sn, e, c, nv, nc):
                            e.obs_flags, e.obs_scales, e.obs)  # fmt: skip
 
 
+@njit(cache=True)
+def _store(a, n, value):
+    """a[n] = value. The parallel compilation lost this write to the end-reason array when
+    written in the loop body itself (numba 0.68), even through a local name."""
+    a[n] = value
+
+
 def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
     """One step of every active vehicle: s `VehicleState`, vc `VehicleConsts`, k / M_inv the
     vehicle model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`,
@@ -273,7 +280,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
                 obs[n, j] = 0.0
             reward[n] = ep.penalty
             stats[n, RETURN] += ep.penalty
-            reason[n] = DIVERGED
+            _store(reason, n, DIVERGED)
             flags[n, SUCCESS] = False
             flags[n, TERMINATED] = True
             flags[n, TRUNCATED] = False
@@ -314,7 +321,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], clearance[n])
         why = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
                              pa.length[n], steps[n], stats[n, SHAPED], ep)  # fmt: skip
-        reason[n] = why
+        _store(reason, n, why)
         flags[n, SUCCESS] = why == REASON_SUCCESS
         flags[n, TERMINATED] = is_terminal(why)
         flags[n, TRUNCATED] = is_truncation(why)
