@@ -47,7 +47,7 @@ def _bench(args: argparse.Namespace) -> int:
         run_train_bench(tuple(args.preset), args.train_steps, json_path=args.json,
                         threads=args.threads)  # fmt: skip
     else:
-        run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json)
+        run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json, noise=args.noise)
     return 0
 
 
@@ -138,7 +138,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     keep = args.save_rollouts if out is not None else 0  # record only what is saved
     for sc in args.scenario:
         metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, config=config,
-                                     record=keep, progress=_progress(args))  # fmt: skip
+                                     record=keep, progress=_progress(args),
+                                     noise=args.noise)  # fmt: skip
         if metrics["scenario"] in results:
             name = metrics["scenario"]
             raise ValueError(f"two scenarios are named {name!r} ({sc} and an earlier one): "
@@ -313,6 +314,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=int, default=100,
                     help="episodes per scenario (default: %(default)s)")  # fmt: skip
     _env_options(ev)
+    ev.add_argument("--noise", type=float, default=None,
+                    help="sensor noise level: 0 exact, 1 realistic, 2 twice as bad "
+                    "(default: the policy's environment)")  # fmt: skip
     ev.add_argument("--seed", type=int, default=1000,
                     help="seed of episode 0 (default: %(default)s)")  # fmt: skip
     ev.add_argument("--out", help="write metrics.json/.csv/.md and rollouts here (default: none)")
@@ -439,6 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--seconds", type=float, default=2.0,
                        help="time per measurement, <= 3600 (default: %(default)s)")  # fmt: skip
+    bench.add_argument("--noise", type=float, default=None, help="also measure the batched env "
+                       "with every sensor model on at this level; report the ratio "
+                       "(default: exact sensing only)")  # fmt: skip
     bench.add_argument("--json", help="write the records to this JSON file (default: none)")
     bench.add_argument(
         "--train",

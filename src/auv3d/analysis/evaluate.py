@@ -133,6 +133,8 @@ class _Recorder:
     sonar: list
     sonar_step: list
     steps: list
+    meas: list  # the measured / estimated state row (sensors.navigation), with noise on
+    track_est: list  # guidance from the estimate, with noise on
 
 
 def evaluate(
@@ -143,6 +145,7 @@ def evaluate(
     config: EnvConfig | None = None,
     record: bool | int = True,
     progress: bool = False,
+    noise: float | None = None,
 ) -> tuple[dict, list]:
     """Run `episodes` episodes of `scenario` at once; returns (metrics, rollouts).
 
@@ -154,13 +157,18 @@ def evaluate(
     `metrics` has at least episodes, success_rate, collision_rate, success_ci95,
     collision_ci95, mean_tracking_error_m; `rollouts` is a list of `Rollout`, one per recorded
     episode (`record`: all, none, or the first k). `progress` shows a bar of decisions (up to
-    the time limit) with the episodes finished."""
+    the time limit) with the episodes finished. `noise` sets the sensor noise level
+    (`SensorConfig.noise`) on that environment; with noise on, rollouts also hold the
+    estimate (`meas`, `track_est`)."""
     from tqdm import tqdm
 
+    from auv3d.envs import with_noise
     from auv3d.envs.core import AUVBatch
 
     if config is None:  # a policy flies in the environment it was trained in
         config = getattr(policy, "env_config", None)
+    if noise is not None:
+        config = with_noise(config, getattr(config, "version", "v0"), noise)
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if isinstance(record, bool):
@@ -186,7 +194,8 @@ def evaluate(
     running = np.ones(N, dtype=bool)
     summaries: list[dict | None] = [None] * N
     end_step = np.zeros(N, dtype=np.int64)
-    rec = _Recorder(*([] for _ in range(11)))
+    rec = _Recorder(*([] for _ in range(13)))
+    estimating = core.nav_consts.nav_on
     period = core.config.sonar.update_period_steps
 
     K = slice(0, n_rec)  # the recorded episodes
@@ -202,6 +211,9 @@ def evaluate(
         rec.reward.append(np.asarray(reward, dtype=np.float32)[K])
         rec.terms.append(core.terms[K].astype(np.float32))
         rec.steps.append(core.steps[K].copy())
+        if estimating:
+            rec.meas.append(core.arrays.meas[K].astype(np.float32))
+            rec.track_est.append(core.nav.track[K].astype(np.float32))
 
     record = n_rec > 0
     obs = core.obs.copy()
@@ -245,6 +257,7 @@ def evaluate(
         sonar = np.stack(rec.sonar)
         sonar_step = np.asarray(rec.sonar_step) * core.repeat
         steps = np.stack(rec.steps)
+        est = {k: np.stack(getattr(rec, k)) for k in ("meas", "track_est")} if estimating else {}
         h = core.config.h
         who = controller_meta(policy, core.config)
         for i in range(n_rec):
@@ -261,6 +274,7 @@ def evaluate(
                         for k in ("x", "fins", "action", "thrust", "v_c_n", "track", "reward")
                     },
                     reward_terms=stack["terms"][:T, i].astype(np.float64),
+                    **{k: v[:T, i].astype(np.float64) for k, v in est.items()},
                     sonar=sonar[keep, i],
                     sonar_t=sonar_step[keep] * h,
                     **Rollout.obstacle_arrays(sc),
@@ -272,6 +286,7 @@ def evaluate(
                         "h": h,
                         "sonar_range_m": float(core.config.sonar.range_m),
                         "sonar_apex_deg": float(core.config.sonar.apex_deg),
+                        "noise": core.config.sensors.noise,
                         **who,
                     },
                 )

@@ -7,7 +7,14 @@ Per vehicle and step (model §1-§7), composed from the per-concept kernels:
 3. clearance to the nearest obstacle surface;
 4. every `sonar.update_period_steps` steps `sonar.scan_kernel`, the pooled closeness image and
    the obstacle-avoidance reward r_oa (held between scans);
-5. `reward.reward_terms_one` and `observation.observe_one`.
+5. `reward.reward_terms_one` and `observation.observe_one`, the observation from the measured
+   state of `sensors.navigation` (exact by default; with `[sensors] noise > 0` the sensor
+   models, dead reckoning and the current filter, the guidance errors from the estimated
+   position, the sonar image through `sensors.sonar_noise`). Reward and episode rules always
+   read the truth.
+
+Domain randomisation (`[randomization]`) scales the vehicle model per episode
+(`VehicleState.scales`, drawn at `reset_env` after every other draw of the episode).
 
 Termination, truncation, info dictionaries and resets are NumPy / Python on top. Neither
 gymnasium nor torch is imported here: `PathColav3dEnv` (Gymnasium, N = 1) and `AUVVecEnv`
@@ -18,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+import types
 from pathlib import Path
 from typing import NamedTuple
 
@@ -36,8 +44,15 @@ from auv3d.envs.reward import (
     obstacle_reward,
     reward_terms_one,
 )
-from auv3d.sensors.navigation import MEASURED_DIM, measure_state
+from auv3d.sensors.navigation import (
+    MEASURED_DIM,
+    NavArrays,
+    measure_state,
+    nav_reset,
+    navigate,
+)
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
+from auv3d.sensors.sonar_noise import corrupt_scan
 from auv3d.sim import guidance as gd
 from auv3d.sim.episode import (
     DIVERGED,
@@ -51,6 +66,7 @@ from auv3d.sim.episode import (
 from auv3d.sim.episode import SUCCESS as REASON_SUCCESS
 from auv3d.sim.guidance import track_one
 from auv3d.sim.simulator import Simulator, vehicle_step
+from auv3d.vehicle.current import CurrentParams, GaussMarkovCurrent
 from auv3d.vehicle.rotations import ssa
 from auv3d.world.obstacles import ObstacleBatch, set_obstacles
 from auv3d.world.obstacles import clearance as obstacle_clearance
@@ -132,19 +148,79 @@ COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
 
 
 @njit(cache=True)
-def _sense(n, s, ob, sn, c):
-    """Sonar scan of vehicle n, its pooled closeness image and r_oa."""
+def _sense(n, s, ob, sn, c, nv, nc, step):
+    """Sonar scan of vehicle n, its pooled closeness image and r_oa. The scan is cast from
+    the true pose (the sensor is on the vehicle); r_oa reads the true distances sn.dist, the
+    observation's image the measured ones (sensors.sonar_noise; latency: the previous scan)."""
     x = s.x
     scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
-    pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
+    if nc.sonar_on or nc.latency:
+        img = nv.dist_meas[n]
+        if nc.sonar_on:
+            js = nc.scans if step == 0 else ((step - 1) % nc.chunk) // nc.period
+            corrupt_scan(sn.dist[n], nv.su[n, js], c.range_m, nc.sonar_s0, nc.sonar_frac,
+                         nc.p_drop, nc.p_clutter, img)  # fmt: skip
+        else:
+            img[:, :] = sn.dist[n]
+        if nc.latency:  # the observation shows the previous scan (the first: itself)
+            prev = nv.dist_prev[n]
+            if step == 0:
+                prev[:, :] = img
+            pool_closeness_kernel(prev, c.range_m, c.pool, sn.pooled[n])
+            prev[:, :] = img
+        else:
+            pool_closeness_kernel(img, c.range_m, c.pool, sn.pooled[n])
+    else:
+        pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
     sn.r_oa[n] = obstacle_reward(sn.dist[n], sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 
 @njit(cache=True)
-def _observe(n, s, vc, pa, sn, e, c):
-    """The observation of vehicle n, from its measured state and sonar image."""
-    measure_state(n, s.x, s.v_c_n, e.meas)
-    tr = s.track
+def _newton_closest(kn, qc, qb, qa, m, u, px, py, pz, back, ahead):
+    """One Newton step on P'(u) . (P(u) - p) = 0 from u, limited to [u - back, u + ahead]
+    and to the path."""
+    P, D, DD = path_eval(kn, qc, qb, qa, m, u)
+    rx, ry, rz = P[0] - px, P[1] - py, P[2] - pz
+    gv = D[0] * rx + D[1] * ry + D[2] * rz
+    gg = DD[0] * rx + DD[1] * ry + DD[2] * rz + D[0] * D[0] + D[1] * D[1] + D[2] * D[2]
+    if gg <= 0.0:
+        return u
+    du = min(max(-gv / gg, -back), ahead)
+    return min(max(u + du, kn[0]), kn[m - 1])
+
+
+@njit(cache=True)
+def _track_estimate(n, pa, p, v_n, g, track):
+    """Guidance of vehicle n's estimated position p[n] and ground velocity v_n[n] into
+    track[n]. Its closest point follows from the last one by one Newton step
+    (`_newton_closest`): two path evaluations instead of the truth's windowed search. The
+    estimate moves about 0.15 m a step, so one quadratic step keeps it converged, and after a
+    position fix it catches up within a few steps (tests/sensors/test_navigation.py compares
+    it with the truth's)."""
+    u = _newton_closest(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], track[n, gd.U],
+                        p[n, 0], p[n, 1], p[n, 2], g.back, g.ahead)  # fmt: skip
+    P, D, _ = path_eval(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], u)
+    r = gd.guidance_kernel(P, D, p[n], v_n[n], g.lookahead)
+    track[n, gd.U] = u
+    for j in range(8):
+        track[n, gd.E + j] = r[j]
+    end = pa.end
+    track[n, gd.DIST_END] = math.sqrt((p[n, 0] - end[n, 0]) ** 2 + (p[n, 1] - end[n, 1]) ** 2
+                                      + (p[n, 2] - end[n, 2]) ** 2)  # fmt: skip
+
+
+@njit(cache=True)
+def _observe(n, s, vc, pa, g, sn, e, c, nv, nc):
+    """The observation of vehicle n, from its measured state and sonar image. With the
+    navigation models on, the guidance errors it carries come from the estimated position
+    and ground velocity (nv.track); else from the truth."""
+    if nc.nav_on:
+        navigate(n, e.steps[n], s.x, s.v_n, nv, nc, e.meas)
+        _track_estimate(n, pa, nv.p_est, nv.v_est, g, nv.track)
+        tr = nv.track
+    else:
+        measure_state(n, s.x, s.v_c_n, e.meas)
+        tr = s.track
     observe_one(n, e.meas, tr[n, gd.CHI_ERR], tr[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
     if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
         for a in range(e.ahead_d.shape[0]):  # the path's turn ahead, from the closest point
@@ -158,108 +234,133 @@ def _observe(n, s, vc, pa, sn, e, c):
 
 
 @njit(cache=True)
-def _step_env(n, action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
-    """One step of vehicle n: s `VehicleState`, vc `VehicleConsts`, k / M_inv the vehicle
-    model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`, e
-    `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`."""
-    x, track, terms, stats, flags = s.x, s.track, e.terms, e.stats, e.flags
-    if not e.active[n]:  # finished earlier within a repeated action (v1)
-        return
-    if c.residual:  # v1: the action corrects the autopilot's command
-        cr, cs = residual_command(n, action, track[n, gd.CHI_ERR], track[n, gd.UPS_ERR],
-                                  x[n, 11], x[n, 10], e.ap_int, e.ap_gains,
-                                  c.residual_scale, vc.h)  # fmt: skip
-    else:
-        cr, cs = action[n, 0], action[n, 1]
-    e.fin_cmd[n, 0] = cr * vc.fin_max
-    e.fin_cmd[n, 1] = cs * vc.fin_max
-    xi_n = e.xi[n, e.steps[n] % e.xi.shape[1]]
-    vehicle_step(n, s, e.fin_cmd, xi_n, vc, k, M_inv)
-    e.steps[n] += 1
-    if diverged(x[n], s.finite[n], ep):
-        # No NaN or runaway number leaves the kernel: the episode ends with a penalty.
-        s.finite[n] = False
+def _store(a, n, value):
+    """a[n] = value. The parallel compilation lost this write to the end-reason array when
+    written in the loop body itself (numba 0.68), even through a local name."""
+    a[n] = value
+
+
+def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
+    """One step of every active vehicle: s `VehicleState`, vc `VehicleConsts`, k / M_inv the
+    vehicle model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`,
+    e `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`, nv / nc the sensor models'
+    `NavArrays` / `NavConsts` (sensors.navigation).
+
+    Every array the loop reads or writes is taken out of its struct once, here, before the
+    loop: two reasons, both measured with numba 0.68.
+    - Speed: each use of a struct's array field inside the loop costs an atomic reference
+      count up and down (NRT_incref / NRT_decref, about half the step's time when the loop
+      body read the fields directly); names bound here are counted once per call.
+    - Correctness: in the parallel compilation, writes through a struct field inside the
+      loop (e.steps[n] += 1) were lost; writes through these names are kept (the end
+      reason through `_store`). tests/envs/test_kernel.py compares both compilations."""
+    x, fins, v_n, track, finite = s.x, s.fins, s.v_n, s.track, s.finite
+    terms, stats, flags, obs, reward = e.terms, e.stats, e.flags, e.obs, e.reward
+    fin_cmd, steps, reason, clearance, active = e.fin_cmd, e.steps, e.reason, e.clearance, e.active
+    xi, meas, lam, ap_int, ap_gains = e.xi, e.meas, e.lam, e.ap_int, e.ap_gains
+    r_oa, length, nav_track = sn.r_oa, pa.length, nv.track
+    # The autopilot under v1's residual actions flies on what the agent observes: the
+    # estimate with the navigation models on, else the truth.
+    ap_track, ap_rates = (nav_track, meas) if nc.nav_on else (track, x)
+    for n in prange(x.shape[0]):
+        if not active[n]:  # finished earlier within a repeated action (v1)
+            continue
+        if c.residual:  # v1: the action corrects the autopilot's command
+            cr, cs = residual_command(n, action, ap_track[n, gd.CHI_ERR],
+                                      ap_track[n, gd.UPS_ERR], ap_rates[n, 11], ap_rates[n, 10],
+                                      ap_int, ap_gains, c.residual_scale, vc.h)  # fmt: skip
+        else:
+            cr, cs = action[n, 0], action[n, 1]
+        fin_cmd[n, 0] = cr * vc.fin_max
+        fin_cmd[n, 1] = cs * vc.fin_max
+        xi_n = xi[n, steps[n] % xi.shape[1]]
+        vehicle_step(n, s, fin_cmd, xi_n, vc, k, M_inv)
+        steps[n] += 1
+        if diverged(x[n], finite[n], ep):
+            # No NaN or runaway number leaves the kernel: the episode ends with a penalty.
+            finite[n] = False
+            for j in range(terms.shape[1]):
+                terms[n, j] = 0.0
+            terms[n, TERMINAL] = ep.penalty
+            for j in range(obs.shape[1]):
+                obs[n, j] = 0.0
+            reward[n] = ep.penalty
+            stats[n, RETURN] += ep.penalty
+            _store(reason, n, DIVERGED)
+            flags[n, SUCCESS] = False
+            flags[n, TERMINATED] = True
+            flags[n, TRUNCATED] = False
+            continue
+        track_one(n, pa, x, v_n, g, track)
+        clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+        if steps[n] % c.period == 0:
+            _sense(n, s, ob, sn, c, nv, nc, steps[n])
+        ex, hv = track[n, gd.E], track[n, gd.H]
+        reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
+                         track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], r_oa[n], x[n, 3],
+                         x[n, 9], fins[n, 0] / vc.fin_max, fins[n, 1] / vc.fin_max,
+                         terms)  # fmt: skip
+        terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma, ex, hv)
+                                 if c.c_track != 0.0 else 0.0)  # fmt: skip
+        _observe(n, s, vc, pa, g, sn, e, c, nv, nc)
+        # Terminal rewards of this step, then the episode rules (sim.episode) decide
+        collision = clearance[n] < ep.safety_radius
+        terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
+        flags[n, COLLIDED] |= collision
+        success = track[n, gd.DIST_END] < ep.success_radius and not flags[n, COLLIDED]
+        if success:  # v1's arrival term (zero in v0)
+            terms[n, ARRIVAL] = c.success_bonus
+        elif track[n, gd.U] >= length[n] - ep.end_margin:
+            terms[n, ARRIVAL] = c.c_miss * track[n, gd.DIST_END]
+        else:
+            terms[n, ARRIVAL] = 0.0
+        r = 0.0
         for j in range(terms.shape[1]):
-            terms[n, j] = 0.0
-        terms[n, TERMINAL] = ep.penalty
-        for j in range(e.obs.shape[1]):
-            e.obs[n, j] = 0.0
-        e.reward[n] = ep.penalty
-        stats[n, RETURN] += ep.penalty
-        e.reason[n] = DIVERGED
-        flags[n, SUCCESS] = False
-        flags[n, TERMINATED] = True
-        flags[n, TRUNCATED] = False
-        return
-    track_one(n, pa, x, s.v_n, g, track)
-    e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
-    if e.steps[n] % c.period == 0:
-        _sense(n, s, ob, sn, c)
-    ex, hv = track[n, gd.E], track[n, gd.H]
-    reward_terms_one(n, e.lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
-                     track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], sn.r_oa[n], x[n, 3],
-                     x[n, 9], s.fins[n, 0] / vc.fin_max, s.fins[n, 1] / vc.fin_max,
-                     terms)  # fmt: skip
-    terms[n, CROSS_TRACK] = (cross_track_reward(e.lam[n], c.c_track, c.track_sigma, ex, hv)
-                             if c.c_track != 0.0 else 0.0)  # fmt: skip
-    _observe(n, s, vc, pa, sn, e, c)
-    # Terminal rewards of this step, then the episode rules (sim.episode) decide
-    collision = e.clearance[n] < ep.safety_radius
-    terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
-    flags[n, COLLIDED] |= collision
-    success = track[n, gd.DIST_END] < ep.success_radius and not flags[n, COLLIDED]
-    if success:  # v1's arrival term (zero in v0)
-        terms[n, ARRIVAL] = c.success_bonus
-    elif track[n, gd.U] >= pa.length[n] - ep.end_margin:
-        terms[n, ARRIVAL] = c.c_miss * track[n, gd.DIST_END]
-    else:
-        terms[n, ARRIVAL] = 0.0
-    r = 0.0
-    for j in range(terms.shape[1]):
-        r += terms[n, j]
-    e.reward[n] = r
-    stats[n, RETURN] += r
-    stats[n, SHAPED] += r - terms[n, TERMINAL]
-    stats[n, ERR_SUM] += math.sqrt(ex * ex + hv * hv)
-    stats[n, IAE_E] += abs(ex) * vc.h
-    stats[n, IAE_H] += abs(hv) * vc.h
-    stats[n, EFFORT] += (s.fins[n, 0] ** 2 + s.fins[n, 1] ** 2) / vc.fin_max**2 * vc.h
-    stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], e.clearance[n])
-    reason = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
-                         pa.length[n], e.steps[n], stats[n, SHAPED], ep)  # fmt: skip
-    e.reason[n] = reason
-    flags[n, SUCCESS] = reason == REASON_SUCCESS
-    flags[n, TERMINATED] = is_terminal(reason)
-    flags[n, TRUNCATED] = is_truncation(reason)
+            r += terms[n, j]
+        reward[n] = r
+        stats[n, RETURN] += r
+        stats[n, SHAPED] += r - terms[n, TERMINAL]
+        stats[n, ERR_SUM] += math.sqrt(ex * ex + hv * hv)
+        stats[n, IAE_E] += abs(ex) * vc.h
+        stats[n, IAE_H] += abs(hv) * vc.h
+        stats[n, EFFORT] += (fins[n, 0] ** 2 + fins[n, 1] ** 2) / vc.fin_max**2 * vc.h
+        stats[n, MIN_CLEARANCE] = min(stats[n, MIN_CLEARANCE], clearance[n])
+        why = episode_end(False, flags[n, COLLIDED], track[n, gd.DIST_END], track[n, gd.U],
+                          length[n], steps[n], stats[n, SHAPED], ep)  # fmt: skip
+        _store(reason, n, why)
+        flags[n, SUCCESS] = why == REASON_SUCCESS
+        flags[n, TERMINATED] = is_terminal(why)
+        flags[n, TRUNCATED] = is_truncation(why)
 
 
-# Threads pay off only for larger batches. The parallel loop only calls the per-env step:
-# numba's parallel compilation of the whole body inline lost the body's writes through the
-# structs (a 64-env batch never advanced; tests/envs/test_kernel.py runs both kernels).
-@njit(cache=True, parallel=True)
-def _step_parallel(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
-    for n in prange(s.x.shape[0]):
-        _step_env(n, action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c)
+def _variant(fn, name: str):
+    """`fn` under another name: numba names its cache files after the function, so the
+    serial and parallel compilations of one body must not share one (sharing them, the
+    serial dispatcher was seen loading code that dropped the kernel's writes to e.steps)."""
+    f = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    f.__qualname__ = name
+    return f
 
 
-@njit(cache=True)
-def _step_serial(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c):
-    for n in range(s.x.shape[0]):
-        _step_env(n, action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c)
-
-
+# The same body compiled twice: threads pay off only for larger batches.
+_step_parallel = njit(cache=True, parallel=True)(_variant(_step_body, "_step_body_parallel"))
+_step_serial = njit(cache=True)(_variant(_step_body, "_step_body_serial"))
 # The parallel kernel runs from this many envs, and only with more than one thread
 # (benchmarks/bench_threads.py: on 2 cores it never won below 64 envs, idle or busy).
 PARALLEL_MIN_ENVS = 64
 
 
 @njit(cache=True)
-def _refresh(n, s, vc, pa, ob, sn, e, c):
+def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
     """Sensing and observation of vehicle n right after a reset (the first scan, model §4)."""
     x = s.x
     e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
-    _sense(n, s, ob, sn, c)
-    _observe(n, s, vc, pa, sn, e, c)
+    if nc.nav_on:  # the estimator starts from a fix; its closest point from the truth's
+        nav_reset(n, x, nv, nc)
+        for j in range(s.track.shape[1]):
+            nv.track[n, j] = s.track[n, j]
+    _sense(n, s, ob, sn, c, nv, nc, 0)
+    _observe(n, s, vc, pa, g, sn, e, c, nv, nc)
 
 
 def _entry_point(kernel, args):
@@ -340,7 +441,10 @@ class AUVBatch:
         self.obs_dim = len(self.obs_names)
         # Current-speed noise from the env's generator, one column per step, drawn in chunks
         # of at most XI_CHUNK steps (a long time limit does not pre-allocate its whole noise).
-        noisy = self.source.has_noisy_current
+        rz = cfg.randomization
+        self._current_everywhere = rz.current_all_levels and self.source.is_random
+        noisy = self.source.has_noisy_current or (self._current_everywhere
+                                                  and self.source_current().sigma > 0)  # fmt: skip
         self._xi_chunk = min(ep.max_steps, XI_CHUNK) if noisy else 1
         self.arrays = EnvArrays(
             fin_cmd=np.zeros((N, 2)), steps=np.zeros(N, dtype=np.int64),
@@ -358,6 +462,11 @@ class AUVBatch:
             obs_scales=np.array([ob.track_error_scale, ob.distance_scale]),
             active=np.ones(N, dtype=np.bool_),
         )  # fmt: skip
+        # Sensor models and navigation (sensors.navigation); exact sensing: nothing drawn
+        self.nav_consts = cfg.sensors.consts(cfg.h, s.range_m, s.update_period_steps)
+        self.nav = NavArrays.empty(N, self.nav_consts, cfg.sensors, (s.n_rows, s.n_cols))
+        self._nav_rngs: list[np.random.Generator | None] = [None] * N
+        self._noisy_current = np.zeros(N, dtype=np.bool_)
         e = self.arrays  # the public per-env arrays, under their old names
         self.obs, self.reward, self.terms, self.steps = e.obs, e.reward, e.terms, e.steps
         self.stats, self.flags, self.lam, self.clearance = e.stats, e.flags, e.lam, e.clearance
@@ -398,11 +507,28 @@ class AUVBatch:
         sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
         self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii,
                                        sc.cylinders)  # fmt: skip
-        if self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0:
+        noisy = self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0
+        if noisy:
             e.xi[i] = rng.standard_normal(self._xi_chunk)
         lr = self.config.reward.lambda_r_range
         if lr:  # v1: a lambda-conditioned policy sees a new trade-off every episode
             e.lam[i] = rng.uniform(lr[0], lr[1])
+        # Domain randomisation and sensor noise draw after everything above, so that an
+        # episode's world is the same with them on or off.
+        rz = self.config.randomization
+        if self._current_everywhere and sc.current_params is None:
+            cur = GaussMarkovCurrent.random(rng, self.source_current())
+            sim.reset(i, sc.x0, None, (cur.V, cur.alpha, cur.beta), cur.params)
+            noisy = self._xi_chunk > 1 and cur.params.sigma > 0
+            if noisy:
+                e.xi[i] = rng.standard_normal(self._xi_chunk)
+        self._noisy_current[i] = noisy
+        sim.scales[i] = 1.0
+        if rz.scales_model:
+            rz.draw(rng, sim.scales[i])
+        if self.nav_consts.nav_on:  # its own stream, seeded from the env's generator
+            self._nav_rngs[i] = np.random.default_rng(rng.integers(2**63))
+            self._draw_sensor_noise(i, first=True)
         e.ap_int[i] = 0.0
         e.steps[i] = 0
         e.terms[i] = 0.0
@@ -410,13 +536,28 @@ class AUVBatch:
         e.flags[i] = False
         e.reason[i] = 0
         self.t_start[i] = time.perf_counter()
-        _refresh(i, sim.state, sim.consts, sim.paths.arrays, self.obstacles, self.sonar, e,
-                 self.consts)  # fmt: skip
+        _refresh(i, sim.state, sim.consts, sim.paths.arrays, sim.guidance, self.obstacles,
+                 self.sonar, e, self.consts, self.nav, self.nav_consts)  # fmt: skip
         e.stats[i, MIN_CLEARANCE] = e.clearance[i]
         if not self._start_checked and not self.source.is_random:
             # A fixed scenario is checked once; random levels are built to pass (tested).
             self._check_start(i)
             self._start_checked = True
+
+    def source_current(self) -> CurrentParams:
+        """The Gauss-Markov parameters random levels draw their current with."""
+        return self.source.current_params or CurrentParams()
+
+    def _draw_sensor_noise(self, i: int, first: bool) -> None:
+        """Env i's next chunk of sensor-noise draws from its sensor generator (first: the
+        whole buffer, the reset's rows included)."""
+        nv, nc, g = self.nav, self.nav_consts, self._nav_rngs[i]
+        k = nc.chunk + 1 if first else nc.chunk
+        g.standard_normal(out=nv.wn[i, :k])
+        g.random(out=nv.un[i, :k])
+        if nc.sonar_on:
+            k = nc.scans + 1 if first else nc.scans
+            g.random(out=nv.su[i, :k])
 
     def _check_start(self, i: int) -> None:
         sim = self.sim
@@ -444,20 +585,13 @@ class AUVBatch:
         sim, e = self.sim, self.arrays
         if self._xi_chunk > 1:
             self._refill_noise()
-        args = (
-            a,
-            sim.state,
-            sim.consts,
-            sim.model.coef,
-            sim.model.M_inv,
-            sim.paths.arrays,
-            sim.guidance,
-            self.obstacles,
-            self.sonar,
-            e,
-            self.episode_consts,
-            self.consts,
-        )
+        if self.nav_consts.nav_on:
+            k = self.nav_consts.chunk
+            for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
+                self._draw_sensor_noise(i, first=False)
+        args = (a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
+                sim.guidance, self.obstacles, self.sonar, e, self.episode_consts, self.consts,
+                self.nav, self.nav_consts)  # fmt: skip
         kernel = _step_parallel if self._parallel and get_num_threads() > 1 else _step_serial
         entry = self._entries.get(kernel)
         if entry is not None:
@@ -471,10 +605,8 @@ class AUVBatch:
         """Next chunk of current-speed draws for envs that used up theirs (only episodes
         longer than XI_CHUNK steps get here)."""
         e, k = self.arrays, self._xi_chunk
-        for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
-            sc = self.scenarios[i]
-            if sc is not None and sc.current_params is not None and sc.current_params.sigma > 0:
-                e.xi[i] = self.rngs[i].standard_normal(k)
+        for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0) & self._noisy_current):
+            e.xi[i] = self.rngs[i].standard_normal(k)
 
     def step(self, actions):
         """One decision: the action held for `action.repeat` steps of h (v0: one step); the
@@ -524,6 +656,9 @@ class AUVBatch:
             "lambda_r": float(self.lam[i]),
             "step": int(self.steps[i]),
         }
+        if self.nav_consts.nav_on:  # what the vehicle believes, beside the truth above
+            info["position_estimate"] = self.nav.p_est[i].copy()
+            info["current_estimate"] = self.nav.c_est[i].copy()
         if done:
             n = max(int(self.steps[i]), 1)
             info["end_reason"] = self.end_reason(i)

@@ -4,6 +4,10 @@ Figures are env-steps per second of wall time, including auto-resets, with the t
 numba uses; the single env of each scenario is the baseline its batched figures are divided by.
 Each figure has the 1-minute load average beside it, and a busy machine (other work on at least
 one of the CPUs this process may use) is warned about: its figures are not idle figures.
+
+With `noise` (``auv3d bench --noise 1``), each batched figure is measured twice back to back,
+with exact sensing and with every sensor model on at that level (navigation, current
+estimator, sonar noise and one scan of latency), and the second is divided by the first.
 """
 
 from __future__ import annotations
@@ -49,10 +53,18 @@ def _single(scenario: str, seconds: float) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def _batched(scenario: str, num_envs: int, seconds: float) -> float:
+def _noisy_config(noise: float):
+    """Every sensor model on at level `noise`, one scan of sonar latency included."""
+    from auv3d.envs.config import EnvConfig
+
+    return EnvConfig().replace(sensors={"noise": float(noise), "sonar_latency": True})
+
+
+def _batched(scenario: str, num_envs: int, seconds: float, noise: float | None = None) -> float:
     from auv3d.envs.vec_env import AUVVecEnv
 
-    env = AUVVecEnv(num_envs, scenario, seed=0)
+    config = None if noise is None else _noisy_config(noise)
+    env = AUVVecEnv(num_envs, scenario, config=config, seed=0)
     env.reset()
     actions = np.random.default_rng(0).uniform(-1, 1, (16, num_envs, 2)).astype(np.float32)
     for k in range(20):
@@ -80,7 +92,8 @@ def _load() -> float:
 
 
 def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: float = 2.0,
-                  json_path: str | Path | None = None, echo=print) -> list[dict]:  # fmt: skip
+                  json_path: str | Path | None = None, echo=print,
+                  noise: float | None = None) -> list[dict]:  # fmt: skip
     import numba
 
     check_seconds(seconds)
@@ -88,6 +101,8 @@ def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: f
     echo(f"machine: {platform.machine()}, {machine_line()}")
     if (warning := busy_warning()) is not None:
         echo(warning)
+    if noise is not None:
+        return _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads)
     echo(f"{'scenario':12s} {'mode':8s} {'num_envs':>8s} {'env-steps/s':>14s} {'x single':>9s} "
          f"{'load':>6s}")  # fmt: skip
     records = []
@@ -147,6 +162,28 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
         records.append(rec)
         echo(f"{preset:8s} num_envs {cfg.num_envs:4d}  {rate:10,.0f} env-steps/s "
              f"({stage['steps']:,} steps in {stage['wall_time_s']:.1f} s)")  # fmt: skip
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
+        echo(f"wrote {json_path}")
+    return records
+
+
+def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads) -> list[dict]:
+    _noisy_config(noise)  # a bad level fails before any measurement
+    echo(f"{'scenario':12s} {'num_envs':>8s} {'exact steps/s':>14s} "
+         f"{'noise ' + format(noise, 'g') + ' steps/s':>18s} {'ratio':>6s} {'load':>6s}")  # fmt: skip
+    records = []
+    for sc in scenarios:
+        for N in batch_sizes:
+            exact = _batched(sc, N, seconds)
+            noisy = _batched(sc, N, seconds, noise)
+            records.append({"scenario": sc, "mode": "batched", "num_envs": N, "noise": noise,
+                            "exact_steps_per_s": exact, "noisy_steps_per_s": noisy,
+                            "ratio": noisy / exact, "threads": threads,
+                            "load_average": (load := _load())})  # fmt: skip
+            echo(f"{sc:12s} {N:8d} {exact:14,.0f} {noisy:18,.0f} {noisy / exact:6.2f} "
+                 f"{load:6.2f}")  # fmt: skip
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(records, indent=2) + "\n")

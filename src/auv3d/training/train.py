@@ -72,7 +72,7 @@ __all__ = [
 ]
 
 PRESET_DIR = Path(__file__).parents[1] / "presets"
-PRESETS = ("default", "paper", "v1", "smoke")
+PRESETS = ("default", "paper", "v1", "robust", "smoke")
 
 
 @dataclass(frozen=True)
