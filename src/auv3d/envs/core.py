@@ -210,27 +210,27 @@ def _track_estimate(n, pa, p, v_n, g, track):
 
 
 @njit(cache=True)
-def _observe(n, s, vc, pa, g, sn, e, c, nv, nc):
-    """The observation of vehicle n, from its measured state and sonar image. With the
-    navigation models on, the guidance errors it carries come from the estimated position
-    and ground velocity (nv.track); else from the truth."""
-    if nc.nav_on:
-        navigate(n, e.steps[n], s.x, s.v_n, nv, nc, e.meas)
-        _track_estimate(n, pa, nv.p_est, nv.v_est, g, nv.track)
-        tr = nv.track
-    else:
-        measure_state(n, s.x, s.v_c_n, e.meas)
-        tr = s.track
-    observe_one(n, e.meas, tr[n, gd.CHI_ERR], tr[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
-    if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
-        for a in range(e.ahead_d.shape[0]):  # the path's turn ahead, from the closest point
-            u2 = min(tr[n, gd.U] + e.ahead_d[a], pa.length[n])
-            _, D, _ = path_eval(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], u2)
-            e.ahead[n, a, 0] = ssa(math.atan2(D[1], D[0]) - tr[n, gd.CHI_P])
-            e.ahead[n, a, 1] = ssa(math.atan2(-D[2], math.hypot(D[0], D[1])) - tr[n, gd.UPS_P])
-        observe_extras_one(n, len(STATE_NAMES) + c.n_sonar, tr[n, gd.E], tr[n, gd.H],
-                           tr[n, gd.DIST_END], s.fins, vc.fin_max, e.ahead[n], e.lam[n],
-                           e.obs_flags, e.obs_scales, e.obs)  # fmt: skip
+def _estimate(n, step, s, pa, g, nv, nc, meas):
+    """With the navigation models on: vehicle n's sensors and estimator (measured row
+    meas[n]) and the guidance errors of its estimated position and ground velocity
+    (nv.track[n])."""
+    navigate(n, step, s.x, s.v_n, nv, nc, meas)
+    _track_estimate(n, pa, nv.p_est, nv.v_est, g, nv.track)
+
+
+@njit(cache=True)
+def _observe_extras(n, seen, pa, fins, fin_max, lam_n, ahead_d, ahead, flags, scales, obs,
+                    c):  # fmt: skip
+    """v1's observation values after the sonar (`observation.observe_extras_one`), with the
+    path's turn ahead of vehicle n's closest point; seen: the guidance errors it observes."""
+    for a in range(ahead_d.shape[0]):
+        u2 = min(seen[n, gd.U] + ahead_d[a], pa.length[n])
+        _, D, _ = path_eval(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], u2)
+        ahead[n, a, 0] = ssa(math.atan2(D[1], D[0]) - seen[n, gd.CHI_P])
+        ahead[n, a, 1] = ssa(math.atan2(-D[2], math.hypot(D[0], D[1])) - seen[n, gd.UPS_P])
+    observe_extras_one(n, len(STATE_NAMES) + c.n_sonar, seen[n, gd.E], seen[n, gd.H],
+                       seen[n, gd.DIST_END], fins, fin_max, ahead[n], lam_n, flags, scales,
+                       obs)  # fmt: skip
 
 
 @njit(cache=True)
@@ -258,17 +258,19 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
     terms, stats, flags, obs, reward = e.terms, e.stats, e.flags, e.obs, e.reward
     fin_cmd, steps, reason, clearance, active = e.fin_cmd, e.steps, e.reason, e.clearance, e.active
     xi, meas, lam, ap_int, ap_gains = e.xi, e.meas, e.lam, e.ap_int, e.ap_gains
-    r_oa, length, nav_track = sn.r_oa, pa.length, nv.track
-    # The autopilot under v1's residual actions flies on what the agent observes: the
+    scales, ahead_d, ahead, obs_flags, obs_scales = (e.scales, e.ahead_d, e.ahead, e.obs_flags,
+                                                     e.obs_scales)  # fmt: skip
+    v_c_n, r_oa, pooled, length = s.v_c_n, sn.r_oa, sn.pooled, pa.length
+    # What the agent observes, and the autopilot under v1's residual actions flies on: the
     # estimate with the navigation models on, else the truth.
-    ap_track, ap_rates = (nav_track, meas) if nc.nav_on else (track, x)
+    seen, seen_rates = (nv.track, meas) if nc.nav_on else (track, x)
     for n in prange(x.shape[0]):
         if not active[n]:  # finished earlier within a repeated action (v1)
             continue
         if c.residual:  # v1: the action corrects the autopilot's command
-            cr, cs = residual_command(n, action, ap_track[n, gd.CHI_ERR],
-                                      ap_track[n, gd.UPS_ERR], ap_rates[n, 11], ap_rates[n, 10],
-                                      ap_int, ap_gains, c.residual_scale, vc.h)  # fmt: skip
+            cr, cs = residual_command(n, action, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR],
+                                      seen_rates[n, 11], seen_rates[n, 10], ap_int, ap_gains,
+                                      c.residual_scale, vc.h)  # fmt: skip
         else:
             cr, cs = action[n, 0], action[n, 1]
         fin_cmd[n, 0] = cr * vc.fin_max
@@ -302,7 +304,15 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
                          terms)  # fmt: skip
         terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma, ex, hv)
                                  if c.c_track != 0.0 else 0.0)  # fmt: skip
-        _observe(n, s, vc, pa, g, sn, e, c, nv, nc)
+        # The observation (model §4) from the measured state and the sonar image
+        if nc.nav_on:
+            _estimate(n, steps[n], s, pa, g, nv, nc, meas)
+        else:
+            measure_state(n, x, v_c_n, meas)
+        observe_one(n, meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], pooled, scales, obs)
+        if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
+            _observe_extras(n, seen, pa, fins, vc.fin_max, lam[n], ahead_d, ahead, obs_flags,
+                            obs_scales, obs, c)  # fmt: skip
         # Terminal rewards of this step, then the episode rules (sim.episode) decide
         collision = clearance[n] < ep.safety_radius
         terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
@@ -360,7 +370,16 @@ def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
         for j in range(s.track.shape[1]):
             nv.track[n, j] = s.track[n, j]
     _sense(n, s, ob, sn, c, nv, nc, 0)
-    _observe(n, s, vc, pa, g, sn, e, c, nv, nc)
+    # The observation as in the step (`_step_body`)
+    seen = nv.track if nc.nav_on else s.track
+    if nc.nav_on:
+        _estimate(n, 0, s, pa, g, nv, nc, e.meas)
+    else:
+        measure_state(n, x, s.v_c_n, e.meas)
+    observe_one(n, e.meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
+    if c.n_extra > 0:
+        _observe_extras(n, seen, pa, s.fins, vc.fin_max, e.lam[n], e.ahead_d, e.ahead,
+                        e.obs_flags, e.obs_scales, e.obs, c)  # fmt: skip
 
 
 def _entry_point(kernel, args):

@@ -72,7 +72,7 @@ def _quadratics(wp: np.ndarray, knots: np.ndarray):
 # --------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _locate(knots, n, u):
     """Clamp u to [0, u_{n-1}] and return (u, j_a, j_b, w, dw/du) of its span."""
     u = min(max(u, knots[0]), knots[n - 1])
@@ -92,7 +92,7 @@ def _locate(knots, n, u):
     return u, k - 1, k, (u - knots[k]) * inv, inv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _eval_axis(knots, qc, qb, qa, ja, jb, w, dw, u, i):
     """P, P', P'' along axis i for a located parameter."""
     sa = u - knots[ja + 1]
@@ -117,7 +117,7 @@ def path_eval(knots, qc, qb, qa, n, u):
     return (x, y, z), (dx, dy, dz), (ddx, ddy, ddz)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dist2(knots, qc, qb, qa, n, u, px, py, pz):
     """|P(u) - p|^2, evaluating positions only (the coarse search's inner loop)."""
     u, ja, jb, w, _ = _locate(knots, n, u)
