@@ -150,6 +150,41 @@ def test_position_fixes_bound_the_dead_reckoning_drift():
     assert fixed < 0.6 * drift
 
 
+def test_heading_bias_is_estimated_from_the_fixes():
+    """The filter's error state includes the AHRS heading bias: a 3 deg bias (three times the
+    realistic turn-on spread), seen only through the position fixes, is estimated to a small
+    fraction of itself within a few fixes, and the bias-corrected dead reckoning keeps the
+    position error near the fixes' own noise."""
+    cfg = only(heading_bias_deg=3.0, fix_sigma_m=1.0, heading_sigma_deg=0.5,
+               dvl_sigma_frac=0.002, dvl_sigma_m_s=0.001)  # fmt: skip
+    b = batch(100, "beginner", cfg)
+    r = run(b, 1500, bias=lambda b: b.nav.bias[:, 2], est=lambda b: b.nav.psi_bias,
+            p=lambda b: b.nav.p_est[:, :2], x=lambda b: b.sim.x[:, :2])  # fmt: skip
+    err0 = np.sqrt(np.mean(r["bias"][0] ** 2))
+    err = np.sqrt(np.mean((r["bias"][-1] - r["est"][-1]) ** 2))
+    assert err0 > 2.0 * DEG and err < 0.25 * err0
+    pos = np.hypot(*(r["p"][-1] - r["x"][-1]).T)
+    assert np.median(pos) < 1.0
+
+
+def test_position_filter_is_consistent():
+    """Its covariance is the error it makes: the normalised squared position error
+    e^T P^-1 e just before the fixes averages 2 (chi-square, 2 degrees of freedom) over many
+    vehicles and fixes, at the realistic numbers."""
+    cfg = EnvConfig().replace(sensors={"noise": 1.0})
+    b = batch(200, "beginner", cfg)
+    fix = b.nav_consts.fix_steps
+    nees = []
+    for t in range(1, 6 * fix + 1):
+        b.step(np.zeros((b.num_envs, 2)))
+        if t % fix == fix - 1:  # the prediction before the next fix
+            e = b.sim.x[:, :2] - b.nav.p_est[:, :2]
+            P = b.nav.P_nav[:, :2, :2]
+            nees.append(np.einsum("ni,nij,nj->n", e, np.linalg.inv(P), e))
+    m = float(np.mean(nees))
+    assert 1.4 < m < 2.8, m
+
+
 def test_current_estimate_converges_from_the_zero_prior():
     b = batch(32, "expert", EnvConfig().replace(sensors={"noise": 1.0}))
     err0 = np.linalg.norm(b.nav.c_est - b.sim.v_c_n, axis=1)

@@ -45,10 +45,16 @@ sonar (per ray)    range: 0.05 m + 1 % of range; 2 % missed     multibeam forwar
 =================  ==========================================  ===============================
 
 Navigation (`navigate`, all batched in the compiled env step): attitude, rates and depth are
-the AHRS's and the pressure sensor's readings; the water-relative velocity nu_r is the DVL's
-water track. The horizontal position is dead reckoning, p += h/2 (v_prev + v) with
-v = R(Theta_measured) v_bottom-track, and a per-axis scalar Kalman filter blends in the
-position fixes (its variance grows by (h (sigma_v + U sigma_psi))^2 a step). The ocean current
+the AHRS's and the pressure sensor's readings, the heading corrected by the filter's estimate
+of the AHRS heading bias; the water-relative velocity nu_r is the DVL's water track. The
+horizontal position is dead reckoning, p += h/2 (v_prev + v) with v = R(Theta_estimated)
+v_bottom-track, and a Kalman filter on the errors of [p_N, p_E, heading bias] blends in the
+position fixes (`_nav_predict`, `_fix_update`). The heading bias must be in its state: a
+constant bias turns the dead-reckoned velocity, so the position error it causes grows
+linearly between fixes (a 1 deg bias: 0.8 m in 30 s at 1.5 m/s), not as a random walk; a
+filter that treated it as white noise was overconfident, barely used the fixes and ended
+expert episodes a median 2.6 m from the truth (0.6 m with the bias in the state; autopilot on
+beginner at noise 1, 40 episodes seeded 5000 + i). The ocean current
 is estimated by a per-axis Kalman filter on the difference of the two DVL modes,
 z = R(Theta_measured) (v_bottom - v_water) = v_c^n + noise, with a random-walk current model
 (process noise `current_process_sigma`), starting from the prior v_c^n = 0 (the vehicle does
@@ -208,7 +214,6 @@ class SensorConfig:
             depth_sigma=k * self.depth_sigma_m,
             fix_steps=max(1, round(self.fix_period_s / h)),
             fix_sigma=k * self.fix_sigma_m,
-            psi_sigma=k * DEG * math.hypot(self.heading_sigma_deg, self.heading_bias_deg),
             current_q=self.current_process_sigma,
             current_p0=self.current_prior_sigma**2,
             sonar_s0=k * self.sonar_sigma_m,
@@ -262,7 +267,6 @@ class NavConsts(NamedTuple):
     depth_sigma: float  # [m]
     fix_steps: int  # steps between position fixes
     fix_sigma: float  # [m] per horizontal axis
-    psi_sigma: float  # heading uncertainty (white and turn-on bias) [rad], for the DR variance
     current_q: float  # current random-walk sigma [m/s/sqrt(s)]
     current_p0: float  # prior variance of the current [m^2/s^2]
     sonar_s0: float  # range sigma = s0 + frac d [m]
@@ -288,7 +292,8 @@ class NavArrays(NamedTuple):
     dvl: np.ndarray  # (N, 6) last DVL reading: bottom track v_g^b, water track v_r (body)
     dvl_ok: np.ndarray  # (N,) bool: the last ping was received
     p_est: np.ndarray  # (N, 3) estimated NED position [m]
-    P_pos: np.ndarray  # (N,) variance of the horizontal position estimate per axis [m^2]
+    P_nav: np.ndarray  # (N, 3, 3) covariance of the errors of [p_N, p_E, heading bias]
+    psi_bias: np.ndarray  # (N,) estimated AHRS heading bias [rad]
     v_est: np.ndarray  # (N, 3) estimated NED ground velocity [m/s]
     c_est: np.ndarray  # (N, 3) estimated NED current [m/s]
     P_c: np.ndarray  # (N,) variance of the current estimate per axis [m^2/s^2]
@@ -308,7 +313,8 @@ class NavArrays(NamedTuple):
             su=np.ones((num, S + 1, R, C)),
             white=white, bias0=bias0, walk=walk, bias=np.zeros((num, 6)),
             dvl=np.zeros((num, 6)), dvl_ok=np.ones(num, dtype=np.bool_),
-            p_est=np.zeros((num, 3)), P_pos=np.zeros(num), v_est=np.zeros((num, 3)),
+            p_est=np.zeros((num, 3)), P_nav=np.zeros((num, 3, 3)), psi_bias=np.zeros(num),
+            v_est=np.zeros((num, 3)),
             c_est=np.zeros((num, 3)), P_c=np.zeros(num), track=np.zeros((num, 10)),
             dist_meas=np.zeros((num, R, C)), dist_prev=np.zeros((num, R, C)),
         )  # fmt: skip
@@ -340,11 +346,65 @@ def nav_reset(n, x, nv, nc):
     nv.p_est[n, 0] = x[n, 0] + nc.fix_sigma * w[FIX]
     nv.p_est[n, 1] = x[n, 1] + nc.fix_sigma * w[FIX + 1]
     nv.p_est[n, 2] = x[n, 2]
-    nv.P_pos[n] = nc.fix_sigma * nc.fix_sigma
+    P = nv.P_nav[n]
+    P[:, :] = 0.0
+    P[0, 0] = P[1, 1] = nc.fix_sigma * nc.fix_sigma
+    P[2, 2] = nv.bias0[2] * nv.bias0[2]  # the heading bias: its turn-on spread
+    nv.psi_bias[n] = 0.0
     for a in range(3):
         nv.c_est[n, a] = 0.0
     nv.P_c[n] = nc.current_p0
     nv.dvl_ok[n] = True
+
+
+@njit(cache=True)
+def _nav_predict(P, h, v_N, v_E, q_pos, q_psi):
+    """Covariance prediction P <- F P F^T + Q of the horizontal navigation errors
+    e = [p_N, p_E, b_psi] (position and heading bias) over one step of h [s].
+
+    With the heading psi_m - b_psi_hat, a bias error e_b turns the dead-reckoned ground
+    velocity (v_N, v_E) by -e_b: d(e_p)/dt = (v_E, -v_N) e_b, so F = I + h [[0, 0, v_E],
+    [0, 0, -v_N], [0, 0, 0]]. Q: q_pos on each position (white velocity noise over the step),
+    q_psi on the bias (its random walk)."""
+    a0, a1 = h * v_E, -h * v_N
+    P00, P01, P02 = P[0, 0], P[0, 1], P[0, 2]
+    P11, P12, P22 = P[1, 1], P[1, 2], P[2, 2]
+    n00 = P00 + 2.0 * a0 * P02 + a0 * a0 * P22 + q_pos
+    n01 = P01 + a0 * P12 + a1 * P02 + a0 * a1 * P22
+    n11 = P11 + 2.0 * a1 * P12 + a1 * a1 * P22 + q_pos
+    n02 = P02 + a0 * P22
+    n12 = P12 + a1 * P22
+    P[0, 0], P[0, 1], P[1, 0], P[1, 1] = n00, n01, n01, n11
+    P[0, 2], P[2, 0], P[1, 2], P[2, 1] = n02, n02, n12, n12
+    P[2, 2] = P22 + q_psi
+
+
+@njit(cache=True)
+def _fix_update(P, p, psi_bias, n, z_N, z_E, r):
+    """Kalman update of vehicle n's [p_N, p_E, heading bias] estimate with a position fix
+    (z_N, z_E) of variance r [m^2] per axis: H = [I_2 0]."""
+    S00, S01, S11 = P[0, 0] + r, P[0, 1], P[1, 1] + r
+    det = S00 * S11 - S01 * S01
+    if det <= 0.0:
+        return
+    i00, i01, i11 = S11 / det, -S01 / det, S00 / det  # S^-1
+    y0, y1 = z_N - p[0], z_E - p[1]
+    # K = P H^T S^-1 (3 x 2), then P <- (I - K H) P, element by element (no allocation)
+    k00, k01 = P[0, 0] * i00 + P[0, 1] * i01, P[0, 0] * i01 + P[0, 1] * i11
+    k10, k11 = P[1, 0] * i00 + P[1, 1] * i01, P[1, 0] * i01 + P[1, 1] * i11
+    k20, k21 = P[2, 0] * i00 + P[2, 1] * i01, P[2, 0] * i01 + P[2, 1] * i11
+    p[0] += k00 * y0 + k01 * y1
+    p[1] += k10 * y0 + k11 * y1
+    psi_bias[n] += k20 * y0 + k21 * y1
+    a0, a1, a2 = P[0, 0], P[0, 1], P[0, 2]  # the rows of H P before the update
+    b0, b1, b2 = P[1, 0], P[1, 1], P[1, 2]
+    c2 = P[2, 2]
+    P[0, 0] = a0 - k00 * a0 - k01 * b0
+    P[0, 1] = P[1, 0] = a1 - k00 * a1 - k01 * b1
+    P[0, 2] = P[2, 0] = a2 - k00 * a2 - k01 * b2
+    P[1, 1] = b1 - k10 * a1 - k11 * b1
+    P[1, 2] = P[2, 1] = b2 - k10 * a2 - k11 * b2
+    P[2, 2] = c2 - k20 * a2 - k21 * b2
 
 
 @njit(cache=True)
@@ -387,7 +447,9 @@ def navigate(n, step, x, v_n, nv, nc, meas):
         sg = nc.dvl_floor
         sw = nc.dvlw_floor
     nv.dvl_ok[n] = ok
-    # Estimated NED ground velocity from the (held) bottom track and the measured attitude
+    # The heading corrected by the filter's estimate of the AHRS heading bias
+    psi = ssa(psi - nv.psi_bias[n])
+    # Estimated NED ground velocity from the (held) bottom track and the estimated attitude
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(phi, theta, psi)
     ve0 = R00 * d[0] + R01 * d[1] + R02 * d[2]
     ve1 = R10 * d[0] + R11 * d[1] + R12 * d[2]
@@ -395,19 +457,15 @@ def navigate(n, step, x, v_n, nv, nc, meas):
     p = nv.p_est[n]
     ve = nv.v_est[n]
     if step > 0:
-        # Dead reckoning (trapezoid) and the growth of its variance
+        # Dead reckoning (trapezoid); the error covariance of [p_N, p_E, heading bias]
         p[0] += 0.5 * h * (ve[0] + ve0)
         p[1] += 0.5 * h * (ve[1] + ve1)
         U = math.hypot(ve0, ve1)
-        drift = h * (sg + U * nc.psi_sigma)
-        nv.P_pos[n] += drift * drift
-        if step % nc.fix_steps == 0:  # position fix (USBL): a scalar Kalman update per axis
-            Rf = nc.fix_sigma * nc.fix_sigma
-            S = nv.P_pos[n] + Rf
-            K = nv.P_pos[n] / S if S > 0.0 else 1.0
-            p[0] += K * (x[n, 0] + nc.fix_sigma * w[FIX] - p[0])
-            p[1] += K * (x[n, 1] + nc.fix_sigma * w[FIX + 1] - p[1])
-            nv.P_pos[n] *= 1.0 - K
+        q_pos = (h * sg) ** 2 + (h * U * nv.white[2]) ** 2  # DVL and white heading noise
+        _nav_predict(nv.P_nav[n], h, ve0, ve1, q_pos, nv.walk[2] ** 2 * h)
+        if step % nc.fix_steps == 0:  # position fix (USBL)
+            _fix_update(nv.P_nav[n], p, nv.psi_bias, n, x[n, 0] + nc.fix_sigma * w[FIX],
+                        x[n, 1] + nc.fix_sigma * w[FIX + 1], nc.fix_sigma**2)  # fmt: skip
         # Current: random-walk prediction, then the DVL's two modes as its measurement
         nv.P_c[n] += nc.current_q * nc.current_q * h
         if ok:
