@@ -299,17 +299,28 @@ def test_reproduce_end_to_end(tmp_path, templates):
     lines = report.split("## Held-out scenarios")[1].splitlines()
     assert next(r for r in lines if r.startswith("| **success rate** |")).endswith("| 50 % (1/2) |")
     assert next(r for r in lines if r.startswith("| open |")).endswith("| success, clearance – |")
+    # Robustness: the autopilot and every fixed-lambda agent at 0.5, expert, four noise levels
+    rb = metrics["robustness"]
+    assert rb["noise"] == [0.0, 0.5, 1.0, 2.0] and rb["scenario"] == "expert"
+    assert list(rb["results"]) == ["v0 λ_r=0.5", "v1 λ_r=0.5", "autopilot"]
+    assert all(len(ms) == 4 and ms[0]["episodes"] == 2 for ms in rb["results"].values())
+    # noise 0 is the exact env: the same numbers as the quantitative table's expert column
+    assert rb["results"]["v0 λ_r=0.5"][0]["success_rate"] == q["v0 λ_r=0.5"]["expert"]["success_rate"]
+    assert rb["results"]["autopilot"][2]["noise"] == 1.0
+    section = report.split("## Robustness to sensing and navigation errors")[1]
+    assert "| controller | noise 0 | noise 0.5 | noise 1 | noise 2 |" in section
+    assert (out / "figures" / "robustness.png").stat().st_size > 10_000
     page = (out / "report.html").read_text()
-    assert page.count("<table>") == 6
+    assert page.count("<table>") == 7
     assert "<td>paper λ_r=0.5</td><td>success</td><td>100</td>" in page
     # self-contained: every figure embedded (base64), none linked; each with its caption
     import base64
 
     png = (out / "figures" / "front.png").read_bytes()
     assert f'<img alt="front" src="data:image/png;base64,{base64.b64encode(png).decode()}">' in page
-    assert 'src="figures/' not in page and page.count('src="data:image/png;base64,') == 11
-    assert page.count("<figcaption>") == 11
-    assert report.count("![") == 11
+    assert 'src="figures/' not in page and page.count('src="data:image/png;base64,') == 12
+    assert page.count("<figcaption>") == 12
+    assert report.count("![") == 12
     # the fits interpolate three points, said in the report and the figure; the sensitivity
     # is defined and the paper's inconsistent 81 % is pointed out
     assert metrics["trends"]["error"]["interpolates"] and metrics["trends"]["error"]["points"] == 3

@@ -248,6 +248,7 @@ def evaluate(
     bar.set_postfix_str(f"{N}/{N} episodes done")  # shown once more, as it ended
     bar.close()
     metrics = summarise(summaries, core.scenario_name)
+    metrics["noise"] = float(core.config.sensors.noise)  # the sensor noise level it ran at
     rollouts = []
     if record:
         stack = {

@@ -28,6 +28,7 @@ __all__ = [
     "plot_estimation_errors",
     "plot_front",
     "plot_lambda_fits",
+    "plot_robustness",
     "plot_sector_weights",
     "plot_sonar",
     "plot_timeseries",
@@ -350,6 +351,34 @@ def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Pat
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("v0 agents against λ_r (averages over the four levels)", fontsize=12, y=1.04)
+    return _save(fig, out)
+
+
+def plot_robustness(noise: Sequence[float], rows: dict, out: str | Path,
+                    scenario: str = "expert") -> Path:
+    """Success and collision rate [%] and true tracking error [m] against the sensor noise
+    level (0 exact, 1 realistic, 2 twice as bad), one line per controller.
+
+    `rows`: label -> one metrics dict (as `evaluate` returns) per entry of `noise`; the rates'
+    95 % Wilson intervals are drawn as error bars."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    xs = np.asarray(noise, dtype=float)
+    for label, ms in rows.items():
+        for ax, key in zip(axes[:2], ("success", "collision"), strict=True):
+            ys = np.array([100 * m[f"{key}_rate"] for m in ms])
+            ci = np.array([[100 * m[f"{key}_ci95"][0], 100 * m[f"{key}_ci95"][1]] for m in ms])
+            ax.errorbar(xs, ys, yerr=np.abs(np.stack([ys - ci[:, 0], ci[:, 1] - ys])),
+                        marker="o", capsize=3, label=label)  # fmt: skip
+        axes[2].plot(xs, [m["mean_tracking_error_m"] for m in ms], marker="o", label=label)
+    for ax, ylabel in zip(axes, ("success rate [%]", "collision rate [%]",
+                                 "mean tracking error (true) [m]"), strict=True):  # fmt: skip
+        ax.set_xlabel("sensor noise level (0 exact, 1 realistic, 2 twice as bad)")
+        ax.set_ylabel(ylabel)
+        ax.set_xticks(xs)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Robustness to sensing and navigation errors ({scenario})", fontsize=12,
+                 y=1.02)  # fmt: skip
     return _save(fig, out)
 
 

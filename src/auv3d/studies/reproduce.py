@@ -63,6 +63,11 @@ LEVEL_SCENARIOS = ("intermediate", "proficient", "advanced", "expert")
 PATH_TESTS = ("test_path", "test_path_current")
 QUALITATIVE = ("horizontal", "vertical", "deadend")
 FRONT_LAMBDAS = (0.1, 0.3, 0.5, 0.7, 0.9)
+# The robustness study: these sensor noise levels (SensorConfig.noise) on this level, for the
+# autopilot and every fixed-lambda agent at ROBUST_LAMBDA (the shipped policy of each)
+NOISE_LEVELS = (0.0, 0.5, 1.0, 2.0)
+ROBUST_SCENARIO = "expert"
+ROBUST_LAMBDA = 0.5
 METRICS = (("success_rate", "success"), ("collision_rate", "collision"),
            ("mean_tracking_error_m", "error"))  # fmt: skip
 
@@ -144,6 +149,9 @@ def _load_agent(folder: Path, version_fallback: str) -> Agent:
         if lam is None and policy.env_config is not None:
             lam = float(policy.env_config.reward.lambda_r)
         label = f"{version} λ_r={lam:g}" if lam is not None else f"{version} {folder.name}"
+    noise = policy.env_config.sensors.noise if policy.env_config is not None else 0.0
+    if noise:  # trained on noisy sensing (and whatever randomisation its env has)
+        label += f", trained at noise {noise:g}"
     return Agent(label, lam, policy, version, folder.name, folder, seeds, conditioned)
 
 
@@ -321,27 +329,33 @@ class _Evaluations:
         self.done: dict = {}
 
     @staticmethod
-    def key(policy, lam, scenario, episodes):
-        return (_policy_key(policy), None if lam is None else float(lam), str(scenario), episodes)
+    def key(policy, lam, scenario, episodes, noise=None):
+        return (_policy_key(policy), None if lam is None else float(lam), str(scenario), episodes,
+                None if noise is None else float(noise))  # fmt: skip
 
-    def add(self, label: str, policy, lam, scenario, episodes: int, record: bool = False) -> None:
-        k = self.key(policy, lam, scenario, episodes)
+    def add(self, label: str, policy, lam, scenario, episodes: int, record: bool = False,
+            noise: float | None = None) -> None:  # fmt: skip
+        """One evaluation; `noise` (None: the policy's own) sets the sensor noise level."""
+        k = self.key(policy, lam, scenario, episodes, noise)
         old = self.jobs.get(k)
-        self.jobs[k] = (label, policy, lam, scenario, episodes, record or bool(old and old[5]))
+        self.jobs[k] = (label, policy, lam, scenario, episodes, record or bool(old and old[5]),
+                        noise)  # fmt: skip
 
     def run(self, seed: int, progress: bool) -> None:
         from tqdm import tqdm
 
         bar = tqdm(list(self.jobs.items()), desc="reproduce", unit="eval", disable=not progress)
-        for k, (label, policy, lam, sc, n, record) in bar:
+        for k, (label, policy, lam, sc, n, record, noise) in bar:
             name = Path(str(sc)).stem
-            bar.set_postfix_str(f"{label} {name}" + (f" λ_r={lam:g}" if lam is not None else ""))
-            m, ros = evaluate(policy, sc, n, seed, config=_config_at(policy, lam), record=record)
+            bar.set_postfix_str(f"{label} {name}" + (f" λ_r={lam:g}" if lam is not None else "")
+                                + (f" noise {noise:g}" if noise is not None else ""))  # fmt: skip
+            m, ros = evaluate(policy, sc, n, seed, config=_config_at(policy, lam), record=record,
+                              noise=noise)  # fmt: skip
             self.done[k] = (m, ros[0] if record else None)
         bar.close()
 
-    def metrics(self, policy, lam, scenario, episodes) -> dict:
-        return self.done[self.key(policy, lam, scenario, episodes)][0]
+    def metrics(self, policy, lam, scenario, episodes, noise=None) -> dict:
+        return self.done[self.key(policy, lam, scenario, episodes, noise)][0]
 
     def rollout(self, policy, lam, scenario):
         return self.done[self.key(policy, lam, scenario, 1)][1]
@@ -416,6 +430,11 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
                         ev.add(c.label, p, lam, sc, episodes)
         for f in heldout_files:
             ev.add(c.label, c.policy, op(c), f, 1)
+    robust = [c for c in controllers if c.name == "autopilot"
+              or (not c.conditioned and c.lambda_r == ROBUST_LAMBDA)]  # fmt: skip
+    for c in robust:
+        for k in NOISE_LEVELS:
+            ev.add(c.label, c.policy, op(c), ROBUST_SCENARIO, episodes, noise=k)
     ev.run(seed, progress)
 
     results: dict = {"agents": [_agent_info(a) for a in agents], "retrain": retrain,
@@ -459,6 +478,13 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
                         for f in heldout_files},
         }  # fmt: skip
 
+    results["robustness"] = {
+        "scenario": ROBUST_SCENARIO,
+        "noise": list(NOISE_LEVELS),
+        "results": {c.label: [ev.metrics(c.policy, op(c), ROBUST_SCENARIO, episodes, k)
+                              for k in NOISE_LEVELS] for c in robust},
+    }  # fmt: skip
+
     # Figures, the rollout ones drawn from the saved rollouts
     for sc, ros in rollouts.items():
         plotting.plot_trajectory_3d(ros, figs / f"{sc}_3d.png", title=sc)
@@ -479,6 +505,8 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
         plotting.plot_lambda_fits(lams, succ, coll, err, trends, figs / "lambda_fits.png",
                                   paper=PAPER["quantitative"])  # fmt: skip
     results["trends"] = trends
+    rb = results["robustness"]
+    plotting.plot_robustness(rb["noise"], rb["results"], figs / "robustness.png", rb["scenario"])
     curves, points = front_series(results)
     plotting.plot_front(curves, figs / "front.png", points=points)
     results["wall_time_s"] = time.perf_counter() - t0
@@ -662,6 +690,20 @@ def _clearance(v: float) -> str:
     return f"{v:.1f} m" if math.isfinite(v) else "–"
 
 
+def robustness_table(rb: dict) -> list[str]:
+    """Success / collision [%] and true tracking error [m] per controller and noise level."""
+    noise = rb["noise"]
+    lines = ["| controller | " + " | ".join(f"noise {k:g}" for k in noise) + " |",
+             "|---|" + "---|" * len(noise)]  # fmt: skip
+    for label, ms in rb["results"].items():
+        cells = [f"{_pct(m['success_rate'])} / {_pct(m['collision_rate'])} / "
+                 f"{m['mean_tracking_error_m']:.2f}" for m in ms]  # fmt: skip
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append("Cells: success % / collision % / tracking error [m].")
+    return lines
+
+
 def heldout_table(h: dict) -> list[str]:
     """Held-out scenarios: one row per file, one column per controller (end reason and
     minimum clearance), then success and collision rates per controller over all files."""
@@ -837,6 +879,19 @@ def _report(r: dict, episodes: int, seed: int) -> str:
             "The obstacle reward's sector weight β_oa over the sonar's field of view (model §5).",
         ),
     ]
+    rb = r.get("robustness")
+    if rb and rb["results"]:
+        lines += ["## Robustness to sensing and navigation errors", "",
+                  f"{rb['scenario']}, {episodes} episodes (seeds {seed} + i), at sensor noise "
+                  "levels 0 (exact: the paper's assumption that every state and the current are "
+                  "known), 1 (realistic: AHRS, DVL, depth sensor and USBL fixes of a small AUV, "
+                  "dead reckoning and a navigation filter, a noisy sonar) and 2 (twice as bad); "
+                  "the models, their numbers and sources are in docs/sensing.md. Success and "
+                  "collision are judged on the truth; the tracking error is the true one.", "",
+                  *robustness_table(rb), "",
+                  *_figure("robustness", "robustness", "Success rate, collision rate (95 % "
+                           "Wilson intervals) and true tracking error against the sensor "
+                           "noise level."), ""]  # fmt: skip
     h = r.get("heldout")
     if h:
         lines += ["## Held-out scenarios", "",
