@@ -305,7 +305,8 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert list(rb["results"]) == ["v0 λ_r=0.5", "v1 λ_r=0.5", "autopilot"]
     assert all(len(ms) == 4 and ms[0]["episodes"] == 2 for ms in rb["results"].values())
     # noise 0 is the exact env: the same numbers as the quantitative table's expert column
-    assert rb["results"]["v0 λ_r=0.5"][0]["success_rate"] == q["v0 λ_r=0.5"]["expert"]["success_rate"]
+    exact = rb["results"]["v0 λ_r=0.5"][0]
+    assert exact["success_rate"] == q["v0 λ_r=0.5"]["expert"]["success_rate"]
     assert rb["results"]["autopilot"][2]["noise"] == 1.0
     section = report.split("## Robustness to sensing and navigation errors")[1]
     assert "| controller | noise 0 | noise 0.5 | noise 1 | noise 2 |" in section

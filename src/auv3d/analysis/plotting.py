@@ -354,8 +354,9 @@ def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Pat
     return _save(fig, out)
 
 
-def plot_robustness(noise: Sequence[float], rows: dict, out: str | Path,
-                    scenario: str = "expert") -> Path:
+def plot_robustness(
+    noise: Sequence[float], rows: dict, out: str | Path, scenario: str = "expert"
+) -> Path:
     """Success and collision rate [%] and true tracking error [m] against the sensor noise
     level (0 exact, 1 realistic, 2 twice as bad), one line per controller.
 

@@ -172,7 +172,8 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
 def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads) -> list[dict]:
     _noisy_config(noise)  # a bad level fails before any measurement
     echo(f"{'scenario':12s} {'num_envs':>8s} {'exact steps/s':>14s} "
-         f"{'noise ' + format(noise, 'g') + ' steps/s':>18s} {'ratio':>6s} {'load':>6s}")  # fmt: skip
+         f"{'noise ' + format(noise, 'g') + ' steps/s':>18s} {'ratio':>6s} "
+         f"{'load':>6s}")  # fmt: skip
     records = []
     for sc in scenarios:
         for N in batch_sizes:
