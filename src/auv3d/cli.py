@@ -177,6 +177,8 @@ def _plot(args: argparse.Namespace) -> int:
         written.append(pl.plot_timeseries(ro, out / f"{Path(path).stem}_timeseries.png"))
         if len(ro.sonar):  # the sonar view, from the scans the rollout saved
             written.append(pl.plot_sonar(ro, out / f"{Path(path).stem}_sonar.png"))
+        if len(ro.meas):  # recorded with sensor noise on: the navigation errors over time
+            written.append(pl.plot_estimation_errors(ro, out / f"{Path(path).stem}_nav.png"))
     print("wrote " + ", ".join(str(w) for w in written))
     return 0
 

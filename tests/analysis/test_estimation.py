@@ -29,6 +29,9 @@ def test_rollouts_record_truth_and_estimate_and_the_errors_plot(tmp_path):
     assert err["current_m_s"][0] > 0.5 > 0.1 > err["current_m_s"][-100:].mean()  # 0.75 m/s current
     png = plot_estimation_errors(back, tmp_path / "est.png")
     assert png.stat().st_size > 10_000
+    # `auv3d plot` draws it beside the trajectory for a rollout that holds an estimate
+    assert main(["plot", str(path), "--out", str(tmp_path / "figs")]) == 0
+    assert (tmp_path / "figs" / "ro_nav.png").stat().st_size > 10_000
     # exact sensing records no estimate, and the plot says so
     _, exact = evaluate(AutopilotPolicy(), "test_path", 1, 1000)
     assert exact[0].meas.shape[0] == 0
