@@ -210,15 +210,6 @@ def _track_estimate(n, pa, p, v_n, g, track):
 
 
 @njit(cache=True)
-def _estimate(n, step, s, pa, g, nv, nc, meas):
-    """With the navigation models on: vehicle n's sensors and estimator (measured row
-    meas[n]) and the guidance errors of its estimated position and ground velocity
-    (nv.track[n])."""
-    navigate(n, step, s.x, s.v_n, nv, nc, meas)
-    _track_estimate(n, pa, nv.p_est, nv.v_est, g, nv.track)
-
-
-@njit(cache=True)
 def _observe_extras(n, seen, pa, fins, fin_max, lam_n, ahead_d, ahead, flags, scales, obs,
                     c):  # fmt: skip
     """v1's observation values after the sonar (`observation.observe_extras_one`), with the
@@ -261,6 +252,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
     scales, ahead_d, ahead, obs_flags, obs_scales = (e.scales, e.ahead_d, e.ahead, e.obs_flags,
                                                      e.obs_scales)  # fmt: skip
     v_c_n, r_oa, pooled, length = s.v_c_n, sn.r_oa, sn.pooled, pa.length
+    p_est, v_est = nv.p_est, nv.v_est
     # What the agent observes, and the autopilot under v1's residual actions flies on: the
     # estimate with the navigation models on, else the truth.
     seen, seen_rates = (nv.track, meas) if nc.nav_on else (track, x)
@@ -305,8 +297,9 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma, ex, hv)
                                  if c.c_track != 0.0 else 0.0)  # fmt: skip
         # The observation (model §4) from the measured state and the sonar image
-        if nc.nav_on:
-            _estimate(n, steps[n], s, pa, g, nv, nc, meas)
+        if nc.nav_on:  # sensors and estimator; guidance errors of the estimated position
+            navigate(n, steps[n], x, v_n, nv, nc, meas)
+            _track_estimate(n, pa, p_est, v_est, g, seen)
         else:
             measure_state(n, x, v_c_n, meas)
         observe_one(n, meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], pooled, scales, obs)
@@ -373,7 +366,8 @@ def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
     # The observation as in the step (`_step_body`)
     seen = nv.track if nc.nav_on else s.track
     if nc.nav_on:
-        _estimate(n, 0, s, pa, g, nv, nc, e.meas)
+        navigate(n, 0, x, s.v_n, nv, nc, e.meas)
+        _track_estimate(n, pa, nv.p_est, nv.v_est, g, nv.track)
     else:
         measure_state(n, x, s.v_c_n, e.meas)
     observe_one(n, e.meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
