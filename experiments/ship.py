@@ -25,8 +25,12 @@ from summarize import load
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--name", required=True)
-    ap.add_argument("--version", required=True, choices=("v0", "v1", "robust"),
-                    help="the agents/ folder: the task version, or robust (v1 on noisy sensing)")
+    ap.add_argument(
+        "--version",
+        required=True,
+        choices=("v0", "v1", "robust"),
+        help="the agents/ folder: the task version, or robust (v1 on noisy sensing)",
+    )
     ap.add_argument("--lambdas", type=float, nargs="+", default=[0.9, 0.5, 0.1])
     ap.add_argument("--label", default="lambda{L}")
     ap.add_argument("--log", default=str(Path(__file__).parent / "log.jsonl"))
