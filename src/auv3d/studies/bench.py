@@ -86,6 +86,14 @@ def busy_warning() -> str | None:
             f"CPUs): figures are lower than on an idle machine")  # fmt: skip
 
 
+def _write_json(records: list[dict], json_path, echo) -> None:
+    """The records as a JSON file at `json_path` (nothing without one)."""
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
+        echo(f"wrote {json_path}")
+
+
 def _load() -> float:
     load = load_average()
     return float("nan") if load is None else load
@@ -120,10 +128,7 @@ def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: f
                             "load_average": load})  # fmt: skip
             echo(f"{sc:12s} {'batched':8s} {N:8d} {rate:14,.0f} {rate / single:9.1f} "
                  f"{load:6.2f}")  # fmt: skip
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
-        echo(f"wrote {json_path}")
+    _write_json(records, json_path, echo)
     return records
 
 
@@ -162,10 +167,7 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
         records.append(rec)
         echo(f"{preset:8s} num_envs {cfg.num_envs:4d}  {rate:10,.0f} env-steps/s "
              f"({stage['steps']:,} steps in {stage['wall_time_s']:.1f} s)")  # fmt: skip
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
-        echo(f"wrote {json_path}")
+    _write_json(records, json_path, echo)
     return records
 
 
@@ -185,8 +187,5 @@ def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, thread
                             "load_average": (load := _load())})  # fmt: skip
             echo(f"{sc:12s} {N:8d} {exact:14,.0f} {noisy:18,.0f} {noisy / exact:6.2f} "
                  f"{load:6.2f}")  # fmt: skip
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(records, indent=2) + "\n")
-        echo(f"wrote {json_path}")
+    _write_json(records, json_path, echo)
     return records
