@@ -50,6 +50,7 @@ from auv3d.sensors.navigation import (
     measure_state,
     nav_reset,
     navigate,
+    noise_row,
 )
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
 from auv3d.sensors.sonar_noise import corrupt_scan
@@ -157,7 +158,7 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
     if nc.sonar_on or nc.latency:
         img = nv.dist_meas[n]
         if nc.sonar_on:
-            js = nc.scans if step == 0 else ((step - 1) % nc.chunk) // nc.period
+            js = noise_row(step, nc.chunk) // nc.period  # this scan's row of draws
             corrupt_scan(sn.dist[n], nv.su[n, js], c.range_m, nc.sonar_s0, nc.sonar_frac,
                          nc.p_drop, nc.p_clutter, img)  # fmt: skip
         else:
@@ -476,7 +477,7 @@ class AUVBatch:
             active=np.ones(N, dtype=np.bool_),
         )  # fmt: skip
         # Sensor models and navigation (sensors.navigation); exact sensing: nothing drawn
-        self.nav_consts = cfg.sensors.consts(cfg.h, s.range_m, s.update_period_steps)
+        self.nav_consts = cfg.sensors.consts(cfg.h, s.update_period_steps)
         self.nav = NavArrays.empty(N, self.nav_consts, cfg.sensors, (s.n_rows, s.n_cols))
         self._nav_rngs: list[np.random.Generator | None] = [None] * N
         self._noisy_current = np.zeros(N, dtype=np.bool_)

@@ -194,9 +194,9 @@ class SensorConfig:
         """True: the observation is the truth (no model on, no latency)."""
         return not (self.navigation_on or self.sonar_noise_on or self.sonar_latency)
 
-    def consts(self, h: float, range_m: float, period: int) -> NavConsts:
-        """The compiled step's scalars at this noise level, for step h [s], sonar range [m]
-        and update period [steps]."""
+    def consts(self, h: float, period: int) -> NavConsts:
+        """The compiled step's scalars at this noise level, for step h [s] and sonar update
+        period [steps]."""
         k = self.noise
         p_drop = min(k * self.sonar_dropout, 1.0)
         steps, scans = chunk_sizes(period)
@@ -220,7 +220,6 @@ class SensorConfig:
             sonar_frac=k * self.sonar_sigma_frac,
             p_drop=p_drop,
             p_clutter=min(k * self.sonar_clutter, 1.0 - p_drop),
-            range_m=float(range_m),
             chunk=steps,
             scans=scans,
             period=int(period),
@@ -273,7 +272,6 @@ class NavConsts(NamedTuple):
     sonar_frac: float
     p_drop: float  # missed-return probability per ray
     p_clutter: float  # spurious-return probability per ray
-    range_m: float  # sonar range [m]
     chunk: int  # steps of noise per chunk (rows 0..chunk-1; row chunk: the reset's)
     scans: int  # scans per chunk (row scans: the reset's)
     period: int  # sonar update period [steps]
