@@ -330,6 +330,10 @@ class _Evaluations:
 
     @staticmethod
     def key(policy, lam, scenario, episodes, noise=None):
+        # the noise level the policy's own environment has is that evaluation, run once
+        cfg = getattr(policy, "env_config", None)
+        if noise is not None and float(noise) == (cfg.sensors.noise if cfg is not None else 0.0):
+            noise = None
         return (_policy_key(policy), None if lam is None else float(lam), str(scenario), episodes,
                 None if noise is None else float(noise))  # fmt: skip
 
