@@ -629,3 +629,47 @@ def test_without_flock_a_stale_lock_is_judged_by_its_pid(tmp_path, monkeypatch):
     (out / ".lock").write_text(f"process 999999999 on {host}\n")  # dead: stale
     state, _ = run(tiny(), out)
     assert state["finished"]
+
+
+# --------------------------------------------------------------------------------------------
+# Fine-tuning (init_policy)
+# --------------------------------------------------------------------------------------------
+
+V1_AGENT = Path(__file__).resolve().parents[2] / "agents" / "v1" / "lambda0.5" / "seeds" / "seed1"
+V1_TINY = ['env.version="v1"', "ppo.net_arch=[64, 64]", 'ppo.activation="tanh"']
+
+
+def test_init_policy_starts_from_the_shipped_actor(tmp_path):
+    # one update at a vanishing learning rate: the exported actor is the one it started from
+    cfg = tiny(("beginner",), (ROLLOUT,), [*V1_TINY, "ppo.learning_rate=1e-12",
+               f'init_policy="{V1_AGENT}"'], threads=1)  # fmt: skip
+    state, msgs = run(cfg, tmp_path / "ft")
+    assert state["finished"] and any("critic starts fresh" in m for m in msgs)
+    src, out = npz_arrays(V1_AGENT), npz_arrays(tmp_path / "ft" / "policy")
+    assert src.keys() == out.keys()
+    for k in src:
+        np.testing.assert_allclose(out[k], src[k], atol=1e-6, err_msg=k)
+    # without init_policy the same run starts elsewhere
+    run(dataclasses.replace(cfg, init_policy=""), tmp_path / "scratch")
+    fresh = npz_arrays(tmp_path / "scratch" / "policy")
+    assert not np.allclose(fresh["W0"], src["W0"], atol=1e-3)
+
+
+@pytest.mark.parametrize(
+    "extra, pattern",
+    [
+        ([], r"init_policy: .* observes 87 values, this run's environment"),  # a v0 run
+        (['env.version="v1"', "ppo.net_arch=[32]"], r"init_policy: .* has layers"),
+        ([*V1_TINY[:2], 'ppo.activation="relu"'], r"init_policy: .* uses tanh, this run relu"),
+    ],
+)
+def test_init_policy_that_does_not_fit_is_one_clear_error(tmp_path, extra, pattern):
+    cfg = tiny(("beginner",), (ROLLOUT,), [*extra, f'init_policy="{V1_AGENT}"'], threads=1)
+    with pytest.raises(ConfigError, match=pattern):
+        run(cfg, tmp_path / "ft")
+
+
+def test_init_policy_missing_folder_is_one_clear_error(tmp_path):
+    cfg = tiny(("beginner",), (ROLLOUT,), [*V1_TINY, f'init_policy="{tmp_path / "nope"}"'])
+    with pytest.raises(ConfigError, match=r"init_policy: .*nope"):
+        run(cfg, tmp_path / "ft")

@@ -204,6 +204,10 @@ class TrainConfig:
     """If > 0, scale every stage's budget so that they add up to this."""
     checkpoint_every: int = 200_000
     """Steps between periodic checkpoints."""
+    init_policy: str = ""
+    """A policy folder (the no-pickle format, e.g. `agents/v1/lambda0.5/seeds/seed1`) whose
+    actor starts this run: fine-tuning. Its layers, activation and observation must be this
+    run's; the critic and the optimiser start fresh (the format keeps only the actor)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
@@ -656,6 +660,44 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
     )  # fmt: skip
 
 
+def _init_actor(model, folder: str, env_config) -> None:
+    """Copy the actor of the policy in `folder` into `model` (an SB3 PPO), after checking
+    that the two networks have the same shape, activation and observation."""
+    import torch
+
+    from auv3d.envs.observation import obs_names
+    from auv3d.policies.policy import load_policy
+
+    try:
+        src = load_policy(folder)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"init_policy: {exc}") from None
+    if src.obs_mean is not None:
+        raise ConfigError(f"init_policy: {folder} normalises its observation; fine-tuning "
+                          "starts only from policies without normalisation")  # fmt: skip
+    names = list(obs_names(env_config))
+    if list(src.meta["obs_names"]) != names:
+        raise ConfigError(f"init_policy: {folder} observes {len(src.meta['obs_names'])} values, "
+                          f"this run's environment {len(names)} (or in another order)")  # fmt: skip
+    policy = model.policy
+    layers = [m for m in policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    layers.append(policy.action_net)
+    want = [tuple(lin.weight.shape) for lin in layers]
+    have = [tuple(W.shape) for W, _ in src.weights]
+    if want != have:
+        raise ConfigError(f"init_policy: {folder} has layers {have}, this run's actor {want} "
+                          "(ppo.net_arch and the observation must match)")  # fmt: skip
+    act = type(policy.mlp_extractor.policy_net[1]).__name__.lower()
+    if src.meta["activation"] != act:
+        raise ConfigError(f"init_policy: {folder} uses {src.meta['activation']}, this run "
+                          f"{act} (ppo.activation)")  # fmt: skip
+    with torch.no_grad():
+        for lin, (W, b) in zip(layers, src.weights, strict=True):
+            lin.weight.copy_(torch.as_tensor(W))
+            lin.bias.copy_(torch.as_tensor(b))
+        policy.log_std.copy_(torch.as_tensor(src.log_std))
+
+
 def _wrap_normalize(cfg: TrainConfig, env, previous, ckpt_dir: Path):
     """VecNormalize around a stage's env, carrying the statistics of the previous stage (or,
     on resume, of the last checkpoint)."""
@@ -772,6 +814,9 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
                 run.vec_normalize = env
             if model is None:
                 model = _make_model(cfg, env, tb_dir)
+                if cfg.init_policy:
+                    _init_actor(model, cfg.init_policy, cfg.env)
+                    echo(f"actor from {cfg.init_policy}; the critic starts fresh")
             else:
                 model.set_env(env)
             run.model = model
