@@ -50,6 +50,7 @@ from auv3d.sensors.navigation import (
     measure_state,
     nav_reset,
     navigate,
+    navigate_arrays,
     noise_row,
 )
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
@@ -176,38 +177,37 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
     sn.r_oa[n] = obstacle_reward(sn.dist[n], sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 
-@njit(cache=True)
-def _newton_closest(kn, qc, qb, qa, m, u, px, py, pz, back, ahead):
-    """One Newton step on P'(u) . (P(u) - p) = 0 from u, limited to [u - back, u + ahead]
-    and to the path."""
-    P, D, DD = path_eval(kn, qc, qb, qa, m, u)
+@njit(cache=True, inline="always")
+def _track_estimate(n, knots, qc, qb, qa, m, end, p, v_n, g, track):
+    """Guidance of vehicle n's estimated position p[n] and ground velocity v_n[n] into
+    track[n] (knots ... end: the `PathArrays` fields of those names, m its `n`).
+
+    The closest point follows from the last one by one Newton step on
+    P'(u) . (P(u) - p) = 0, limited to [u - back, u + ahead] and to the path, instead of the
+    truth's windowed search: the estimate moves about 0.15 m a step, so one quadratic step
+    keeps it converged, and after a position fix it catches up within a few steps
+    (tests/sensors/test_navigation.py compares it with the truth's). The point and tangent at
+    the new parameter are the Taylor expansion of the evaluation at the old one (the path is
+    a blend of quadratics, so the remainder is third order in a step of 0.15 m): one path
+    evaluation a step. Inlined, arrays bound before the env step's loop (docs/architecture.md)."""
+    u0 = track[n, gd.U]
+    P, D, DD = path_eval(knots[n], qc[n], qb[n], qa[n], m[n], u0)
+    px, py, pz = p[n, 0], p[n, 1], p[n, 2]
     rx, ry, rz = P[0] - px, P[1] - py, P[2] - pz
     gv = D[0] * rx + D[1] * ry + D[2] * rz
     gg = DD[0] * rx + DD[1] * ry + DD[2] * rz + D[0] * D[0] + D[1] * D[1] + D[2] * D[2]
-    if gg <= 0.0:
-        return u
-    du = min(max(-gv / gg, -back), ahead)
-    return min(max(u + du, kn[0]), kn[m - 1])
-
-
-@njit(cache=True)
-def _track_estimate(n, pa, p, v_n, g, track):
-    """Guidance of vehicle n's estimated position p[n] and ground velocity v_n[n] into
-    track[n]. Its closest point follows from the last one by one Newton step
-    (`_newton_closest`): two path evaluations instead of the truth's windowed search. The
-    estimate moves about 0.15 m a step, so one quadratic step keeps it converged, and after a
-    position fix it catches up within a few steps (tests/sensors/test_navigation.py compares
-    it with the truth's)."""
-    u = _newton_closest(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], track[n, gd.U],
-                        p[n, 0], p[n, 1], p[n, 2], g.back, g.ahead)  # fmt: skip
-    P, D, _ = path_eval(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], u)
-    r = gd.guidance_kernel(P, D, p[n], v_n[n], g.lookahead)
+    du = min(max(-gv / gg, -g.back), g.ahead) if gg > 0.0 else 0.0
+    u = min(max(u0 + du, knots[n, 0]), knots[n, m[n] - 1])
+    du = u - u0
+    Pu = (P[0] + (D[0] + 0.5 * DD[0] * du) * du, P[1] + (D[1] + 0.5 * DD[1] * du) * du,
+          P[2] + (D[2] + 0.5 * DD[2] * du) * du)  # fmt: skip
+    Du = (D[0] + DD[0] * du, D[1] + DD[1] * du, D[2] + DD[2] * du)
+    r = gd.guidance_kernel(Pu, Du, p[n], v_n[n], g.lookahead)
     track[n, gd.U] = u
     for j in range(8):
         track[n, gd.E + j] = r[j]
-    end = pa.end
-    track[n, gd.DIST_END] = math.sqrt((p[n, 0] - end[n, 0]) ** 2 + (p[n, 1] - end[n, 1]) ** 2
-                                      + (p[n, 2] - end[n, 2]) ** 2)  # fmt: skip
+    track[n, gd.DIST_END] = math.sqrt((px - end[n, 0]) ** 2 + (py - end[n, 1]) ** 2
+                                      + (pz - end[n, 2]) ** 2)  # fmt: skip
 
 
 @njit(cache=True)
@@ -253,7 +253,11 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
     scales, ahead_d, ahead, obs_flags, obs_scales = (e.scales, e.ahead_d, e.ahead, e.obs_flags,
                                                      e.obs_scales)  # fmt: skip
     v_c_n, r_oa, pooled, length = s.v_c_n, sn.r_oa, sn.pooled, pa.length
-    p_est, v_est = nv.p_est, nv.v_est
+    knots, qc, qb, qa, pn, pend = pa.knots, pa.qc, pa.qb, pa.qa, pa.n, pa.end
+    wn, un, bias, walk, white, dvl, dvl_ok = (nv.wn, nv.un, nv.bias, nv.walk, nv.white, nv.dvl,
+                                              nv.dvl_ok)  # fmt: skip
+    psi_bias, p_est, v_est, P_nav, P_c, c_est = (nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav,
+                                                 nv.P_c, nv.c_est)  # fmt: skip
     # What the agent observes, and the autopilot under v1's residual actions flies on: the
     # estimate with the navigation models on, else the truth.
     seen, seen_rates = (nv.track, meas) if nc.nav_on else (track, x)
@@ -299,8 +303,9 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
                                  if c.c_track != 0.0 else 0.0)  # fmt: skip
         # The observation (model §4) from the measured state and the sonar image
         if nc.nav_on:  # sensors and estimator; guidance errors of the estimated position
-            navigate(n, steps[n], x, v_n, nv, nc, meas)
-            _track_estimate(n, pa, p_est, v_est, g, seen)
+            navigate_arrays(n, steps[n], x, v_n, wn, un, bias, walk, white, dvl, dvl_ok,
+                            psi_bias, p_est, v_est, P_nav, P_c, c_est, nc, meas)  # fmt: skip
+            _track_estimate(n, knots, qc, qb, qa, pn, pend, p_est, v_est, g, seen)
         else:
             measure_state(n, x, v_c_n, meas)
         observe_one(n, meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], pooled, scales, obs)
@@ -368,7 +373,8 @@ def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
     seen = nv.track if nc.nav_on else s.track
     if nc.nav_on:
         navigate(n, 0, x, s.v_n, nv, nc, e.meas)
-        _track_estimate(n, pa, nv.p_est, nv.v_est, g, nv.track)
+        _track_estimate(n, pa.knots, pa.qc, pa.qb, pa.qa, pa.n, pa.end, nv.p_est, nv.v_est, g,
+                        nv.track)  # fmt: skip
     else:
         measure_state(n, x, s.v_c_n, e.meas)
     observe_one(n, e.meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)

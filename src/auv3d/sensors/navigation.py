@@ -89,6 +89,7 @@ __all__ = [
     "measure_state",
     "nav_reset",
     "navigate",
+    "navigate_arrays",
 ]
 
 MEASURED_NAMES = ("x_n", "y_n", "z_n", "phi", "theta", "psi", "u_r", "v_r", "w_r", "p", "q",
@@ -411,21 +412,34 @@ def navigate(n, step, x, v_n, nv, nc, meas):
     row meas[n] and the estimated NED position and ground velocity nv.p_est[n], nv.v_est[n].
 
     x (N, 12) true state, v_n (N, 3) true NED ground velocity; step: the episode's step count
-    (0 at a reset: readings only, no integration, no fix, no current update)."""
+    (0 at a reset: readings only, no integration, no fix, no current update). The compiled env
+    step calls `navigate_arrays` with the arrays of `nv` bound once outside its loop."""
+    navigate_arrays(n, step, x, v_n, nv.wn, nv.un, nv.bias, nv.walk, nv.white, nv.dvl,
+                    nv.dvl_ok, nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav, nv.P_c, nv.c_est, nc,
+                    meas)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi_bias, p_est,
+                    v_est, P_nav, P_c, c_est, nc, meas):  # fmt: skip
+    """`navigate` on the arrays of `NavArrays` (same names). Inlined, with arrays the caller
+    bound before its loop: each field of a struct read inside the env step's loop costs an
+    atomic reference count up and down per read (docs/architecture.md); measured 745 ns a
+    vehicle-step through the struct, 512 ns like this."""
     h = nc.h
     j = noise_row(step, nc.chunk)
-    w = nv.wn[n, j]
-    b = nv.bias[n]
+    w = wn[n, j]
+    b = bias[n]
     if step > 0:  # AHRS biases drift (random walk)
         sh = math.sqrt(h)
         for a in range(6):
-            b[a] += nv.walk[a] * sh * w[BIAS + a]
-    phi = ssa(x[n, 3] + b[0] + nv.white[0] * w[ATT])
-    theta = ssa(x[n, 4] + b[1] + nv.white[1] * w[ATT + 1])
-    psi = ssa(x[n, 5] + b[2] + nv.white[2] * w[ATT + 2])
+            b[a] += walk[a] * sh * w[BIAS + a]
+    phi = ssa(x[n, 3] + b[0] + white[0] * w[ATT])
+    theta = ssa(x[n, 4] + b[1] + white[1] * w[ATT + 1])
+    psi = ssa(x[n, 5] + b[2] + white[2] * w[ATT + 2])
     # DVL: bottom track v_g^b = R^T v_n and water track nu_r (linear part), one ping a step
-    d = nv.dvl[n]
-    ok = step == 0 or nv.un[n, j] >= nc.p_dvl_drop  # the reset's first ping is received
+    d = dvl[n]
+    ok = step == 0 or un[n, j] >= nc.p_dvl_drop  # the reset's first ping is received
     if ok:
         R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(x[n, 3], x[n, 4], x[n, 5])
         vx, vy, vz = v_n[n, 0], v_n[n, 1], v_n[n, 2]
@@ -444,41 +458,41 @@ def navigate(n, step, x, v_n, nv, nc, meas):
     else:
         sg = nc.dvl_floor
         sw = nc.dvlw_floor
-    nv.dvl_ok[n] = ok
+    dvl_ok[n] = ok
     # The heading corrected by the filter's estimate of the AHRS heading bias
-    psi = ssa(psi - nv.psi_bias[n])
+    psi = ssa(psi - psi_bias[n])
     # Estimated NED ground velocity from the (held) bottom track and the estimated attitude
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(phi, theta, psi)
     ve0 = R00 * d[0] + R01 * d[1] + R02 * d[2]
     ve1 = R10 * d[0] + R11 * d[1] + R12 * d[2]
     ve2 = R20 * d[0] + R21 * d[1] + R22 * d[2]
-    p = nv.p_est[n]
-    ve = nv.v_est[n]
+    p = p_est[n]
+    ve = v_est[n]
     if step > 0:
         # Dead reckoning (trapezoid); the error covariance of [p_N, p_E, heading bias]
         p[0] += 0.5 * h * (ve[0] + ve0)
         p[1] += 0.5 * h * (ve[1] + ve1)
         U = math.hypot(ve0, ve1)
-        q_pos = (h * sg) ** 2 + (h * U * nv.white[2]) ** 2  # DVL and white heading noise
-        _nav_predict(nv.P_nav[n], h, ve0, ve1, q_pos, nv.walk[2] ** 2 * h)
+        q_pos = (h * sg) ** 2 + (h * U * white[2]) ** 2  # DVL and white heading noise
+        _nav_predict(P_nav[n], h, ve0, ve1, q_pos, walk[2] ** 2 * h)
         if step % nc.fix_steps == 0:  # position fix (USBL)
-            _fix_update(nv.P_nav[n], p, nv.psi_bias, n, x[n, 0] + nc.fix_sigma * w[FIX],
+            _fix_update(P_nav[n], p, psi_bias, n, x[n, 0] + nc.fix_sigma * w[FIX],
                         x[n, 1] + nc.fix_sigma * w[FIX + 1], nc.fix_sigma**2)  # fmt: skip
         # Current: random-walk prediction, then the DVL's two modes as its measurement
-        nv.P_c[n] += nc.current_q * nc.current_q * h
+        P_c[n] += nc.current_q * nc.current_q * h
         if ok:
             dx, dy, dz = d[0] - d[3], d[1] - d[4], d[2] - d[5]
             z0 = R00 * dx + R01 * dy + R02 * dz
             z1 = R10 * dx + R11 * dy + R12 * dz
             z2 = R20 * dx + R21 * dy + R22 * dz
             Rc = sg * sg + sw * sw
-            S = nv.P_c[n] + Rc
-            K = nv.P_c[n] / S if S > 0.0 else 1.0
-            c = nv.c_est[n]
+            S = P_c[n] + Rc
+            K = P_c[n] / S if S > 0.0 else 1.0
+            c = c_est[n]
             c[0] += K * (z0 - c[0])
             c[1] += K * (z1 - c[1])
             c[2] += K * (z2 - c[2])
-            nv.P_c[n] *= 1.0 - K
+            P_c[n] *= 1.0 - K
     p[2] = x[n, 2] + nc.depth_sigma * w[DEPTH]  # depth from the pressure sensor
     ve[0], ve[1], ve[2] = ve0, ve1, ve2
     m = meas[n]
@@ -486,5 +500,5 @@ def navigate(n, step, x, v_n, nv, nc, meas):
     m[3], m[4], m[5] = phi, theta, psi
     m[6], m[7], m[8] = d[3], d[4], d[5]
     for a in range(3):
-        m[9 + a] = x[n, 9 + a] + b[3 + a] + nv.white[3 + a] * w[RATE + a]
-        m[12 + a] = nv.c_est[n, a]
+        m[9 + a] = x[n, 9 + a] + b[3 + a] + white[3 + a] * w[RATE + a]
+        m[12 + a] = c_est[n, a]

@@ -1,0 +1,117 @@
+"""What limits success at sensor noise 1: the navigation, or the controller? Agents flown on
+the expert level at noise 1 with the USBL fix every 30 s (the realistic default) and more
+often, and with one sensor model at a time made exact, on validation episodes (seeds
+5000 + i).
+
+    PYTHONPATH=src NUMBA_NUM_THREADS=1 python experiments/fix_period.py
+        [--policies agents/v1/lambda0.5/seeds/seed0 ...] [--periods 30 10] [--episodes 100]
+        [--ablate agents/v1/lambda0.5/seeds/seed2]
+
+For each policy and fix period: success and collision rates, and the lateral offset from the
+path (sqrt(e^2 + h^2), mean over the last 8 m before the end) of the truth and of the
+estimate (what the agent steers on), median over the episodes. At noise 0 the same numbers
+for comparison. `--ablate POLICY`: a second table, that policy at noise 1 (fix every 30 s)
+with each group of sensor models of `ABLATIONS` switched off in turn. Writes nothing; the
+tables go to stdout as Markdown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+
+from auv3d.analysis.evaluate import evaluate
+from auv3d.envs import with_noise
+from auv3d.policies.policy import load_policy
+from auv3d.sim import guidance as gd
+
+DEFAULT_POLICIES = [f"agents/{v}/lambda0.5/seeds/seed{s}" for v in ("v1", "robust")
+                    for s in range(3)]  # fmt: skip
+NEAR_END_M = 8.0
+# Groups of SensorConfig fields set to 0 (that model exact) in the --ablate table
+ABLATIONS = {
+    "AHRS heading white noise": ["heading_sigma_deg"],
+    "AHRS roll/pitch and gyro noise, all biases": [
+        "attitude_sigma_deg", "attitude_bias_deg", "heading_bias_deg", "attitude_bias_walk_deg",
+        "heading_bias_walk_deg", "rate_sigma_deg_s", "rate_bias_deg_s", "rate_bias_walk_deg_s"],
+    "DVL noise and dropouts": ["dvl_sigma_frac", "dvl_sigma_m_s", "dvl_water_sigma_frac",
+                               "dvl_water_sigma_m_s", "dvl_dropout"],
+    "position-fix noise (exact fixes every 30 s)": ["fix_sigma_m"],
+    "sonar noise, dropouts, clutter": ["sonar_sigma_m", "sonar_sigma_frac", "sonar_dropout",
+                                       "sonar_clutter"],
+}  # fmt: skip
+
+
+def lateral_near_end(track: np.ndarray) -> float:
+    """Mean lateral offset [m] over the samples within NEAR_END_M of the end (nan if none)."""
+    k = track[:, gd.DIST_END] < NEAR_END_M
+    return float(np.hypot(track[k, gd.E], track[k, gd.H]).mean()) if k.any() else float("nan")
+
+
+def measure(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
+    """(metrics, truth offset, estimate offset) of `policy` on expert at `noise`, with the
+    given SensorConfig fields changed."""
+    pol = load_policy(policy)
+    cfg = with_noise(pol.env_config, "v1", noise)
+    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, **sensors))
+    m, ros = evaluate(pol, "expert", episodes, seed, config=cfg)
+    truth = np.nanmedian([lateral_near_end(r.track) for r in ros])
+    belief = (np.nanmedian([lateral_near_end(r.track_est) for r in ros]) if noise > 0
+              else truth)  # fmt: skip
+    return m, truth, belief
+
+
+def cells(m: dict, truth: float, belief: float) -> str:
+    return (
+        f"{100 * m['success_rate']:.0f} | {100 * m['collision_rate']:.0f} | {truth:.2f} | "
+        f"{belief:.2f} |"
+    )
+
+
+def row(policy: str, noise: float, period: float | None, episodes: int, seed: int) -> str:
+    extra = {} if period is None else {"fix_period_s": period}
+    fix = "-" if noise == 0 else f"{period:g}"
+    return f"| {policy} | {noise:g} | {fix} | " + cells(*measure(policy, noise, episodes, seed,
+                                                                  **extra))  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policies", nargs="*", default=DEFAULT_POLICIES)
+    ap.add_argument("--periods", nargs="+", type=float, default=[30.0, 10.0])
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=5000)
+    ap.add_argument("--ablate", default=None, metavar="POLICY")
+    a = ap.parse_args()
+    if a.ablate:
+        print(f"{a.ablate} at noise 1, one group of sensor models exact at a time:\n")
+        print(
+            "| exact | success % | collision % | lateral offset, truth [m] | lateral offset, "
+            "estimate [m] |"
+        )
+        print("|---|---|---|---|---|")
+        print("| nothing (noise 1) | " + cells(*measure(a.ablate, 1.0, a.episodes, a.seed)))
+        for name, fields in ABLATIONS.items():
+            print(
+                f"| {name} | "
+                + cells(*measure(a.ablate, 1.0, a.episodes, a.seed, **dict.fromkeys(fields, 0.0))),
+                flush=True,
+            )
+        print()
+    if not a.policies:
+        return
+    print(
+        "| policy | noise | fix every [s] | success % | collision % | lateral offset, "
+        "truth [m] | lateral offset, estimate [m] |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for p in a.policies:
+        print(row(p, 0.0, None, a.episodes, a.seed), flush=True)
+        for period in a.periods:
+            print(row(p, 1.0, period, a.episodes, a.seed), flush=True)
+
+
+if __name__ == "__main__":
+    main()
