@@ -406,6 +406,13 @@ def _fix_update(P, p, psi_bias, n, z_N, z_E, r):
     P[2, 2] = c2 - k20 * a2 - k21 * b2
 
 
+@njit(cache=True, inline="always")
+def _wrap(angle):
+    """`ssa(angle)`, skipped for an angle already in [-pi, pi) (nearly every reading: the
+    truth plus a small error), which saves the floating-point remainder."""
+    return angle if -math.pi <= angle < math.pi else ssa(angle)
+
+
 @njit(cache=True)
 def navigate(n, step, x, v_n, nv, nc, meas):
     """One step of vehicle n's sensors and estimator (module docstring), writing the measured
@@ -434,9 +441,9 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
         sh = math.sqrt(h)
         for a in range(6):
             b[a] += walk[a] * sh * w[BIAS + a]
-    phi = ssa(x[n, 3] + b[0] + white[0] * w[ATT])
-    theta = ssa(x[n, 4] + b[1] + white[1] * w[ATT + 1])
-    psi = ssa(x[n, 5] + b[2] + white[2] * w[ATT + 2])
+    phi = _wrap(x[n, 3] + b[0] + white[0] * w[ATT])
+    theta = _wrap(x[n, 4] + b[1] + white[1] * w[ATT + 1])
+    psi_m = x[n, 5] + b[2] + white[2] * w[ATT + 2]  # the AHRS heading (before wrapping)
     # DVL: bottom track v_g^b = R^T v_n and water track nu_r (linear part), one ping a step
     d = dvl[n]
     ok = step == 0 or un[n, j] >= nc.p_dvl_drop  # the reset's first ping is received
@@ -460,7 +467,7 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
         sw = nc.dvlw_floor
     dvl_ok[n] = ok
     # The heading corrected by the filter's estimate of the AHRS heading bias
-    psi = ssa(psi - psi_bias[n])
+    psi = _wrap(psi_m - psi_bias[n])
     # Estimated NED ground velocity from the (held) bottom track and the estimated attitude
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(phi, theta, psi)
     ve0 = R00 * d[0] + R01 * d[1] + R02 * d[2]
