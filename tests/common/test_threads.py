@@ -36,6 +36,21 @@ def test_set_threads_sets_numba_and_caps_at_the_pool():
         numba.set_num_threads(before)
 
 
+def test_set_threads_leaves_blas_one_thread():
+    # the policies' matrix products must not start BLAS threads beside numba's (module doc)
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    blas = [p for p in threadpool_info() if p["user_api"] == "blas"]
+    assert blas, "NumPy's BLAS is not visible to threadpoolctl"
+    before = numba.get_num_threads()
+    try:
+        threads.set_threads(2)
+        assert {p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"} == {1}
+    finally:
+        numba.set_num_threads(before)
+        threadpool_limits(limits=max(p["num_threads"] for p in blas), user_api="blas")
+
+
 def test_machine_line_names_load_and_layer():
     line = threads.machine_line()
     assert "load average" in line and "numba threads" in line

@@ -14,6 +14,14 @@ on Linux this is ``omp`` (libgomp, part of the GCC runtime). Measured under load
 machine's noise of each other; omp is kept because it is thread-safe, while workqueue aborts
 the process when two Python threads launch parallel kernels at once. What decides speed on a
 busy machine is the thread count, set here.
+
+BLAS: `set_threads` also limits NumPy's BLAS (OpenBLAS) to one thread, through threadpoolctl.
+The only matrix products here are the policies' small MLPs (a batch of about 100 observations
+through 64-unit layers), which gain nothing from threads; but OpenBLAS's threads spin after
+each product, on the cores numba's parallel step needs next. Measured on this 2-core VM, idle:
+evaluating the v1 agent on 100 expert episodes took 9.3 s with two numba threads and
+OpenBLAS's default pool, 1.7 s on one numba thread, and 1.6 s with two numba threads and BLAS
+limited to one.
 """
 
 from __future__ import annotations
@@ -61,18 +69,20 @@ def default_threads(load: float | None = None) -> int:
 
 
 def set_threads(threads: int | None = 0, torch: bool = False) -> int:
-    """Use `threads` numba threads (and torch threads with `torch=True`); 0 or None: the
-    machine's `default_threads()`. Returns the number numba uses (at most the pool size it
+    """Use `threads` numba threads (and torch threads with `torch=True`), and one BLAS thread;
+    0 or None: the machine's `default_threads()`. Returns the number numba uses (at most the pool size it
     started with, ``NUMBA_NUM_THREADS``)."""
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)):
         raise ValueError(f"--threads must be an integer, got {threads!r}")
     if threads is not None and threads < 0:
         raise ValueError(f"--threads must be >= 0 (0: from the machine), got {threads}")
     import numba
+    from threadpoolctl import threadpool_limits
 
     n = threads or default_threads()
     used = min(n, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(used)
+    threadpool_limits(limits=1, user_api="blas")  # module docstring: BLAS threads spin
     if torch:
         import torch as _torch
 
