@@ -20,8 +20,8 @@ The only matrix products here are the policies' small MLPs (a batch of about 100
 through 64-unit layers), which gain nothing from threads; but OpenBLAS's threads spin after
 each product, on the cores numba's parallel step needs next. Measured on this 2-core VM, idle:
 evaluating the v1 agent on 100 expert episodes took 9.3 s with two numba threads and
-OpenBLAS's default pool, 1.7 s on one numba thread, and 1.6 s with two numba threads and BLAS
-limited to one.
+OpenBLAS's default pool, 1.5-1.7 s on one numba thread, and 1.2-1.6 s with two numba threads
+and BLAS limited to one (three runs).
 """
 
 from __future__ import annotations
@@ -69,9 +69,9 @@ def default_threads(load: float | None = None) -> int:
 
 
 def set_threads(threads: int | None = 0, torch: bool = False) -> int:
-    """Use `threads` numba threads (and torch threads with `torch=True`), and one BLAS thread;
-    0 or None: the machine's `default_threads()`. Returns the number numba uses (at most the pool size it
-    started with, ``NUMBA_NUM_THREADS``)."""
+    """Use `threads` numba threads (and torch threads with `torch=True`), and one BLAS
+    thread; 0 or None: the machine's `default_threads()`. Returns the number numba uses (at
+    most the pool size it started with, ``NUMBA_NUM_THREADS``)."""
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)):
         raise ValueError(f"--threads must be an integer, got {threads!r}")
     if threads is not None and threads < 0:
