@@ -47,7 +47,8 @@ def _bench(args: argparse.Namespace) -> int:
         run_train_bench(tuple(args.preset), args.train_steps, json_path=args.json,
                         threads=args.threads)  # fmt: skip
     else:
-        run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json, noise=args.noise)
+        run_env_bench(tuple(args.scenario), sizes, args.seconds, args.json, noise=args.noise,
+                      version=args.version)  # fmt: skip
     return 0
 
 
@@ -448,6 +449,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--noise", type=float, default=None, help="also measure the batched env "
                        "with every sensor model on at this level; report the ratio "
                        "(default: exact sensing only)")  # fmt: skip
+    bench.add_argument("--version", default="v0", help="task: v0 (the paper's) or v1; figures "
+                       "are simulation steps of h either way (default: %(default)s)")  # fmt: skip
     bench.add_argument("--json", help="write the records to this JSON file (default: none)")
     bench.add_argument(
         "--train",

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from auv3d.cli import main
 
 
@@ -39,6 +41,17 @@ def test_env_bench_json_records(tmp_path):
         assert r["steps_per_s"] > 100 and r["threads"] >= 1
 
 
+def test_env_bench_measures_the_v1_task_with_noise(tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--version", "v1", "--noise", "1", "--scenario", "beginner",
+                 "--num-envs", "4", "--seconds", "0.2", "--json", str(path)]) == 0  # fmt: skip
+    assert "task v1" in capsys.readouterr().out
+    (rec,) = json.loads(path.read_text())
+    assert rec["version"] == "v1" and rec["noise"] == 1.0
+    assert rec["exact_steps_per_s"] > 100 and rec["noisy_steps_per_s"] > 100
+    assert rec["ratio"] == pytest.approx(rec["noisy_steps_per_s"] / rec["exact_steps_per_s"])
+
+
 def test_train_bench_json_record(tmp_path):
     path = tmp_path / "train.json"
     assert main(["bench", "--train", "--preset", "default", "--train-steps", "2048", "--json",
@@ -51,6 +64,8 @@ def test_train_bench_json_record(tmp_path):
 def test_bench_bad_arguments(capsys):
     assert main(["bench", "--seconds", "0"]) == 2
     assert "--seconds" in capsys.readouterr().err
+    assert main(["bench", "--version", "v9", "--seconds", "0.1"]) == 2
+    assert "unknown task version 'v9'" in capsys.readouterr().err
 
 
 def test_bench_reports_the_load_and_warns_when_busy(tmp_path, capsys, monkeypatch):

@@ -8,6 +8,10 @@ one of the CPUs this process may use) is warned about: its figures are not idle 
 With `noise` (``auv3d bench --noise 1``), each batched figure is measured twice back to back,
 with exact sensing and with every sensor model on at that level (navigation, current
 estimator, sonar noise and one scan of latency), and the second is divided by the first.
+
+`version` picks the task (``--version v1``: PathColav3d-v1, whose actions are held for
+`action.repeat` steps); figures are steps of the simulation (h = 0.1 s) either way, so a v1
+decision counts `action.repeat` of them.
 """
 
 from __future__ import annotations
@@ -35,10 +39,24 @@ def check_seconds(seconds: float) -> None:
         raise ValueError(f"--seconds must be in (0, {MAX_SECONDS:g}], got {seconds}")
 
 
-def _single(scenario: str, seconds: float) -> float:
+def _config(version: str, noise: float | None = None):
+    """The task's default configuration; with `noise`, every sensor model on at that level,
+    one scan of sonar latency included."""
+    from auv3d.envs.gym_env import as_config
+
+    cfg = as_config(None, version)
+    if noise is None:
+        return cfg
+    from auv3d.envs import with_noise
+
+    return with_noise(cfg, version, noise).replace(sensors={"sonar_latency": True})
+
+
+def _single(scenario: str, seconds: float, version: str = "v0") -> float:
     from auv3d.envs.gym_env import PathColav3dEnv
 
-    env = PathColav3dEnv(scenario)
+    cfg = _config(version)
+    env = PathColav3dEnv(scenario, config=cfg)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (4096, 2)).astype(np.float32)
     for k in range(200):  # warm-up (compilation is cached on disk after the first run)
@@ -50,20 +68,14 @@ def _single(scenario: str, seconds: float) -> float:
             if terminated or truncated:
                 env.reset()
         n += 512
-    return n / (time.perf_counter() - t0)
+    return n * cfg.action.repeat / (time.perf_counter() - t0)
 
 
-def _noisy_config(noise: float):
-    """Every sensor model on at level `noise`, one scan of sonar latency included."""
-    from auv3d.envs.config import EnvConfig
-
-    return EnvConfig().replace(sensors={"noise": float(noise), "sonar_latency": True})
-
-
-def _batched(scenario: str, num_envs: int, seconds: float, noise: float | None = None) -> float:
+def _batched(scenario: str, num_envs: int, seconds: float, noise: float | None = None,
+             version: str = "v0") -> float:  # fmt: skip
     from auv3d.envs.vec_env import AUVVecEnv
 
-    config = None if noise is None else _noisy_config(noise)
+    config = _config(version, noise)
     env = AUVVecEnv(num_envs, scenario, config=config, seed=0)
     env.reset()
     actions = np.random.default_rng(0).uniform(-1, 1, (16, num_envs, 2)).astype(np.float32)
@@ -73,7 +85,7 @@ def _batched(scenario: str, num_envs: int, seconds: float, noise: float | None =
     while time.perf_counter() - t0 < seconds:
         env.step(actions[n % 16])
         n += 1
-    return n * num_envs / (time.perf_counter() - t0)
+    return n * num_envs * config.action.repeat / (time.perf_counter() - t0)
 
 
 def busy_warning() -> str | None:
@@ -101,30 +113,33 @@ def _load() -> float:
 
 def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: float = 2.0,
                   json_path: str | Path | None = None, echo=print,
-                  noise: float | None = None) -> list[dict]:  # fmt: skip
+                  noise: float | None = None, version: str = "v0") -> list[dict]:  # fmt: skip
     import numba
 
     check_seconds(seconds)
+    _config(version)  # an unknown version fails before any measurement
     threads = numba.get_num_threads()
-    echo(f"machine: {platform.machine()}, {machine_line()}")
+    echo(f"machine: {platform.machine()}, {machine_line()}; task {version}")
     if (warning := busy_warning()) is not None:
         echo(warning)
     if noise is not None:
-        return _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads)
+        return _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads,
+                            version)  # fmt: skip
     echo(f"{'scenario':12s} {'mode':8s} {'num_envs':>8s} {'env-steps/s':>14s} {'x single':>9s} "
          f"{'load':>6s}")  # fmt: skip
     records = []
     for sc in scenarios:
-        single = _single(sc, seconds)
+        single = _single(sc, seconds, version)
         load = _load()
         records.append({"scenario": sc, "mode": "single", "num_envs": 1, "steps_per_s": single,
-                        "threads": threads, "load_average": load})  # fmt: skip
+                        "threads": threads, "version": version,
+                        "load_average": load})  # fmt: skip
         echo(f"{sc:12s} {'single':8s} {1:8d} {single:14,.0f} {1.0:9.1f} {load:6.2f}")
         for N in batch_sizes:
-            rate = _batched(sc, N, seconds)
+            rate = _batched(sc, N, seconds, version=version)
             load = _load()
             records.append({"scenario": sc, "mode": "batched", "num_envs": N,
-                            "steps_per_s": rate, "threads": threads,
+                            "steps_per_s": rate, "threads": threads, "version": version,
                             "load_average": load})  # fmt: skip
             echo(f"{sc:12s} {'batched':8s} {N:8d} {rate:14,.0f} {rate / single:9.1f} "
                  f"{load:6.2f}")  # fmt: skip
@@ -171,17 +186,19 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
     return records
 
 
-def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads) -> list[dict]:
-    _noisy_config(noise)  # a bad level fails before any measurement
+def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads,
+                 version="v0") -> list[dict]:  # fmt: skip
+    _config(version, noise)  # a bad level fails before any measurement
     echo(f"{'scenario':12s} {'num_envs':>8s} {'exact steps/s':>14s} "
          f"{'noise ' + format(noise, 'g') + ' steps/s':>18s} {'ratio':>6s} "
          f"{'load':>6s}")  # fmt: skip
     records = []
     for sc in scenarios:
         for N in batch_sizes:
-            exact = _batched(sc, N, seconds)
-            noisy = _batched(sc, N, seconds, noise)
+            exact = _batched(sc, N, seconds, version=version)
+            noisy = _batched(sc, N, seconds, noise, version)
             records.append({"scenario": sc, "mode": "batched", "num_envs": N, "noise": noise,
+                            "version": version,
                             "exact_steps_per_s": exact, "noisy_steps_per_s": noisy,
                             "ratio": noisy / exact, "threads": threads,
                             "load_average": (load := _load())})  # fmt: skip
