@@ -36,7 +36,8 @@ import numpy as np
 
 from auv3d.envs.observation import OBS_NAMES, obs_names
 
-__all__ = ["FORMAT", "Policy", "export_policy", "load_policy", "policy_digest", "seal_policy"]
+__all__ = ["FORMAT", "Policy", "actor_layers", "export_policy", "load_policy", "policy_digest",
+           "seal_policy"]  # fmt: skip
 
 FORMAT = "auv3d-policy"
 FORMAT_VERSION = 1
@@ -177,6 +178,21 @@ def seal_policy(folder: str | Path) -> Path:
     return folder
 
 
+def actor_layers(model) -> tuple[list, str]:
+    """The actor of `model` (an SB3 PPO with an MLP policy): its linear layers, input to
+    action mean (hidden layers, then `action_net`), and the name of their activation, one of
+    the runtime's (`tanh` where there is no hidden layer). The layout the no-pickle format
+    stores (`export_policy`) and fine-tuning copies back (`training.train`)."""
+    import torch
+
+    net = model.policy.mlp_extractor.policy_net
+    layers = [m for m in net if isinstance(m, torch.nn.Linear)]
+    acts = {type(m).__name__.lower() for m in net if not isinstance(m, torch.nn.Linear)}
+    if len(acts) > 1 or not acts <= set(_ACTIVATIONS):
+        raise ValueError(f"cannot export activation(s) {acts}; supported: {sorted(_ACTIVATIONS)}")
+    return [*layers, model.policy.action_net], acts.pop() if acts else "tanh"
+
+
 def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_config=None,
                   vec_normalize=None) -> Path:  # fmt: skip
     """Write `model`'s actor (an SB3 PPO with an MLP policy) to out_dir/policy.{npz,json}.
@@ -186,15 +202,8 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_c
     statistics."""
     import dataclasses
 
-    import torch
-
     policy = model.policy
-    layers = [m for m in policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
-    acts = {type(m).__name__.lower() for m in policy.mlp_extractor.policy_net
-            if not isinstance(m, torch.nn.Linear)}  # fmt: skip
-    if len(acts) > 1 or not acts <= set(_ACTIVATIONS):
-        raise ValueError(f"cannot export activation(s) {acts}; supported: {sorted(_ACTIVATIONS)}")
-    layers.append(policy.action_net)
+    layers, activation = actor_layers(model)
     arrays = {}
     for k, lin in enumerate(layers):
         arrays[f"W{k}"] = lin.weight.detach().cpu().numpy().astype(np.float32)
@@ -218,7 +227,7 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_c
         "format_version": FORMAT_VERSION,
         "spec": SPEC_VERSION,
         "algorithm": type(model).__name__,
-        "activation": acts.pop() if acts else "tanh",
+        "activation": activation,
         "hidden_sizes": [int(lin.out_features) for lin in layers[:-1]],
         "obs_dim": int(layers[0].in_features),
         "act_dim": int(layers[-1].out_features),

@@ -666,7 +666,7 @@ def _init_actor(model, folder: str, env_config) -> None:
     import torch
 
     from auv3d.envs.observation import obs_names
-    from auv3d.policies.policy import load_policy
+    from auv3d.policies.policy import actor_layers, load_policy
 
     try:
         src = load_policy(folder)
@@ -679,15 +679,12 @@ def _init_actor(model, folder: str, env_config) -> None:
     if list(src.meta["obs_names"]) != names:
         raise ConfigError(f"init_policy: {folder} observes {len(src.meta['obs_names'])} values, "
                           f"this run's environment {len(names)} (or in another order)")  # fmt: skip
-    policy = model.policy
-    layers = [m for m in policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
-    layers.append(policy.action_net)
+    layers, act = actor_layers(model)
     want = [tuple(lin.weight.shape) for lin in layers]
     have = [tuple(W.shape) for W, _ in src.weights]
     if want != have:
         raise ConfigError(f"init_policy: {folder} has layers {have}, this run's actor {want} "
                           "(ppo.net_arch and the observation must match)")  # fmt: skip
-    act = type(policy.mlp_extractor.policy_net[1]).__name__.lower()
     if src.meta["activation"] != act:
         raise ConfigError(f"init_policy: {folder} uses {src.meta['activation']}, this run "
                           f"{act} (ppo.activation)")  # fmt: skip
@@ -695,7 +692,7 @@ def _init_actor(model, folder: str, env_config) -> None:
         for lin, (W, b) in zip(layers, src.weights, strict=True):
             lin.weight.copy_(torch.as_tensor(W))
             lin.bias.copy_(torch.as_tensor(b))
-        policy.log_std.copy_(torch.as_tensor(src.log_std))
+        model.policy.log_std.copy_(torch.as_tensor(src.log_std))
 
 
 def _wrap_normalize(cfg: TrainConfig, env, previous, ckpt_dir: Path):
