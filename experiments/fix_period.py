@@ -9,8 +9,14 @@ often, and with one sensor model at a time made exact, on validation episodes (s
 
 For each policy and fix period: success and collision rates, and the lateral offset from the
 path (sqrt(e^2 + h^2), mean over the last 8 m before the end) of the truth and of the
-estimate (what the agent steers on), median over the episodes. At noise 0 the same numbers
-for comparison. `--ablate POLICY`: a second table, that policy at noise 1 (fix every 30 s)
+estimate (what the agent steers on), median over the episodes; and the navigation bound:
+the share of episodes whose final position estimate is off the truth by less than the success
+radius across the path (the error's component normal to the path's end tangent). A
+controller that flies the estimated path exactly to the estimated goal passes the true goal at
+that normal offset, so no path-following controller steering on the estimate succeeds more
+often (an upper bound, not a target: the along-track part of the error does not matter, and
+an offset just under 1 m can still end by the end-of-path rule first). At noise 0 the same
+numbers for comparison. `--ablate POLICY`: a second table, that policy at noise 1 (fix every 30 s)
 with each group of sensor models of `ABLATIONS` switched off in turn. Writes nothing; the
 tables go to stdout as Markdown.
 """
@@ -26,6 +32,7 @@ from auv3d.analysis.evaluate import evaluate
 from auv3d.envs import with_noise
 from auv3d.policies.policy import load_policy
 from auv3d.sim import guidance as gd
+from auv3d.world.path import QPMIPath
 
 DEFAULT_POLICIES = [f"agents/{v}/lambda0.5/seeds/seed{s}" for v in ("v1", "robust")
                     for s in range(3)]  # fmt: skip
@@ -50,23 +57,36 @@ def lateral_near_end(track: np.ndarray) -> float:
     return float(np.hypot(track[k, gd.E], track[k, gd.H]).mean()) if k.any() else float("nan")
 
 
+def normal_error(ro) -> float:
+    """|component of the final navigation error normal to the path at its end| [m]."""
+    path = QPMIPath(ro.waypoints)
+    t = path.derivative(path.length)
+    t = t / np.linalg.norm(t)
+    err = ro.meas[-1, :3] - ro.x[-1, :3]
+    return float(np.linalg.norm(err - (err @ t) * t))
+
+
 def measure(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
-    """(metrics, truth offset, estimate offset) of `policy` on expert at `noise`, with the
-    given SensorConfig fields changed."""
+    """(metrics, truth offset, estimate offset, navigation bound) of `policy` on expert at
+    `noise`, with the given SensorConfig fields changed; the bound is nan at noise 0."""
     pol = load_policy(policy)
     cfg = with_noise(pol.env_config, "v1", noise)
     cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, **sensors))
     m, ros = evaluate(pol, "expert", episodes, seed, config=cfg)
     truth = np.nanmedian([lateral_near_end(r.track) for r in ros])
-    belief = (np.nanmedian([lateral_near_end(r.track_est) for r in ros]) if noise > 0
-              else truth)  # fmt: skip
-    return m, truth, belief
+    if noise == 0:
+        return m, truth, truth, float("nan")
+    belief = np.nanmedian([lateral_near_end(r.track_est) for r in ros])
+    radius = pol.env_config.episode.success_radius
+    bound = float(np.mean([normal_error(r) < radius for r in ros]))
+    return m, truth, belief, bound
 
 
-def cells(m: dict, truth: float, belief: float) -> str:
+def cells(m: dict, truth: float, belief: float, bound: float) -> str:
+    nav = "-" if np.isnan(bound) else f"{100 * bound:.0f}"
     return (
         f"{100 * m['success_rate']:.0f} | {100 * m['collision_rate']:.0f} | {truth:.2f} | "
-        f"{belief:.2f} |"
+        f"{belief:.2f} | {nav} |"
     )
 
 
@@ -89,9 +109,9 @@ def main() -> None:
         print(f"{a.ablate} at noise 1, one group of sensor models exact at a time:\n")
         print(
             "| exact | success % | collision % | lateral offset, truth [m] | lateral offset, "
-            "estimate [m] |"
+            "estimate [m] | navigation bound % |"
         )
-        print("|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|")
         print("| nothing (noise 1) | " + cells(*measure(a.ablate, 1.0, a.episodes, a.seed)))
         for name, fields in ABLATIONS.items():
             print(
@@ -104,9 +124,9 @@ def main() -> None:
         return
     print(
         "| policy | noise | fix every [s] | success % | collision % | lateral offset, "
-        "truth [m] | lateral offset, estimate [m] |"
+        "truth [m] | lateral offset, estimate [m] | navigation bound % |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for p in a.policies:
         print(row(p, 0.0, None, a.episodes, a.seed), flush=True)
         for period in a.periods:
