@@ -94,6 +94,7 @@ class EnvConfig:
                 "reward.success_bonus": r.success_bonus != 0.0,
                 "reward.c_miss": r.c_miss != 0.0,
                 "reward.lambda_r_range": bool(r.lambda_r_range),
+                "reward.path_on_estimate": r.path_on_estimate,
                 "observation (extras)": self.observation.any_extra,
                 "action.residual": self.action.residual,
                 "action.repeat": self.action.repeat != 1,

@@ -10,8 +10,9 @@ Per vehicle and step (model §1-§7), composed from the per-concept kernels:
 5. `reward.reward_terms_one` and `observation.observe_one`, the observation from the measured
    state of `sensors.navigation` (exact by default; with `[sensors] noise > 0` the sensor
    models, dead reckoning and the current filter, the guidance errors from the estimated
-   position, the sonar image through `sensors.sonar_noise`). Reward and episode rules always
-   read the truth.
+   position, the sonar image through `sensors.sonar_noise`). Reward and episode rules read the
+   truth; only `RewardConfig.path_on_estimate` makes the path-following terms read the
+   estimate's guidance errors instead.
 
 Domain randomisation (`[randomization]`) scales the vehicle model per episode
 (`VehicleState.scales`, drawn at `reset_env` after every other draw of the episode).
@@ -104,6 +105,7 @@ class EnvConsts(NamedTuple):
     track_sigma: float
     success_bonus: float
     c_miss: float  # per metre of final miss distance
+    path_on_estimate: bool  # path-following reward terms on the estimate (RewardConfig)
     n_sonar: int  # pooled sonar values in the observation (they follow the 14 states)
     n_extra: int  # v1 observation values after the sonar
 
@@ -261,6 +263,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
     # What the agent observes, and the autopilot under v1's residual actions flies on: the
     # estimate with the navigation models on, else the truth.
     seen, seen_rates = (nv.track, meas) if nc.nav_on else (track, x)
+    pf = seen if c.path_on_estimate else track  # what the path-following reward terms read
     for n in prange(x.shape[0]):
         if not active[n]:  # finished earlier within a repeated action (v1)
             continue
@@ -294,13 +297,6 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
         if steps[n] % c.period == 0:
             _sense(n, s, ob, sn, c, nv, nc, steps[n])
-        ex, hv = track[n, gd.E], track[n, gd.H]
-        reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
-                         track[n, gd.CHI_ERR], track[n, gd.UPS_ERR], r_oa[n], x[n, 3],
-                         x[n, 9], fins[n, 0] / vc.fin_max, fins[n, 1] / vc.fin_max,
-                         terms)  # fmt: skip
-        terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma, ex, hv)
-                                 if c.c_track != 0.0 else 0.0)  # fmt: skip
         # The observation (model §4) from the measured state and the sonar image
         if nc.nav_on:  # sensors and estimator; guidance errors of the estimated position
             navigate_arrays(n, steps[n], x, v_n, wn, un, bias, walk, white, dvl, dvl_ok,
@@ -312,6 +308,14 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
             _observe_extras(n, seen, pa, fins, vc.fin_max, lam[n], ahead_d, ahead, obs_flags,
                             obs_scales, obs, c)  # fmt: skip
+        # The reward terms (model §5): the truth's, the path-following ones from pf
+        ex, hv = track[n, gd.E], track[n, gd.H]
+        reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
+                         pf[n, gd.CHI_ERR], pf[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
+                         fins[n, 0] / vc.fin_max, fins[n, 1] / vc.fin_max, terms)  # fmt: skip
+        terms[n, CROSS_TRACK] = (cross_track_reward(lam[n], c.c_track, c.track_sigma,
+                                                    pf[n, gd.E], pf[n, gd.H])
+                                 if c.c_track != 0.0 else 0.0)  # fmt: skip
         # Terminal rewards of this step, then the episode rules (sim.episode) decide
         collision = clearance[n] < ep.safety_radius
         terms[n, TERMINAL] = ep.penalty if collision and not flags[n, COLLIDED] else 0.0
@@ -451,6 +455,7 @@ class AUVBatch:
             track_sigma=r.track_sigma,
             success_bonus=r.success_bonus,
             c_miss=r.c_miss,
+            path_on_estimate=r.path_on_estimate,
             n_sonar=pr * pc,
             n_extra=len(ob.extra_names()),
         )

@@ -79,10 +79,18 @@ class RewardConfig:
     lambda_r_range: tuple[float, ...] = ()
     """v1: empty (lambda_r fixed), or [low, high]: lambda_r drawn per episode, U(low, high),
     from the env's generator (a lambda-conditioned policy observes it)."""
+    path_on_estimate: bool = False
+    """With sensor noise on: the path-following terms (course and elevation errors, v1's
+    cross-track term) read the guidance errors of the navigation estimate, which the agent
+    observes, instead of the truth's. Everything else (obstacles, roll, fins, arrival) and the
+    episode rules keep the truth. No effect under exact sensing (docs/decisions.md)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.path_on_estimate, bool):
+            raise ValueError(f"path_on_estimate must be true or false, got "
+                             f"{self.path_on_estimate!r}")  # fmt: skip
         for name, value in self.__dict__.items():
-            if name == "lambda_r_range":
+            if name in ("lambda_r_range", "path_on_estimate"):
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
