@@ -5,7 +5,7 @@ often, and with one sensor model at a time made exact, on validation episodes (s
 
     PYTHONPATH=src NUMBA_NUM_THREADS=1 python experiments/fix_period.py
         [--policies agents/v1/lambda0.5/seeds/seed0 ...] [--periods 30 10] [--episodes 100]
-        [--ablate agents/v1/lambda0.5/seeds/seed2]
+        [--ablate agents/v1/lambda0.5/seeds/seed2] [--nominal]
 
 For each policy and fix period: success and collision rates, and the lateral offset from the
 path (sqrt(e^2 + h^2), mean over the last 8 m before the end) of the truth and of the
@@ -16,7 +16,9 @@ controller that flies the estimated path exactly to the estimated goal passes th
 that normal offset, so no path-following controller steering on the estimate succeeds more
 often (an upper bound, not a target: the along-track part of the error does not matter, and
 an offset just under 1 m can still end by the end-of-path rule first). At noise 0 the same
-numbers for comparison. `--ablate POLICY`: a second table, that policy at noise 1 (fix every 30 s)
+numbers for comparison. Each policy flies the environment it was trained in (a robust agent:
+its randomised vehicle) but for the sensor settings; `--nominal` flies every policy on the
+nominal vehicle instead. `--ablate POLICY`: a second table, that policy at noise 1 (fix every 30 s)
 with each group of sensor models of `ABLATIONS` switched off in turn. Writes nothing; the
 tables go to stdout as Markdown.
 """
@@ -32,6 +34,7 @@ from auv3d.analysis.evaluate import evaluate
 from auv3d.envs import with_noise
 from auv3d.policies.policy import load_policy
 from auv3d.sim import guidance as gd
+from auv3d.vehicle.randomization import RandomizationConfig
 from auv3d.world.path import QPMIPath
 
 DEFAULT_POLICIES = [f"agents/{v}/lambda0.5/seeds/seed{s}" for v in ("v1", "robust")
@@ -66,12 +69,17 @@ def normal_error(ro) -> float:
     return float(np.linalg.norm(err - (err @ t) * t))
 
 
+NOMINAL = False  # --nominal: no vehicle randomisation for any policy
+
+
 def measure(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
     """(metrics, truth offset, estimate offset, navigation bound) of `policy` on expert at
     `noise`, with the given SensorConfig fields changed; the bound is nan at noise 0."""
     pol = load_policy(policy)
     cfg = with_noise(pol.env_config, "v1", noise)
     cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, **sensors))
+    if NOMINAL:
+        cfg = dataclasses.replace(cfg, randomization=RandomizationConfig())
     m, ros = evaluate(pol, "expert", episodes, seed, config=cfg)
     truth = np.nanmedian([lateral_near_end(r.track) for r in ros])
     if noise == 0:
@@ -104,7 +112,10 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=5000)
     ap.add_argument("--ablate", default=None, metavar="POLICY")
+    ap.add_argument("--nominal", action="store_true", help="no vehicle randomisation")
     a = ap.parse_args()
+    global NOMINAL
+    NOMINAL = a.nominal
     if a.ablate:
         print(f"{a.ablate} at noise 1, one group of sensor models exact at a time:\n")
         print(

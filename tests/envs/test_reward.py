@@ -232,3 +232,57 @@ def test_penalty_paid_once_when_flying_on():
             break
     assert inside > 5 and info["collision"]
     assert np.count_nonzero(terminal) == 1 and min(terminal) == -50.0
+
+
+# --------------------------------------------------------------------------------------------
+# reward.path_on_estimate (v1, sensor noise)
+# --------------------------------------------------------------------------------------------
+
+
+def _v1_env(noise: float, on_estimate: bool) -> PathColav3dEnv:
+    cfg = {"action": {"repeat": 1}, "sensors": {"noise": noise},
+           "reward": {"path_on_estimate": on_estimate}}  # fmt: skip
+    return PathColav3dEnv("advanced", lambda_r=0.5, config=cfg, version="v1")
+
+
+def _path_terms(track: np.ndarray) -> tuple[float, float]:
+    """(path_following, cross_track) of the v1 preset at lambda_r 0.5 from a guidance row."""
+    r_pf = -((track[gd.CHI_ERR] / math.pi) ** 2) - (track[gd.UPS_ERR] / math.pi) ** 2
+    eps = math.hypot(track[gd.E], track[gd.H])
+    return 0.5 * r_pf, 0.5 * -1.0 * (1.0 - math.exp(-eps / 3.0))
+
+
+@pytest.mark.parametrize("on_estimate", [False, True])
+def test_path_terms_read_the_estimate_only_when_asked(on_estimate):
+    env = _v1_env(1.0, on_estimate)
+    env.reset(seed=4)
+    acts = np.random.default_rng(2).uniform(-1, 1, (400, 2))
+    apart = 0
+    for k, a in enumerate(acts):
+        _, _, terminated, truncated, info = env.step(a)
+        truth, est = env.core.sim.track[0], env.core.nav.track[0]
+        want, other = (est, truth) if on_estimate else (truth, est)
+        t = info["reward_terms"]
+        pf, ct = _path_terms(want)
+        assert t["path_following"] == pytest.approx(pf, rel=1e-12, abs=1e-15), k
+        assert t["cross_track"] == pytest.approx(ct, rel=1e-12, abs=1e-15), k
+        apart += abs(_path_terms(other)[1] - ct) > 1e-3
+        assert not (terminated or truncated)
+    assert apart > 100  # the estimate is off the truth: the two choices really differ
+
+
+def test_path_on_estimate_changes_nothing_under_exact_sensing():
+    runs = []
+    for on in (False, True):
+        env = _v1_env(0.0, on)
+        env.reset(seed=7)
+        acts = np.random.default_rng(3).uniform(-1, 1, (300, 2))
+        runs.append([env.step(a)[1] for a in acts])
+    assert runs[0] == runs[1]
+
+
+def test_path_on_estimate_is_a_v1_option_and_a_bool():
+    with pytest.raises(ValueError, match="reward.path_on_estimate: v1 options"):
+        PathColav3dEnv("beginner", config={"reward": {"path_on_estimate": True}})
+    with pytest.raises(ValueError, match="path_on_estimate must be true or false"):
+        RewardConfig(path_on_estimate=1)
