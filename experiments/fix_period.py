@@ -5,7 +5,7 @@ often, and with one sensor model at a time made exact, on validation episodes (s
 
     PYTHONPATH=src NUMBA_NUM_THREADS=1 python experiments/fix_period.py
         [--policies agents/v1/lambda0.5/seeds/seed0 ...] [--periods 30 10] [--episodes 100]
-        [--ablate agents/v1/lambda0.5/seeds/seed2] [--nominal]
+        [--ablate agents/v1/lambda0.5/seeds/seed2] [--nominal] [--late-fix]
 
 For each policy and fix period: success and collision rates, and the lateral offset from the
 path (sqrt(e^2 + h^2), mean over the last 8 m before the end) of the truth and of the
@@ -18,9 +18,13 @@ often (an upper bound, not a target: the along-track part of the error does not 
 an offset just under 1 m can still end by the end-of-path rule first). At noise 0 the same
 numbers for comparison. Each policy flies the environment it was trained in (a robust agent:
 its randomised vehicle) but for the sensor settings; `--nominal` flies every policy on the
-nominal vehicle instead. `--ablate POLICY`: a second table, that policy at noise 1 (fix every 30 s)
-with each group of sensor models of `ABLATIONS` switched off in turn. Writes nothing; the
-tables go to stdout as Markdown.
+nominal vehicle instead.
+
+`--ablate POLICY`: a table before it, that policy at noise 1 (fix every 30 s) with each group
+of sensor models of `ABLATIONS` switched off in turn. `--late-fix`: a table before both, each
+policy at noise 1 (fix every 30 s) with its episodes grouped by how long before the end the
+last fix came, success and navigation bound per group. Writes nothing; the tables go to
+stdout as Markdown.
 """
 
 from __future__ import annotations
@@ -72,22 +76,45 @@ def normal_error(ro) -> float:
 NOMINAL = False  # --nominal: no vehicle randomisation for any policy
 
 
-def measure(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
-    """(metrics, truth offset, estimate offset, navigation bound) of `policy` on expert at
-    `noise`, with the given SensorConfig fields changed; the bound is nan at noise 0."""
+def fly(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
+    """(config, metrics, rollouts) of `policy` on expert at `noise`, with the given
+    SensorConfig fields changed."""
     pol = load_policy(policy)
     cfg = with_noise(pol.env_config, "v1", noise)
     cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, **sensors))
     if NOMINAL:
         cfg = dataclasses.replace(cfg, randomization=RandomizationConfig())
     m, ros = evaluate(pol, "expert", episodes, seed, config=cfg)
+    return cfg, m, ros
+
+
+def measure(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
+    """(metrics, truth offset, estimate offset, navigation bound) of `policy` on expert at
+    `noise`, with the given SensorConfig fields changed; the bound is nan at noise 0."""
+    cfg, m, ros = fly(policy, noise, episodes, seed, **sensors)
     truth = np.nanmedian([lateral_near_end(r.track) for r in ros])
     if noise == 0:
         return m, truth, truth, float("nan")
     belief = np.nanmedian([lateral_near_end(r.track_est) for r in ros])
-    radius = pol.env_config.episode.success_radius
+    radius = cfg.episode.success_radius
     bound = float(np.mean([normal_error(r) < radius for r in ros]))
     return m, truth, belief, bound
+
+
+def late_fix_rows(policy: str, episodes: int, seed: int) -> list[str]:
+    """Table rows: `policy` at noise 1, its episodes grouped by the time from the last
+    position fix to the end (fixes at the reset and every fix_period_s after)."""
+    cfg, _, ros = fly(policy, 1.0, episodes, seed)
+    period, radius = cfg.sensors.fix_period_s, cfg.episode.success_radius
+    since = np.array([r.t[-1] - period * np.floor(r.t[-1] / period + 1e-9) for r in ros])
+    won = np.array([bool(r.meta["success"]) for r in ros])
+    inside = np.array([normal_error(r) < radius for r in ros])
+    rows = []
+    for lo in np.arange(0.0, period, period / 3):
+        k = (since >= lo) & (since < lo + period / 3)
+        rows.append(f"| {policy} | {lo:g}–{lo + period / 3:g} | {k.sum()} | "
+                    f"{100 * won[k].mean():.0f} | {100 * inside[k].mean():.0f} |")  # fmt: skip
+    return rows
 
 
 def cells(m: dict, truth: float, belief: float, bound: float) -> str:
@@ -108,14 +135,27 @@ def row(policy: str, noise: float, period: float | None, episodes: int, seed: in
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policies", nargs="*", default=DEFAULT_POLICIES)
-    ap.add_argument("--periods", nargs="+", type=float, default=[30.0, 10.0])
+    ap.add_argument(
+        "--periods",
+        nargs="*",
+        type=float,
+        default=[30.0, 10.0],
+        help="fix periods of the main table (none: no main table)",
+    )
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=5000)
     ap.add_argument("--ablate", default=None, metavar="POLICY")
     ap.add_argument("--nominal", action="store_true", help="no vehicle randomisation")
+    ap.add_argument("--late-fix", action="store_true", help="success by the last fix's time")
     a = ap.parse_args()
     global NOMINAL
     NOMINAL = a.nominal
+    if a.late_fix:
+        print("| policy | last fix before the end [s] | episodes | success % | navigation "
+              "bound % |\n|---|---|---|---|---|")  # fmt: skip
+        for p in a.policies:
+            print("\n".join(late_fix_rows(p, a.episodes, a.seed)), flush=True)
+        print()
     if a.ablate:
         print(f"{a.ablate} at noise 1, one group of sensor models exact at a time:\n")
         print(
@@ -131,7 +171,7 @@ def main() -> None:
                 flush=True,
             )
         print()
-    if not a.policies:
+    if not (a.policies and a.periods):
         return
     print(
         "| policy | noise | fix every [s] | success % | collision % | lateral offset, "
