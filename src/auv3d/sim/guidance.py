@@ -37,7 +37,7 @@ TRACK_FIELDS = ("u", "e", "h", "chi_p", "upsilon_p", "chi_d", "upsilon_d", "chi_
                 "upsilon_err", "dist_end")  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def guidance_kernel(P, D, p, v_n, lookahead):
     """Errors and LOS commands from the closest path point P (3-tuple), the path tangent D,
     the vehicle position p and NED velocity v_n. Returns

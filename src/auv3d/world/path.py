@@ -107,7 +107,7 @@ def _eval_axis(knots, qc, qb, qa, ja, jb, w, dw, u, i):
     return P, D, DD
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def path_eval(knots, qc, qb, qa, n, u):
     """(P, P', P'') at u as three 3-tuples."""
     u, ja, jb, w, dw = _locate(knots, n, u)
