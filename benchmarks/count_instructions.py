@@ -30,21 +30,18 @@ from pathlib import Path
 
 WARMUP_STEPS = 5
 
-# Run inside valgrind: reset `num_envs` envs, step `steps` times with fixed random actions.
+# Run inside valgrind: reset `num_envs` envs, step `steps` times with fixed random actions;
+# the settings are `auv3d bench`'s (`bench_config`: exact, or every model on with latency).
 _CHILD = """
 import sys
 import numba
 import numpy as np
 numba.set_num_threads(1)
-from auv3d.envs import with_noise
 from auv3d.envs.core import AUVBatch
-from auv3d.envs.gym_env import as_config
+from auv3d.studies.bench import bench_config
 version, scenario, noise, num, steps = sys.argv[1], sys.argv[2], float(sys.argv[3]), \\
     int(sys.argv[4]), int(sys.argv[5])
-cfg = as_config(None, version)
-if noise > 0:
-    cfg = with_noise(cfg, version, noise).replace(sensors={"sonar_latency": True})
-batch = AUVBatch(num, scenario, None, cfg)
+batch = AUVBatch(num, scenario, None, bench_config(version, noise if noise > 0 else None))
 for i in range(num):
     batch.seed_env(i, i)
     batch.reset_env(i)

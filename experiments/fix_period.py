@@ -73,25 +73,24 @@ def normal_error(ro) -> float:
     return float(np.linalg.norm(err - (err @ t) * t))
 
 
-NOMINAL = False  # --nominal: no vehicle randomisation for any policy
-
-
-def fly(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
+def fly(policy: str, noise: float, episodes: int, seed: int, nominal: bool = False,
+        **sensors) -> tuple:  # fmt: skip
     """(config, metrics, rollouts) of `policy` on expert at `noise`, with the given
-    SensorConfig fields changed."""
+    SensorConfig fields changed; `nominal`: without the vehicle randomisation."""
     pol = load_policy(policy)
     cfg = with_noise(pol.env_config, "v1", noise)
     cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, **sensors))
-    if NOMINAL:
+    if nominal:
         cfg = dataclasses.replace(cfg, randomization=RandomizationConfig())
     m, ros = evaluate(pol, "expert", episodes, seed, config=cfg)
     return cfg, m, ros
 
 
-def measure(policy: str, noise: float, episodes: int, seed: int, **sensors) -> tuple:
+def measure(policy: str, noise: float, episodes: int, seed: int, nominal: bool = False,
+            **sensors) -> tuple:  # fmt: skip
     """(metrics, truth offset, estimate offset, navigation bound) of `policy` on expert at
     `noise`, with the given SensorConfig fields changed; the bound is nan at noise 0."""
-    cfg, m, ros = fly(policy, noise, episodes, seed, **sensors)
+    cfg, m, ros = fly(policy, noise, episodes, seed, nominal, **sensors)
     truth = np.nanmedian([lateral_near_end(r.track) for r in ros])
     if noise == 0:
         return m, truth, truth, float("nan")
@@ -101,10 +100,10 @@ def measure(policy: str, noise: float, episodes: int, seed: int, **sensors) -> t
     return m, truth, belief, bound
 
 
-def late_fix_rows(policy: str, episodes: int, seed: int) -> list[str]:
+def late_fix_rows(policy: str, episodes: int, seed: int, nominal: bool = False) -> list[str]:
     """Table rows: `policy` at noise 1, its episodes grouped by the time from the last
     position fix to the end (fixes at the reset and every fix_period_s after)."""
-    cfg, _, ros = fly(policy, 1.0, episodes, seed)
+    cfg, _, ros = fly(policy, 1.0, episodes, seed, nominal)
     period, radius = cfg.sensors.fix_period_s, cfg.episode.success_radius
     since = np.array([r.t[-1] - period * np.floor(r.t[-1] / period + 1e-9) for r in ros])
     won = np.array([bool(r.meta["success"]) for r in ros])
@@ -125,11 +124,12 @@ def cells(m: dict, truth: float, belief: float, bound: float) -> str:
     )
 
 
-def row(policy: str, noise: float, period: float | None, episodes: int, seed: int) -> str:
+def row(policy: str, noise: float, period: float | None, episodes: int, seed: int,
+        nominal: bool = False) -> str:  # fmt: skip
     extra = {} if period is None else {"fix_period_s": period}
     fix = "-" if noise == 0 else f"{period:g}"
     return f"| {policy} | {noise:g} | {fix} | " + cells(*measure(policy, noise, episodes, seed,
-                                                                  **extra))  # fmt: skip
+                                                                  nominal, **extra))  # fmt: skip
 
 
 def main() -> None:
@@ -148,13 +148,11 @@ def main() -> None:
     ap.add_argument("--nominal", action="store_true", help="no vehicle randomisation")
     ap.add_argument("--late-fix", action="store_true", help="success by the last fix's time")
     a = ap.parse_args()
-    global NOMINAL
-    NOMINAL = a.nominal
     if a.late_fix:
         print("| policy | last fix before the end [s] | episodes | success % | navigation "
               "bound % |\n|---|---|---|---|---|")  # fmt: skip
         for p in a.policies:
-            print("\n".join(late_fix_rows(p, a.episodes, a.seed)), flush=True)
+            print("\n".join(late_fix_rows(p, a.episodes, a.seed, a.nominal)), flush=True)
         print()
     if a.ablate:
         print(f"{a.ablate} at noise 1, one group of sensor models exact at a time:\n")
@@ -163,11 +161,17 @@ def main() -> None:
             "estimate [m] | navigation bound % |"
         )
         print("|---|---|---|---|---|---|")
-        print("| nothing (noise 1) | " + cells(*measure(a.ablate, 1.0, a.episodes, a.seed)))
+        print(
+            "| nothing (noise 1) | " + cells(*measure(a.ablate, 1.0, a.episodes, a.seed, a.nominal))
+        )
         for name, fields in ABLATIONS.items():
             print(
                 f"| {name} | "
-                + cells(*measure(a.ablate, 1.0, a.episodes, a.seed, **dict.fromkeys(fields, 0.0))),
+                + cells(
+                    *measure(
+                        a.ablate, 1.0, a.episodes, a.seed, a.nominal, **dict.fromkeys(fields, 0.0)
+                    )
+                ),
                 flush=True,
             )
         print()
@@ -179,9 +183,9 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|")
     for p in a.policies:
-        print(row(p, 0.0, None, a.episodes, a.seed), flush=True)
+        print(row(p, 0.0, None, a.episodes, a.seed, a.nominal), flush=True)
         for period in a.periods:
-            print(row(p, 1.0, period, a.episodes, a.seed), flush=True)
+            print(row(p, 1.0, period, a.episodes, a.seed, a.nominal), flush=True)
 
 
 if __name__ == "__main__":

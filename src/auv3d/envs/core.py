@@ -309,7 +309,6 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
             _observe_extras(n, seen, pa, fins, vc.fin_max, lam[n], ahead_d, ahead, obs_flags,
                             obs_scales, obs, c)  # fmt: skip
         # The reward terms (model §5): the truth's, the path-following ones from pf
-        ex, hv = track[n, gd.E], track[n, gd.H]
         reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          pf[n, gd.CHI_ERR], pf[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
                          fins[n, 0] / vc.fin_max, fins[n, 1] / vc.fin_max, terms)  # fmt: skip
@@ -333,6 +332,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         reward[n] = r
         stats[n, RETURN] += r
         stats[n, SHAPED] += r - terms[n, TERMINAL]
+        ex, hv = track[n, gd.E], track[n, gd.H]  # the episode's metrics: the truth's errors
         stats[n, ERR_SUM] += math.sqrt(ex * ex + hv * hv)
         stats[n, IAE_E] += abs(ex) * vc.h
         stats[n, IAE_H] += abs(hv) * vc.h

@@ -26,7 +26,7 @@ import numpy as np
 
 from auv3d.common.threads import available_cpus, busy_cpus, load_average, machine_line
 
-__all__ = ["run_env_bench", "run_train_bench"]
+__all__ = ["bench_config", "run_env_bench", "run_train_bench"]
 
 BENCH_SCENARIOS = ("beginner", "advanced", "expert", "deadend")
 BATCH_SIZES = (64, 1024)
@@ -39,7 +39,7 @@ def check_seconds(seconds: float) -> None:
         raise ValueError(f"--seconds must be in (0, {MAX_SECONDS:g}], got {seconds}")
 
 
-def _config(version: str, noise: float | None = None):
+def bench_config(version: str, noise: float | None = None):
     """The task's default configuration; with `noise`, every sensor model on at that level,
     one scan of sonar latency included."""
     from auv3d.envs.gym_env import as_config
@@ -55,7 +55,7 @@ def _config(version: str, noise: float | None = None):
 def _single(scenario: str, seconds: float, version: str = "v0") -> float:
     from auv3d.envs.gym_env import PathColav3dEnv
 
-    cfg = _config(version)
+    cfg = bench_config(version)
     env = PathColav3dEnv(scenario, config=cfg)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (4096, 2)).astype(np.float32)
@@ -75,7 +75,7 @@ def _batched(scenario: str, num_envs: int, seconds: float, noise: float | None =
              version: str = "v0") -> float:  # fmt: skip
     from auv3d.envs.vec_env import AUVVecEnv
 
-    config = _config(version, noise)
+    config = bench_config(version, noise)
     env = AUVVecEnv(num_envs, scenario, config=config, seed=0)
     env.reset()
     actions = np.random.default_rng(0).uniform(-1, 1, (16, num_envs, 2)).astype(np.float32)
@@ -117,7 +117,7 @@ def run_env_bench(scenarios=BENCH_SCENARIOS, batch_sizes=BATCH_SIZES, seconds: f
     import numba
 
     check_seconds(seconds)
-    _config(version)  # an unknown version fails before any measurement
+    bench_config(version)  # an unknown version fails before any measurement
     threads = numba.get_num_threads()
     echo(f"machine: {platform.machine()}, {machine_line()}; task {version}")
     if (warning := busy_warning()) is not None:
@@ -188,7 +188,7 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
 
 def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, threads,
                  version="v0") -> list[dict]:  # fmt: skip
-    _config(version, noise)  # a bad level fails before any measurement
+    bench_config(version, noise)  # a bad level fails before any measurement
     echo(f"{'scenario':12s} {'num_envs':>8s} {'exact steps/s':>14s} "
          f"{'noise ' + format(noise, 'g') + ' steps/s':>18s} {'ratio':>6s} "
          f"{'load':>6s}")  # fmt: skip
