@@ -156,3 +156,15 @@ def test_the_largest_accepted_step_stays_bounded():
     metrics, _ = evaluate(AutopilotPolicy(), "test_path_current", episodes=1, config=cfg,
                           record=False)  # fmt: skip
     assert metrics["success_rate"] == 1.0
+
+
+def test_a_start_faster_than_the_collision_check_allows_is_refused(tmp_path):
+    """Issue 21, case 6: the sampled collision check is sound for speeds over ground up to
+    the start-speed bound plus the current bound (`EnvConfig`); a faster start is refused."""
+    core = AUVBatch(1, _toml(tmp_path, STRAIGHT + "[start]\nvelocity = [2, 2, 2, 0, 0, 0]\n"))
+    with pytest.raises(ValueError, match=r"^straight: start speed \|\(u, v, w\)\| = 3\.464 m/s "
+                       r"is beyond 3 m/s$"):  # fmt: skip
+        core.reset_env(0)
+    ok = AUVBatch(1, _toml(tmp_path, STRAIGHT + "[start]\nvelocity = [3, 0, 0, 0, 0, 0]\n"))
+    ok.reset_env(0)
+    assert ok.end_reason(0) == "running"

@@ -168,3 +168,125 @@ def test_every_heldout_file_loads():
     assert PILLARS in files and len(files) >= 11
     for f in files:
         assert load_scenario_file(f).path.length > 0
+
+
+# --------------------------------------------------------------------------------------------
+# Bounds (issue 21): every number of a scenario file in a finite, sane range, refused (never
+# clamped) with one line naming the file and the key
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        # a current faster than the collision check is sound for (case 6) or absurd (case 7)
+        ("[current]\nspeed = 100\n", "current.speed = 100 m/s is beyond the largest current"),
+        ("[current]\nspeed = 1e300\n", "current.speed = 1e+300 m/s is beyond"),
+        ("[current]\nvmin = 0.5\nvmax = 30\n", "current.vmax = 30 m/s is beyond"),
+        # an initial speed outside its range is an error, not clamped (case 8)
+        ("[current]\nvmin = 0.5\nvmax = 1\nspeed0 = 50\n", "current.speed0 = 50 m/s is beyond"),
+        ("[current]\nvmin = 0.5\nvmax = 1\nspeed0 = 2\n",
+         "current.speed0 = 2.0 m/s is outside [vmin, vmax] = [0.5, 1.0]"),
+        ("[current]\nvmin = 1\nvmax = 0.5\n", "current.vmin (1.0) must be <= vmax (0.5)"),
+        ("[current]\nvmin = 0.5\nvmax = 1\nmu = 1e300\n", "current.mu must be <= 10"),
+        ("[current]\nvmin = 0.5\nvmax = 1\nsigma = 1e9\n", "current.sigma must be <= 10"),
+        ("[current]\nspeed = 1\nalpha_deg = 1e300\n", "current.alpha_deg must lie within +-360"),
+        # geometry the float arithmetic of the kernels cannot hold exactly (case 11)
+        ("[[obstacles]]\ncenter = [50, 2e300, 0]\nradius = 1e300\n",
+         "obstacles[0].center must lie within +-100000 m"),
+        ("[[obstacles]]\ncenter = [50, 20, 0]\nradius = 1e5\n",
+         "obstacles[0].radius must lie within +-10000 m"),
+        ("[[obstacles]]\nkind = 'cylinder'\ncenter = [50, 20, 0]\nradius = 1\nlength = 1e300\n",
+         "obstacles[0].length must lie within +-10000 m"),
+        ("[start]\nposition = [0, 1e300, 0]\n", "start.position must lie within +-100000 m"),
+        ("[start]\nattitude_deg = [0, 0, 1e300]\n", "start.attitude_deg must lie within +-360"),
+    ],
+)  # fmt: skip
+def test_out_of_range_numbers_are_one_line_naming_the_key(tmp_path, text, message):
+    f = tmp_path / "bad.toml"
+    f.write_text(STRAIGHT + text)
+    with pytest.raises(ValueError) as err:
+        load_scenario_file(f)
+    msg = str(err.value)
+    assert msg.startswith(f"{f}: ") and message in msg and "\n" not in msg, msg
+
+
+def test_huge_waypoints_name_the_file_and_key_without_a_warning(tmp_path):
+    """Case 19: waypoints of 1e300 leaked NumPy's overflow warning and named neither."""
+    import warnings
+
+    f = tmp_path / "far.toml"
+    f.write_text("waypoints = [[0, 0, 0], [1e300, 0, 0], [2e300, 0, 0]]\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError) as err:
+            load_scenario_file(f)
+    assert str(err.value) == (f"{f}: waypoints: waypoint 1 lies beyond +-100000 m: "
+                              "[1e+300, 0.0, 0.0]")  # fmt: skip
+
+
+def test_a_scenario_path_that_is_a_folder_says_so(tmp_path):
+    """Case 19: a folder was reported as "not found"."""
+    for spec in (tmp_path, tmp_path / "dir.toml"):
+        Path(spec).mkdir(exist_ok=True)
+        with pytest.raises(ValueError, match=r"is a folder, not a scenario file$"):
+            ScenarioSource(spec)
+
+
+def test_a_huge_cylinder_axis_is_normalised_not_zeroed(tmp_path):
+    """Case 9: the norm of [0, 1e300, 1e300] overflowed and the stored axis became zero."""
+    f = tmp_path / "axis.toml"
+    f.write_text(STRAIGHT + "[[obstacles]]\nkind = 'cylinder'\ncenter = [50, 20, 0]\n"
+                 "radius = 1\nlength = 4\naxis = [0, 1e300, 1e300]\n")  # fmt: skip
+    axis = load_scenario_file(f).cylinders.axis
+    np.testing.assert_allclose(axis, [[0.0, math.sqrt(0.5), math.sqrt(0.5)]], rtol=1e-15)
+    from auv3d.world.obstacles import check_cylinders
+
+    tiny = check_cylinders([[0, 0, 0]], [[1e-320, 0, 0]], [1.0], [1.0]).axis  # underflow too
+    np.testing.assert_array_equal(tiny, [[1.0, 0.0, 0.0]])
+
+
+def test_the_current_bound_keeps_the_sampled_collision_check_sound():
+    """Case 6: at the fastest accepted speed over ground (a 3 m/s start through the water
+    plus a 3 m/s current, both along the path) a step covers 0.6 m, so a thin obstacle on the
+    path is still seen: the episode ends in a collision, not beyond the sphere."""
+    from auv3d.envs.config import EnvConfig, ground_speed_bound
+    from auv3d.envs.core import AUVBatch
+
+    assert ground_speed_bound(EnvConfig()) * EnvConfig().h < 2 * 1.0  # the documented bound
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "fast.toml"
+        f.write_text(
+            STRAIGHT + "[start]\nvelocity = [3, 0, 0, 0, 0, 0]\n"
+            "[current]\nspeed = 3\n[[obstacles]]\ncenter = [30, 0, 0]\nradius = 0.05\n"
+        )
+        core = AUVBatch(1, f)
+        core.seed_env(0, 0)
+        core.reset_env(0)
+        for _ in range(200):
+            _, _, term, trunc = core.step(np.zeros((1, 2)))
+            if term[0] or trunc[0]:
+                break
+    assert core.end_reason(0) == "collision"
+    assert core.sim.x[0, 0] < 30.0  # stopped before the sphere's centre, not beyond it
+
+
+@pytest.mark.parametrize("kind", ["sphere", "cylinder"])
+def test_a_goal_inside_an_obstacles_safety_region_is_refused(tmp_path, kind):
+    """Case 10: a sphere (or a cylinder) at the goal made every episode a collision."""
+    from auv3d.envs.core import AUVBatch
+
+    f = tmp_path / "goal.toml"
+    table = ("center = [100, 0, 0]\nradius = 5\n" if kind == "sphere"
+             else "kind = 'cylinder'\ncenter = [100, 0, 0]\nradius = 5\nlength = 10\n")  # fmt: skip
+    f.write_text(STRAIGHT + "[[obstacles]]\n" + table)
+    core = AUVBatch(1, f)
+    with pytest.raises(ValueError, match=r"^goal: the last waypoint \(the goal\) is inside an "
+                       r"obstacle: reaching it is a collision"):  # fmt: skip
+        core.reset_env(0)
+    near = tmp_path / "near.toml"  # 0.5 m from the surface: inside the 1 m safety radius
+    near.write_text(STRAIGHT + "[[obstacles]]\ncenter = [100, 5.5, 0]\nradius = 5\n")
+    with pytest.raises(ValueError, match=r"0\.50 m from an obstacle surface, inside the safety"):
+        AUVBatch(1, near).reset_env(0)

@@ -22,9 +22,12 @@ def with_noise(config, version: str, noise: float | None):
     if noise is None:
         return config
     from auv3d.envs.gym_env import as_config
+    from auv3d.sensors.navigation import MAX_NOISE
 
-    if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not noise >= 0:
-        raise ValueError(f"noise must be a number >= 0 (0 exact, 1 realistic), got {noise!r}")
+    if (isinstance(noise, bool) or not isinstance(noise, (int, float))
+            or not 0 <= noise <= MAX_NOISE):  # fmt: skip
+        raise ValueError(f"noise must be a number >= 0 and <= {MAX_NOISE:g} (0 exact, 1 "
+                         f"realistic), got {noise!r}")  # fmt: skip
     cfg = as_config(config, config.version if isinstance(config, EnvConfig) else version)
     return cfg.replace(sensors={"noise": float(noise)})
 

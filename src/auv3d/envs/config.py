@@ -30,10 +30,10 @@ from auv3d.sensors.navigation import SensorConfig
 from auv3d.sensors.sonar import SonarConfig
 from auv3d.sim.episode import EpisodeConfig
 from auv3d.vehicle.actuators import SpeedController
-from auv3d.vehicle.current import CurrentParams
+from auv3d.vehicle.current import MAX_CURRENT_SPEED, CurrentParams
 from auv3d.vehicle.parameters import VehicleParams
 from auv3d.vehicle.randomization import RandomizationConfig
-from auv3d.world.scenarios import ScenarioConfig
+from auv3d.world.scenarios import MAX_START_SPEED, ScenarioConfig
 
 __all__ = [
     "ConfigError",
@@ -52,6 +52,33 @@ __all__ = [
 
 VERSIONS = ("v0", "v1")
 H_MAX = 0.2  # [s] largest step the integration is stable at (tests/envs/test_config.py)
+
+
+def top_speed(vehicle: VehicleParams, randomization: RandomizationConfig) -> float:
+    """[m/s] Steady surge speed at full thrust, T = -X_u u - X_uu u^2, with the strongest
+    thrust and the weakest damping the randomisation draws (1.97 m/s for the default
+    vehicle); inf for a vehicle whose surge damping does not dissipate (X_u or X_uu > 0, or
+    both 0): it has no steady speed and accelerates until the divergence rule ends its episode
+    (`EpisodeConfig.max_speed`)."""
+    thrust = vehicle.thrust_max * randomization.thrust[1]
+    a = -vehicle.X_u * randomization.damping[0]
+    b = -vehicle.X_uu * randomization.damping[0]
+    if a < 0 or b < 0 or a == b == 0:
+        return math.inf
+    if b > 0:
+        return (-a + math.sqrt(a * a + 4 * b * thrust)) / (2 * b)
+    return thrust / a
+
+
+def ground_speed_bound(config: EnvConfig) -> float:
+    """[m/s] Bound on the vehicle's speed over ground: its speed through the water, at most
+    its start speed (scenario files: <= `MAX_START_SPEED`) or its full-thrust `top_speed`
+    (drag only slows it down to that), plus the current (<= `MAX_CURRENT_SPEED`)."""
+    return max(MAX_START_SPEED, top_speed(config.vehicle, config.randomization)) + (
+        MAX_CURRENT_SPEED
+    )
+
+
 PRESET_DIR = Path(__file__).parents[1] / "presets"
 
 
@@ -112,6 +139,29 @@ class EnvConfig:
                              f"beyond), got {self.h}")  # fmt: skip
         if not (math.isfinite(self.lookahead) and self.lookahead > 0):
             raise ValueError(f"lookahead must be > 0, got {self.lookahead}")
+        # Collisions are sampled: the clearance is computed at each step's position. Between
+        # two samples the vehicle covers at most d = h * ground_speed_bound (0.6 m at h = 0.1 s
+        # for the default vehicle), so every point it passes is within d/2 of a sample; the
+        # clearance is 1-Lipschitz in the position, so an approach the samples miss comes at
+        # most d/2 inside the safety radius and never reaches an obstacle while
+        # d < 2 safety_radius. Anything faster could pass through an obstacle unseen: refused.
+        # (A vehicle without dissipative surge damping, top speed inf, is an unphysical model
+        # that the divergence rule ends: it is left to that rule, as tests of it need.)
+        speed = ground_speed_bound(self)
+        step = self.h * speed
+        if math.isfinite(speed) and not step < 2 * self.episode.safety_radius:
+            raise ValueError(
+                f"episode.safety_radius = {self.episode.safety_radius} m is too small for h = "
+                f"{self.h} s and a speed over ground of up to {speed:.3g} m/s (vehicle top "
+                f"speed and current): a step covers {step:.3g} m and collisions are checked "
+                f"once a step; need safety_radius > {step / 2:.3g} m"
+            )
+        if self.scenario.end_clearance < self.episode.safety_radius:
+            raise ValueError(
+                f"scenario.end_clearance = {self.scenario.end_clearance} m is below "
+                f"episode.safety_radius = {self.episode.safety_radius} m: random levels could "
+                "put the goal inside an obstacle's safety region"
+            )
 
     @property
     def env_id(self) -> str:

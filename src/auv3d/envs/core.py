@@ -361,6 +361,7 @@ _step_serial = njit(cache=True)(_variant(_step_body, "_step_body_serial"))
 # The parallel kernel runs from this many envs, and only with more than one thread
 # (benchmarks/bench_threads.py: on 2 cores it never won below 64 envs, idle or busy).
 PARALLEL_MIN_ENVS = 64
+MAX_NUM_ENVS = 1 << 17  # a batch holds ~3 kB per env before its episodes: at most ~0.5 GB
 
 
 @njit(cache=True)
@@ -419,8 +420,10 @@ class AUVBatch:
         lambda_r: float | None = None,
         config: EnvConfig | None = None,
     ) -> None:
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if (isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer))
+                or not 1 <= num_envs <= MAX_NUM_ENVS):  # fmt: skip
+            raise ValueError(f"num_envs must be an integer in [1, {MAX_NUM_ENVS:,}], got "
+                             f"{num_envs!r}")  # fmt: skip
         cfg = config or EnvConfig()
         if lambda_r is not None:
             cfg = cfg.replace(reward={"lambda_r": lambda_r})
@@ -589,8 +592,10 @@ class AUVBatch:
         path = sim.paths.paths[i]
         u = sim.track[i, gd.U]
         offset = float(np.linalg.norm(sim.x[i, :3] - path.position(u)))
+        goal = path.waypoints[-1]  # input check: a goal inside an obstacle's safety region
+        goal_clear = float(obstacle_clearance(self.obstacles, i, goal[0], goal[1], goal[2]))
         check_start(sim.x[i], offset, float(self.clearance[i]), float(sim.track[i, gd.DIST_END]),
-                    self.config.episode, self.scenario_name)  # fmt: skip
+                    self.config.episode, self.scenario_name, goal_clear)  # fmt: skip
 
     # ----------------------------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:

@@ -102,6 +102,13 @@ NOISE_COLUMNS = 21
 DEG = math.pi / 180.0
 
 
+MAX_NOISE = 10.0
+"""Largest noise level: ten times the realistic sensors (the estimate is meaningless well
+before; a level of 1e300 would overflow the observation)."""
+MAX_MODEL_VALUE = 1e3
+"""Largest value of any one sensor model's number (sigma [deg, m, m/s, -], rate, ...)."""
+
+
 @dataclass(frozen=True)
 class SensorConfig:
     """Sensor models and navigation (section ``[sensors]``); `noise` scales every model.
@@ -171,6 +178,14 @@ class SensorConfig:
                 isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
             ):
                 raise ValueError(f"sensors.{name} must be a finite number >= 0, got {value!r}")
+        if self.noise > MAX_NOISE:
+            raise ValueError(f"sensors.noise must be in [0, {MAX_NOISE:g}] (0 exact, 1 realistic), "
+                             f"got {self.noise!r}")  # fmt: skip
+        for name, value in self.__dict__.items():  # each model's number, before `noise` scales it
+            if name not in ("noise", "sonar_latency", "fix_period_s") and value > MAX_MODEL_VALUE:
+                raise ValueError(f"sensors.{name} must be <= {MAX_MODEL_VALUE:g}, got {value!r}")
+        if self.fix_period_s > 1e6:
+            raise ValueError(f"sensors.fix_period_s must be <= 1e6 s, got {self.fix_period_s!r}")
         for name in ("dvl_dropout", "sonar_dropout", "sonar_clutter"):
             if getattr(self, name) > 1.0:
                 raise ValueError(f"sensors.{name} is a probability in [0, 1], got "

@@ -26,6 +26,8 @@ from typing import NamedTuple
 
 from numba import njit
 
+from auv3d.world.scenarios import MAX_START_SPEED
+
 __all__ = [
     "END_REASONS",
     "EpisodeConfig",
@@ -169,10 +171,12 @@ def is_truncation(reason):
 
 
 def check_start(x0, offset: float, clearance: float, dist_end: float, c: EpisodeConfig,
-                name: str = "scenario") -> None:  # fmt: skip
-    """Refuse a start that would end, or mean nothing, at the first step: a ValueError naming
-    the scenario and the reason. x0 (12,) the start state, offset [m] its distance to the
-    path, clearance [m] to the nearest obstacle surface, dist_end [m] to the last waypoint."""
+                name: str = "scenario", goal_clearance: float = math.inf) -> None:  # fmt: skip
+    """Refuse a start that would end, or mean nothing, at the first step, and a goal that
+    cannot be reached without a collision: a ValueError naming the scenario and the reason.
+    x0 (12,) the start state, offset [m] its distance to the path, clearance [m] to the
+    nearest obstacle surface, dist_end [m] to the last waypoint, goal_clearance [m] from the
+    last waypoint to the nearest obstacle surface."""
     for j, label in ((6, "u"), (7, "v"), (8, "w")):
         if not abs(x0[j]) <= c.max_speed:
             raise ValueError(f"{name}: start velocity {label} = {x0[j]} m/s is beyond max_speed "
@@ -181,6 +185,10 @@ def check_start(x0, offset: float, clearance: float, dist_end: float, c: Episode
         if not abs(x0[j]) <= c.max_rate:
             raise ValueError(f"{name}: start rate {label} = {x0[j]} rad/s is beyond max_rate = "
                              f"{c.max_rate} rad/s")  # fmt: skip
+    speed = math.sqrt(x0[6] ** 2 + x0[7] ** 2 + x0[8] ** 2)
+    if speed > MAX_START_SPEED:  # the bound the sampled collision check relies on (EnvConfig)
+        raise ValueError(f"{name}: start speed |(u, v, w)| = {speed:.4g} m/s is beyond "
+                         f"{MAX_START_SPEED:g} m/s")  # fmt: skip
     if offset > c.max_start_offset:
         raise ValueError(f"{name}: the start is {offset:.1f} m from the path (more than "
                          f"max_start_offset = {c.max_start_offset} m)")  # fmt: skip
@@ -194,3 +202,9 @@ def check_start(x0, offset: float, clearance: float, dist_end: float, c: Episode
             f"{name}: the start is {dist_end:.2f} m from the last waypoint (inside "
             f"the success radius {c.success_radius} m): the path returns to it"
         )
+    if goal_clearance < c.safety_radius:
+        where = "inside an obstacle" if goal_clearance <= 0 else (
+            f"{goal_clearance:.2f} m from an obstacle surface, inside the safety radius "
+            f"{c.safety_radius} m")  # fmt: skip
+        raise ValueError(f"{name}: the last waypoint (the goal) is {where}: reaching it is a "
+                         "collision, so the episode cannot succeed")  # fmt: skip

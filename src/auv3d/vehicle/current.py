@@ -17,7 +17,18 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["CurrentParams", "current_velocity_ned", "gauss_markov_step", "GaussMarkovCurrent"]
+__all__ = ["MAX_CURRENT_SPEED", "CurrentParams", "current_velocity_ned", "gauss_markov_step",
+           "GaussMarkovCurrent"]  # fmt: skip
+
+MAX_CURRENT_SPEED = 3.0
+"""[m/s] Fastest current accepted anywhere (twice the vehicle's 1.5 m/s cruise, above any
+current it could make headway in). Collisions are checked at every step's position, which is
+sound because this bounds the distance covered in a step: see `EnvConfig`'s check of
+`episode.safety_radius` against `h` (docs/scenarios.md, "Bounds")."""
+MAX_MU = 10.0
+"""[1/s] Largest Gauss-Markov rate mu (a 0.1 s time constant; faster is white noise)."""
+MAX_SIGMA = 10.0
+"""[m/s per sqrt(s)] Largest Gauss-Markov noise intensity (the speed is clipped anyway)."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +51,10 @@ class CurrentParams:
                 raise ValueError(f"CurrentParams.{name} must be finite and >= 0, got {value!r}")
         if self.V_min > self.V_max:
             raise ValueError(f"CurrentParams.V_min ({self.V_min}) > V_max ({self.V_max})")
+        for name, top in (("V_max", MAX_CURRENT_SPEED), ("mu", MAX_MU), ("sigma", MAX_SIGMA)):
+            if getattr(self, name) > top:
+                raise ValueError(f"CurrentParams.{name} must be <= {top:g}, got "
+                                 f"{getattr(self, name)!r}")  # fmt: skip
 
 
 @njit(cache=True)

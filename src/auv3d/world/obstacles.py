@@ -35,8 +35,10 @@ import numpy as np
 from numba import njit
 
 from auv3d.vehicle.rotations import rzyx_entries
+from auv3d.world.path import MAX_COORDINATE
 
 __all__ = [
+    "MAX_OBSTACLE_SIZE",
     "all_finite",
     "Cylinders",
     "ObstacleBatch",
@@ -47,6 +49,25 @@ __all__ = [
     "pad_obstacles",
     "set_obstacles",
 ]
+
+
+MAX_OBSTACLE_SIZE = 1e4
+"""[m] Largest sphere radius and cylinder length (10 km); centres lie within the path's
+`MAX_COORDINATE`, so every distance the kernels square stays far from overflow."""
+
+
+def _check_extent(what: str, centers: np.ndarray, sizes: dict[str, np.ndarray]) -> None:
+    """Centres within +-MAX_COORDINATE and sizes within MAX_OBSTACLE_SIZE, else a ValueError
+    naming the row."""
+    if centers.size and np.abs(centers).max() > MAX_COORDINATE:
+        row = int(np.argwhere(np.abs(centers) > MAX_COORDINATE)[0, 0])
+        raise ValueError(f"{what} {row}: center lies beyond +-{MAX_COORDINATE:g} m "
+                         f"({centers[row].tolist()})")  # fmt: skip
+    for name, a in sizes.items():
+        if a.size and a.max() > MAX_OBSTACLE_SIZE:
+            row = int(np.argmax(a))
+            raise ValueError(f"{what} {row}: {name} must be <= {MAX_OBSTACLE_SIZE:g} m, got "
+                             f"{a[row]}")  # fmt: skip
 
 
 class Cylinders(NamedTuple):
@@ -336,6 +357,7 @@ def check_spheres(centers, radii) -> tuple[np.ndarray, np.ndarray]:
     if radii.min() < 0.0:
         k = int(np.argmin(radii))
         raise ValueError(f"radii must be non-negative, radii[{k}] = {radii[k]}")
+    _check_extent("sphere", centers, {"radius": radii})
     return np.ascontiguousarray(centers), np.ascontiguousarray(radii)
 
 
@@ -364,11 +386,16 @@ def check_cylinders(center, axis, radius, length) -> Cylinders:
         if a.min() <= 0.0:
             row = int(np.argmin(a))
             raise ValueError(f"cylinder {row}: {name} must be > 0, got {a[row]}")
-    norm = np.linalg.norm(axis, axis=1)
-    if norm.min() <= 0.0:
-        row = int(np.argmin(norm))
+    _check_extent("cylinder", center, {"radius": radius, "length": length})
+    # Normalised after scaling by the largest component: the norm of [0, 1e300, 1e300] itself
+    # overflows (and that of [1e-200, 0, 0] underflows) and would give a zero axis.
+    scale = np.abs(axis).max(axis=1)
+    if scale.min() <= 0.0:
+        row = int(np.argmin(scale))
         raise ValueError(f"cylinder {row}: axis must be non-zero, got {axis[row].tolist()}")
-    return Cylinders(np.ascontiguousarray(center), np.ascontiguousarray(axis / norm[:, None]),
+    axis = axis / scale[:, None]
+    unit = axis / np.linalg.norm(axis, axis=1)[:, None]
+    return Cylinders(np.ascontiguousarray(center), np.ascontiguousarray(unit),
                      np.ascontiguousarray(radius), np.ascontiguousarray(length))  # fmt: skip
 
 

@@ -37,6 +37,14 @@ SEARCH_AHEAD = 5.0
 SEARCH_SPACING = 1.0
 
 
+MAX_COORDINATE = 1e5
+"""[m] Largest |x|, |y|, |z| of any waypoint, start or obstacle centre (100 km). Within it the
+kernels' float64 geometry (squared distances up to ~1e11 m^2) keeps a resolution far below a
+millimetre and nothing overflows; a scene of 1e300 m would give inf clearances."""
+MAX_WAYPOINTS = 10_000
+"""Waypoints of one path (each environment of a batch holds its path's coefficients)."""
+
+
 def _validate_waypoints(waypoints) -> np.ndarray:
     try:
         wp = np.array(waypoints, dtype=np.float64)
@@ -49,6 +57,11 @@ def _validate_waypoints(waypoints) -> np.ndarray:
     if not np.all(np.isfinite(wp)):
         bad = int(np.argwhere(~np.isfinite(wp))[0, 0])
         raise ValueError(f"waypoint {bad} contains NaN or inf: {wp[bad].tolist()}")
+    if wp.shape[0] > MAX_WAYPOINTS:
+        raise ValueError(f"at most {MAX_WAYPOINTS:,} waypoints, got {wp.shape[0]:,}")
+    if np.abs(wp).max() > MAX_COORDINATE:
+        bad = int(np.argwhere(np.abs(wp) > MAX_COORDINATE)[0, 0])
+        raise ValueError(f"waypoint {bad} lies beyond +-{MAX_COORDINATE:g} m: {wp[bad].tolist()}")
     chords = np.linalg.norm(np.diff(wp, axis=0), axis=1)
     if np.any(chords < 1e-6):
         k = int(np.argmax(chords < 1e-6))

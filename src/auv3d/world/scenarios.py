@@ -28,9 +28,15 @@ import numpy as np
 from numba import njit
 
 from auv3d.common.config import ConfigError, from_dict, read_toml
-from auv3d.vehicle.current import CurrentParams
-from auv3d.world.obstacles import Cylinders, check_cylinders
-from auv3d.world.path import QPMIPath, closest_kernel, path_eval, random_waypoints
+from auv3d.vehicle.current import MAX_CURRENT_SPEED, MAX_MU, MAX_SIGMA, CurrentParams
+from auv3d.world.obstacles import MAX_OBSTACLE_SIZE, Cylinders, check_cylinders
+from auv3d.world.path import (
+    MAX_COORDINATE,
+    QPMIPath,
+    closest_kernel,
+    path_eval,
+    random_waypoints,
+)
 
 __all__ = [
     "LEVELS",
@@ -46,6 +52,16 @@ __all__ = [
 LEVELS = ("beginner", "intermediate", "proficient", "advanced", "expert")
 TEST_PATH_WAYPOINTS = ((0, 0, 0), (50, 15, 5), (80, 5, -5), (120, 10, 0), (150, 0, 0))
 STRAIGHT_WAYPOINTS = ((0, 0, 0), (50, 0, 0), (100, 0, 0))
+
+# Bounds on the numbers of scenario files and `ScenarioConfig` (docs/scenarios.md, "Bounds"):
+# beyond them a number is refused, not clamped, with the file and the key.
+MAX_START_SPEED = 3.0
+"""[m/s] Largest start speed |(u, v, w)| through the water (the vehicle tops out near 2 m/s
+at full thrust); checked at reset (`sim.episode.check_start`)."""
+MAX_ANGLE_DEG = 360.0
+"""[deg] Largest |angle| of a start attitude or a current direction."""
+MAX_OBSTACLES = 2000
+"""Obstacles of one scenario file (every environment of a batch holds room for them)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +98,29 @@ class ScenarioConfig:
         for name, value in self.__dict__.items():
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        # What a drawn scene may reach stays inside the geometry bounds of scenario files
+        if self.n_waypoints > 1000:
+            raise ValueError(f"n_waypoints must be <= 1000, got {self.n_waypoints}")
+        offsets = 2 * self.start_x_scale + 10 * self.start_yz_std
+        reach = (
+            self.n_waypoints * self.segment_length
+            + offsets
+            + 2 * (self.radius_max + self.offpath_margin)
+        )
+        if reach > MAX_COORDINATE:
+            raise ValueError(f"n_waypoints x segment_length and the start and obstacle offsets "
+                             f"reach {reach:g} m, beyond {MAX_COORDINATE:g} m")  # fmt: skip
+        if self.radius_max > MAX_OBSTACLE_SIZE:
+            raise ValueError(f"radius_max must be <= {MAX_OBSTACLE_SIZE:g} m, got "
+                             f"{self.radius_max}")  # fmt: skip
+        for name in ("max_azimuth_deg", "max_elevation_deg"):
+            if getattr(self, name) > 180.0:
+                raise ValueError(f"{name} must be <= 180, got {getattr(self, name)}")
+        for name in ("n_on_path_extra", "n_off_path"):
+            if getattr(self, name) > MAX_OBSTACLES:
+                raise ValueError(f"{name} must be <= {MAX_OBSTACLES}, got {getattr(self, name)}")
+        if self.max_tries > 10**6:
+            raise ValueError(f"max_tries must be <= 10^6, got {self.max_tries}")
         if self.n_waypoints < 3:
             raise ValueError(f"n_waypoints must be >= 3, got {self.n_waypoints}")
         if self.segment_length <= 0:
@@ -325,6 +364,15 @@ def _check_positive(table, names: tuple[str, ...]) -> None:
             raise ValueError(f"{name} must be > 0, got {value}")
 
 
+def _check_at_most(table, names: tuple[str, ...], limit: float, unit: str) -> None:
+    """Every |value| of the fields `names` (numbers or tuples; None skipped) <= limit."""
+    for name in names:
+        value = getattr(table, name)
+        if value is not None and not np.all(np.abs(np.asarray(value, dtype=float)) <= limit):
+            shown = list(value) if isinstance(value, tuple) else value
+            raise ValueError(f"{name} must lie within +-{limit:g} {unit}, got {shown}")
+
+
 @dataclass(frozen=True, kw_only=True)
 class StartTable:
     """``[start]``: keys left out keep `start_state`'s values."""
@@ -338,6 +386,10 @@ class StartTable:
 
     def __post_init__(self) -> None:
         _check_finite(self, ("position", "attitude_deg", "velocity"))
+        _check_at_most(self, ("position",), MAX_COORDINATE, "m")
+        _check_at_most(self, ("attitude_deg",), MAX_ANGLE_DEG, "deg")
+        # velocity: checked at reset with the episode's rules (`sim.episode.check_start`:
+        # each component within max_speed / max_rate, the speed within MAX_START_SPEED)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -353,6 +405,8 @@ class SphereTable:
     def __post_init__(self) -> None:
         _check_finite(self, ("center", "radius"))
         _check_positive(self, ("radius",))
+        _check_at_most(self, ("center",), MAX_COORDINATE, "m")
+        _check_at_most(self, ("radius",), MAX_OBSTACLE_SIZE, "m")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -372,6 +426,8 @@ class CylinderTable:
     def __post_init__(self) -> None:
         _check_finite(self, ("center", "radius", "length", "axis"))
         _check_positive(self, ("radius", "length"))
+        _check_at_most(self, ("center",), MAX_COORDINATE, "m")
+        _check_at_most(self, ("radius", "length"), MAX_OBSTACLE_SIZE, "m")
         if not any(self.axis):
             raise ValueError(f"axis must be non-zero, got {list(self.axis)}")
 
@@ -383,7 +439,8 @@ OBSTACLE_TABLES = {"sphere": SphereTable, "cylinder": CylinderTable}
 @dataclass(frozen=True, kw_only=True)
 class CurrentTable:
     """``[current]``: constant (``speed``) or Gauss-Markov (``vmin``, ``vmax`` and optional
-    ``mu``, ``sigma``, ``speed0``), in the direction (``alpha_deg``, ``beta_deg``)."""
+    ``mu``, ``sigma``, ``speed0``), in the direction (``alpha_deg``, ``beta_deg``). Speeds are at
+    most `MAX_CURRENT_SPEED`; ``speed0`` lies in [vmin, vmax]."""
 
     speed: float | None = None
     """Constant current speed [m/s]."""
@@ -403,6 +460,15 @@ class CurrentTable:
             value = getattr(self, name)
             if value is not None and value < 0:
                 raise ValueError(f"{name} must be >= 0, got {value}")
+        for name in ("speed", "vmin", "vmax", "speed0"):
+            value = getattr(self, name)
+            if value is not None and value > MAX_CURRENT_SPEED:
+                raise ValueError(f"{name} = {value:g} m/s is beyond the largest current "
+                                 f"accepted, {MAX_CURRENT_SPEED:g} m/s")  # fmt: skip
+        for name, top in (("mu", MAX_MU), ("sigma", MAX_SIGMA)):
+            if getattr(self, name) is not None and getattr(self, name) > top:
+                raise ValueError(f"{name} must be <= {top:g}, got {getattr(self, name)}")
+        _check_at_most(self, ("alpha_deg", "beta_deg"), MAX_ANGLE_DEG, "deg")
         if self.speed is not None:
             for name in names[1:6]:
                 if getattr(self, name) is not None:
@@ -411,6 +477,11 @@ class CurrentTable:
             for name in ("vmin", "vmax"):
                 if getattr(self, name) is None:
                     raise ValueError(f"{name} is needed for a Gauss-Markov current (or give speed)")
+            if self.vmin > self.vmax:
+                raise ValueError(f"vmin ({self.vmin}) must be <= vmax ({self.vmax})")
+            if self.speed0 is not None and not self.vmin <= self.speed0 <= self.vmax:
+                raise ValueError(f"speed0 = {self.speed0} m/s is outside [vmin, vmax] = "
+                                 f"[{self.vmin}, {self.vmax}]")  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -429,6 +500,9 @@ class ScenarioFile:
     def __post_init__(self) -> None:
         if self.name is not None and not self.name:
             raise ValueError("name must be a non-empty string")
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise ValueError(f"obstacles: at most {MAX_OBSTACLES} per file, got "
+                             f"{len(self.obstacles)}")  # fmt: skip
 
 
 def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders]:
@@ -463,8 +537,8 @@ def _current(c: CurrentTable | None) -> tuple[tuple[float, float, float], Curren
                            sigma=defaults.sigma if c.sigma is None else c.sigma)  # fmt: skip
     except ValueError as exc:
         raise ConfigError(f"current: {exc}") from None
-    V0 = 0.5 * (cp.V_min + cp.V_max) if c.speed0 is None else c.speed0
-    return (min(max(V0, cp.V_min), cp.V_max), alpha, beta), cp
+    V0 = 0.5 * (cp.V_min + cp.V_max) if c.speed0 is None else c.speed0  # in range (checked)
+    return (V0, alpha, beta), cp
 
 
 def _scenario_from_dict(data: dict, default_name: str) -> Scenario:
@@ -522,6 +596,8 @@ def scenario_to_dict(sc: Scenario) -> dict:
 def load_scenario_file(path: str | Path) -> Scenario:
     """Read a scenario TOML file (format in the README); errors name the file and the key."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a folder, not a scenario file")
     if not path.is_file():
         raise FileNotFoundError(f"scenario file not found: {path}")
     data = read_toml(path)
@@ -545,7 +621,7 @@ class ScenarioSource:
         elif spec_str in _TESTS:
             self.name = spec_str
             self._fixed = _TESTS[spec_str]()
-        elif spec_str.endswith(".toml") or Path(spec_str).is_file():
+        elif spec_str.endswith(".toml") or Path(spec_str).exists():
             self._fixed = load_scenario_file(spec_str)
             self.name = self._fixed.name
         else:
