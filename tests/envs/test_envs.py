@@ -759,3 +759,31 @@ def test_collision_with_a_cylinder(toml_file):
             break
     assert terminated and info["collision"] and info["end_reason"] == "collision"
     assert 10.0 < info["state"][0] < 11.5 and info["min_clearance"] < 1.0
+
+
+# --------------------------------------------------------------------------------------------
+# Misuse (issue 21): one clear ValueError, never a bare TypeError or a silent coercion
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", [True, False, 0, -3, 2.0, "4", None, 2**40])
+def test_bad_env_counts_are_one_clear_error(n):
+    """Case 5: make_vec(True) raised a bare "TypeError: an integer is required"."""
+    with pytest.raises(ValueError, match=r"num_envs must be an integer in \[1, 131,072\]"):
+        auv3d.make_vec(n)
+
+
+@pytest.mark.parametrize(
+    "action",
+    [np.array([1 + 1j, 0]), np.array(["1", "0"]), np.array([True, False]), np.array([0.1, None])],
+)
+def test_single_env_refuses_non_real_actions_like_the_vec_env(action):
+    """Case 12: the imaginary part was dropped silently (the VecEnv refused it)."""
+    env = PathColav3dEnv("beginner")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be real numbers, got dtype"):
+        env.step(action)
+    vec = auv3d.make_vec(1, "beginner", seed=0)
+    vec.reset()
+    with pytest.raises(ValueError, match="actions must be real numbers"):
+        vec.step(action[None, :])

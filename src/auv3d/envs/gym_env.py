@@ -26,9 +26,10 @@ class PathColav3dEnv(gym.Env):
     ## Action space
 
     `Box(-1, 1, (2,), float32)`: commanded [rudder, elevator] as fractions of the 30 deg fin
-    limit. Values outside [-1, 1] are clipped; NaN/inf or a wrong shape raise `ValueError`. The
-    fins follow the command through a first-order servo (T_f = 0.2 s). A positive rudder yaws
-    the vehicle to port, a positive elevator pitches the nose down.
+    limit. Values outside [-1, 1] are clipped; NaN/inf, non-real values (complex, strings) or
+    a wrong shape raise `ValueError`. The fins follow the command through a first-order servo
+    (T_f = 0.2 s). A positive rudder yaws the vehicle to port, a positive elevator pitches the
+    nose down.
 
     ## Observation space
 
@@ -163,7 +164,10 @@ class PathColav3dEnv(gym.Env):
                 "cannot call step() before reset()" if self._episode == "unset"
                 else "the episode has ended (terminated or truncated): call reset() first"
             )  # fmt: skip
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":  # complex numbers, strings, objects, booleans: as the
+            raise ValueError(f"action must be real numbers, got dtype {raw.dtype}")  # VecEnv
+        a = raw.astype(np.float64, copy=False)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
         obs, reward, terminated, truncated = self.core.step(a[None, :])
