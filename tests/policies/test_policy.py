@@ -588,3 +588,110 @@ def test_policy_carries_its_env_config(tmp_path):
 def test_lambda_r_refused_for_a_policy_that_does_not_observe_it(exported, observations):
     with pytest.raises(ValueError, match="does not observe lambda_r"):
         load_policy(exported).predict(observations[:2], lambda_r=0.5)
+
+
+# --------------------------------------------------------------------------------------------
+# Resealed but inconsistent policies (issue 21): the digest vouches for nothing once a policy
+# is edited and resealed, so every field is cross-checked on its own
+# --------------------------------------------------------------------------------------------
+
+AGENT = Path(__file__).resolve().parents[2] / "agents" / "v0" / "lambda0.5"
+
+
+def test_nan_observation_statistics_are_refused(normalized, tmp_path):
+    """Case 13: a NaN obs_mean loaded, and predict() returned NaN."""
+    _, _, out = normalized
+    for key in ("obs_mean", "obs_var"):
+        bad = tmp_path / key
+        shutil.copytree(out, bad)
+        with np.load(bad / "policy.npz") as f:
+            value = f[key].copy()
+        value[3] = np.nan
+        _rewrite_npz(bad, **{key: value})
+        with pytest.raises(ValueError, match=f"{key} contains NaN or inf"):
+            load_policy(bad)
+
+
+@pytest.mark.parametrize(
+    ("changes", "pattern"),
+    [
+        # case 14: inverted bounds clipped every action to -1
+        ({"action_low": [1.0, 1.0], "action_high": [-1.0, -1.0]},
+         r"action_low must be the environment's action bound \[-1.0, -1.0\], got \[1.0, 1.0\]"),
+        ({"action_high": [0.5, 1.0]}, r"action_high must be the environment's action bound"),
+        ({"action_low": [-1.0, float("nan")]}, "action_low must be"),
+        ({"action_low": "x"}, "action_low must be"),
+        ({"action_names": ["thrust", "rudder"]}, "not the environment's 2 actions"),
+        ({"obs_normalization": {"clip": 1e300, "epsilon": 1e-8}},
+         r"obs_normalization.clip must be in \(0, 1000\]"),
+    ],
+)  # fmt: skip
+def test_resealed_action_and_normalisation_fields_are_checked(exported, normalized, tmp_path,
+                                                             changes, pattern):  # fmt: skip
+    p = _copy(normalized[2] if "obs_normalization" in changes else exported, tmp_path)
+    _edit_json(p, **changes)
+    with pytest.raises(ValueError, match=pattern):
+        load_policy(p)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "version", "pattern"),
+    [
+        (
+            "CartPole-v1",
+            None,
+            r"env_id 'CartPole-v1' does not match its env_config \(version "
+            r"'v0': auv3d/PathColav3d-v0\)",
+        ),  # case 15
+        (
+            "auv3d/PathColav3d-v0",
+            "v1",
+            "env_id 'auv3d/PathColav3d-v0' does not match its env_config",
+        ),  # case 16: a v0 id beside a v1 config
+        (None, None, "env_id None does not match"),
+    ],
+)
+def test_env_id_is_checked_against_the_env_config(tmp_path, env_id, version, pattern):
+    p = tmp_path / "p"
+    shutil.copytree(AGENT, p, ignore=shutil.ignore_patterns("seeds"))
+    meta = json.loads((p / "policy.json").read_text())
+    assert meta["env_id"] == "auv3d/PathColav3d-v0"
+    changes = {"env_id": env_id}
+    if version == "v1":  # the same numbers as a v1 config: the same observation, valid
+        changes["env_config"] = dict(meta["env_config"], version="v1")
+    _edit_json(p, **changes)
+    with pytest.raises(ValueError, match=pattern):
+        load_policy(p)
+
+
+def test_env_id_without_env_config_must_be_v0(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    _edit_json(p, env_id="CartPole-v1")
+    with pytest.raises(ValueError, match="env_id 'CartPole-v1' without an env_config"):
+        load_policy(p)
+    _edit_json(p, env_id="auv3d/PathColav3d-v0")
+    assert load_policy(p).meta["env_id"] == "auv3d/PathColav3d-v0"
+
+
+def test_weights_that_overflow_float32_are_refused_and_predict_never_nan(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    with np.load(p / "policy.npz") as f:
+        w = f["W2"].copy()
+    w[:] = 1e30
+    _rewrite_npz(p, W2=w)
+    with pytest.raises(ValueError, match=r"layer 2 has weights beyond \+-10000"):
+        load_policy(p)
+    # a runtime built by hand from such weights says so instead of handing out NaN
+    policy = load_policy(exported)
+    W0, b0 = policy.weights[0]
+    policy.weights[0] = (np.full_like(W0, 3e38), b0)
+    policy.weights[1] = (
+        np.where(
+            np.arange(policy.weights[1][0].size).reshape(policy.weights[1][0].shape) % 2,
+            3e38,
+            -3e38,
+        ).astype(np.float32),
+        policy.weights[1][1],
+    )
+    with pytest.raises(ValueError, match="network gave NaN or inf actions"):
+        policy.predict(np.full(OBS_DIM, 0.5, dtype=np.float32))

@@ -125,16 +125,24 @@ class Policy:
             raise ValueError(f"observation must have shape ({d},) or (N, {d}), got {obs.shape}")
         if not np.isfinite(obs).all():
             raise ValueError("observation contains NaN or inf")
-        mean = self.action_mean(obs)
+        with np.errstate(over="ignore", invalid="ignore"):  # reported below, as one error
+            mean = self.action_mean(obs)
         if not deterministic:
             rng = rng or np.random.default_rng()
             mean = mean + np.exp(self.log_std) * rng.standard_normal(mean.shape).astype(np.float32)
+        if not np.isfinite(mean).all():  # the network's fault, not the environment's
+            raise ValueError("the policy's network gave NaN or inf actions (its float32 sums "
+                             "overflowed) for a finite observation")  # fmt: skip
         return np.clip(mean, self.action_low, self.action_high), None
 
 
 POLICY_FILES = ("policy.npz", "policy.json")
 MAX_JSON_BYTES = 1 << 22  # [B] a policy.json is a few kB; refuse anything near this
 MAX_PARAMETERS = 1 << 26  # actor weights; the shipped ones have ~10^4
+MAX_WEIGHT = 1e4  # |W|, |b|: trained actors stay below 10; float32 sums of larger ones overflow
+MAX_LOG_STD = 20.0  # |log_std|: exp(20) = 5e8 is already no policy
+MAX_OBS_CLIP = 1e3  # normalised observations are clipped at 10 by default
+ACTION_NAMES = ["rudder", "elevator"]
 _NPY_HEADER_BYTES = 4096  # [B] allowance per array for the .npy header and the zip entry
 _FLOATS = (np.float16, np.float32, np.float64)
 
@@ -348,13 +356,58 @@ def _read_arrays(npz: Path, shapes: dict[str, tuple[int, ...]]) -> dict[str, np.
     return data
 
 
+def _check_fields(meta: dict, js: Path) -> None:
+    """The fields of policy.json that the digest cannot vouch for (a resealed policy passes
+    it), cross-checked against each other and against the environment the policy flies in:
+    action layout and bounds, normalisation numbers, env_id against env_config."""
+    from auv3d.envs import ENV_IDS
+
+    if meta.get("act_dim") != len(ACTION_NAMES) or meta.get("action_names") != ACTION_NAMES:
+        raise PolicyFormatError(f"{js}: act_dim {meta.get('act_dim')!r} / action_names "
+                                f"{meta.get('action_names')!r} are not the environment's "
+                                f"{len(ACTION_NAMES)} actions {ACTION_NAMES}")  # fmt: skip
+    if meta.get("obs_dim") != len(meta.get("obs_names") or ()):
+        raise PolicyFormatError(f"{js}: obs_dim {meta.get('obs_dim')!r} does not match its "
+                                f"{len(meta.get('obs_names') or ())} obs_names")  # fmt: skip
+    for name, want in (("action_low", -1.0), ("action_high", 1.0)):
+        v = meta.get(name)
+        if not (isinstance(v, list) and len(v) == len(ACTION_NAMES)
+                and all(type(x) in (int, float) and x == want for x in v)):  # fmt: skip
+            raise PolicyFormatError(f"{js}: {name} must be the environment's action bound "
+                                    f"{[want] * len(ACTION_NAMES)}, got {v!r}")  # fmt: skip
+    norm = meta.get("obs_normalization")
+    if norm is not None:
+        if not isinstance(norm, dict) or set(norm) != {"clip", "epsilon"}:
+            raise PolicyFormatError(f"{js}: obs_normalization must hold clip and epsilon, got "
+                                    f"{norm!r}")  # fmt: skip
+        for key, top in (("clip", MAX_OBS_CLIP), ("epsilon", 1.0)):
+            v = norm[key]
+            if type(v) not in (int, float) or not 0 < v <= top:
+                raise PolicyFormatError(f"{js}: obs_normalization.{key} must be in (0, {top:g}],"
+                                        f" got {v!r}")  # fmt: skip
+    env_id, env_config = meta.get("env_id"), meta.get("env_config")
+    if env_config is not None:
+        want = ENV_IDS.get(env_config.get("version", "v0"))
+        if env_id != want:
+            raise PolicyFormatError(
+                f"{js}: env_id {env_id!r} does not match its env_config "
+                f"(version {env_config.get('version', 'v0')!r}: {want})"
+            )
+    elif env_id is not None and env_id != ENV_IDS["v0"]:
+        raise PolicyFormatError(f"{js}: env_id {env_id!r} without an env_config (a policy "
+                                f"without one flies in {ENV_IDS['v0']})")  # fmt: skip
+
+
 def load_policy(path: str | Path) -> Policy:
     """Load a policy folder (or its policy.npz / policy.json) without unpickling anything.
 
     Refused with a `PolicyFormatError` (a `ValueError`) naming the problem: any other file, a
     policy.json that is not this format or was edited after export (``policy_sha256``),
     weights that do not match it, arrays it does not announce, non-float arrays, arrays of
-    other shapes, NaN or inf."""
+    other shapes, NaN or inf (weights, log_std, observation statistics), numbers beyond what
+    a trained actor holds, and fields that contradict each other or the environment (action
+    bounds other than the env's [-1, 1], an env_id that is not its env_config's): a policy
+    edited and resealed (`seal_policy`) passes the digest, so the digest is not the check."""
     folder, npz, js = _policy_paths(Path(path))
     size = js.stat().st_size
     if size > MAX_JSON_BYTES:
@@ -412,8 +465,11 @@ def load_policy(path: str | Path) -> Policy:
         obs_mean = obs_var = None
         if norm is not None:
             obs_mean, obs_var = data["obs_mean"], data["obs_var"]
+            for name, a in (("obs_mean", obs_mean), ("obs_var", obs_var)):
+                if not np.isfinite(a).all():
+                    raise ValueError(f"observation statistics: {name} contains NaN or inf")
             if not (obs_var >= 0).all():
-                raise ValueError("observation statistics do not match obs_dim")
+                raise ValueError("observation statistics: obs_var must be >= 0")
             if not (float(norm["clip"]) > 0 and float(norm["epsilon"]) > 0):
                 raise ValueError("obs_normalization needs clip > 0 and epsilon > 0")
     except (KeyError, ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile,
@@ -422,8 +478,16 @@ def load_policy(path: str | Path) -> Policy:
     for k, (W, b) in enumerate(weights):
         if not (np.isfinite(W).all() and np.isfinite(b).all()):
             raise PolicyFormatError(f"{npz}: layer {k} contains NaN or inf")
+        if max(np.abs(W).max(initial=0.0), np.abs(b).max(initial=0.0)) > MAX_WEIGHT:
+            raise PolicyFormatError(
+                f"{npz}: layer {k} has weights beyond +-{MAX_WEIGHT:g} "
+                "(no trained actor has them; float32 sums would overflow)"
+            )
     if not all(math.isfinite(v) for v in log_std.tolist()):
         raise PolicyFormatError(f"{npz}: log_std contains NaN or inf")
+    if np.abs(log_std).max() > MAX_LOG_STD:
+        raise PolicyFormatError(f"{npz}: log_std beyond +-{MAX_LOG_STD:g}")
+    _check_fields(meta, js)
     policy = Policy(weights, log_std, meta, obs_mean, obs_var)
     policy.path = folder
     return policy
