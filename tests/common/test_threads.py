@@ -10,13 +10,65 @@ from auv3d.common import threads
 from auv3d.envs import core as core_mod
 
 
-def test_default_threads_leaves_out_busy_cpus(monkeypatch):
+def test_default_threads_are_the_usable_cpus_whatever_the_load(monkeypatch):
+    # the load average counts this process's own past: the default must not read it
     monkeypatch.setattr(threads, "available_cpus", lambda: 8)
-    assert threads.default_threads(load=0.2) == 8
-    assert threads.default_threads(load=2.6) == 5
-    assert threads.default_threads(load=30.0) == 1  # never fewer than one
-    monkeypatch.setattr(threads, "load_average", lambda: None)
-    assert threads.default_threads() == 8
+    for load in (0.2, 2.6, 30.0, None):
+        monkeypatch.setattr(threads, "load_average", lambda load=load: load)
+        assert threads.default_threads() == 8
+
+
+def test_busy_cpus_counts_the_load_for_the_benchmark_warning(monkeypatch):
+    monkeypatch.setattr(threads, "available_cpus", lambda: 8)
+    assert threads.busy_cpus(load=2.6) == 3
+    assert threads.busy_cpus(load=30.0) == 8
+
+
+def test_the_pool_runs_the_default_layer_unless_the_user_chose_one():
+    # workqueue: its workers sleep between kernels where OpenMP's spin (module docstring)
+    import os
+
+    expected = os.environ.get("NUMBA_THREADING_LAYER") or threads.DEFAULT_LAYER
+    if expected in ("workqueue", "omp", "tbb"):
+        assert threads.threading_layer() == expected
+
+
+def test_torch_gets_one_thread(monkeypatch):
+    torch = pytest.importorskip("torch")
+    before, nb = torch.get_num_threads(), numba.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        threads.set_threads(2, torch=True)
+        assert torch.get_num_threads() == threads.TORCH_THREADS == 1
+    finally:
+        torch.set_num_threads(before)
+        numba.set_num_threads(nb)
+
+
+def test_parallel_kernels_launch_from_two_python_threads_at_once():
+    # workqueue aborts the process on concurrent launches; launch_lock serialises them
+    from concurrent.futures import ThreadPoolExecutor
+
+    n = core_mod.PARALLEL_MIN_ENVS
+    batches = [core_mod.AUVBatch(n, "beginner") for _ in range(2)]
+    for b in batches:
+        for i in range(n):
+            b.seed_env(i, i)
+            b.reset_env(i)
+
+    def run(b):
+        for _ in range(50):
+            b.step(np.zeros((n, 2)))
+        return b.arrays.obs.copy()
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        with ThreadPoolExecutor(2) as ex:
+            a, b = ex.map(run, batches)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(a, b)  # same seeds, same rollout
 
 
 @pytest.mark.parametrize("bad", [-1, 1.5, "2", True])
@@ -87,3 +139,26 @@ def test_one_thread_runs_the_serial_kernel_even_for_a_large_batch(monkeypatch):
 def test_small_batches_run_the_serial_kernel():
     assert core_mod.AUVBatch(core_mod.PARALLEL_MIN_ENVS - 1, "beginner")._parallel is False
     assert core_mod.AUVBatch(1, "beginner")._parallel is False
+
+
+def test_training_at_two_threads_is_not_slower_than_at_one():
+    # issue 20: with the omp layer, torch beside numba's pool trained 8x slower at 2
+    # threads (ratio 0.12-0.36 measured). A subprocess, so that numba's pool starts before
+    # torch is imported, as in `auv3d train`; medians of interleaved measurements.
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba's pool has a single thread here")
+    script = Path(__file__).parents[2] / "benchmarks" / "bench_train_threads.py"
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_NUM_THREADS",)}
+    out = subprocess.run(
+        [sys.executable, "-c", f"import json, runpy; m = runpy.run_path({str(script)!r}); "
+         "print(json.dumps(m['measure'](rounds=3, rollouts=1)))"],
+        capture_output=True, text=True, env=env, timeout=300, check=True,
+    )  # fmt: skip
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["ratio"] >= 0.9, res

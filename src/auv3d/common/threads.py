@@ -1,42 +1,56 @@
-"""Threads for numba and torch: one place that decides how many, from `--threads` or the machine.
+"""Threads for numba and torch: one place that decides how many, and how they wait.
 
 Every command that computes calls `set_threads(args.threads)` once, before its first
-compiled call. The default (``--threads 0``) is the number of CPUs this process may use
-(`os.sched_getaffinity`) minus the ones other work already keeps busy (the 1-minute load
-average, rounded), at least 1: on a machine whose cores are taken, numba's extra threads
-would only wait for a core and slow every batched step down (measured in
-`benchmarks/bench_threads.py`; the README's benchmark table has the figures).
+compiled call; `auv3d.make`, `auv3d.make_vec` and the envs apply the same default. The
+default (``--threads 0``) is the number of CPUs this process may use
+(`os.sched_getaffinity`). The load average is not consulted: it counts this process's own
+recent past and the command before it, so the second of two identical commands got half the
+threads (issue 20).
 
-Threading layer: numba's own order (tbb, then omp, then workqueue), or the user's
-``NUMBA_THREADING_LAYER``. tbb needs the `tbb` wheel, which the project does not install, so
-on Linux this is ``omp`` (libgomp, part of the GCC runtime). Measured under load
-(`benchmarks/bench_threads.py`, 2 CPUs, one kept busy), omp and workqueue were within the
-machine's noise of each other; omp is kept because it is thread-safe, while workqueue aborts
-the process when two Python threads launch parallel kernels at once. What decides speed on a
-busy machine is the thread count, set here.
+Threading layer: ``workqueue``, numba's own pool, unless the user sets
+``NUMBA_THREADING_LAYER``. Its workers sleep on a semaphore between kernels, where OpenMP's
+spin: measured on this 2-core VM (benchmarks/bench_threads.py, benchmarks/bench_train_threads.py,
+docs/architecture.md "Threads"), training with 2 numba threads ran at 2,000 env-steps/s with
+the omp layer against 16,000-18,000 with workqueue, and on a machine with one core kept busy
+the omp layer lost 60 % where workqueue lost a few. Root cause of the omp collapse: numba's
+omp pool and PyTorch then share one GNU OpenMP runtime (the first loaded binds both: the
+system's libgomp when numba's pool starts before torch is imported, as in the CLI; torch's
+bundled copy otherwise); its spinning workers hold the cores that the other's next
+parallel region, and the Python thread between them, need. workqueue cannot launch kernels
+from two Python threads at once (it aborts the process), so every parallel kernel here runs
+under `launch_lock`.
 
-BLAS: `set_threads` also limits NumPy's BLAS (OpenBLAS) to one thread, through threadpoolctl.
-The only matrix products here are the policies' small MLPs (a batch of about 100 observations
-through 64-unit layers), which gain nothing from threads; but OpenBLAS's threads spin after
-each product, on the cores numba's parallel step needs next. Measured on this 2-core VM, idle:
-evaluating the v1 agent on 100 expert episodes took 9.3 s with two numba threads and
-OpenBLAS's default pool, 1.5-1.7 s on one numba thread, and 1.2-1.6 s with two numba threads
-and BLAS limited to one (three runs).
+torch: one intra-op thread. The policies are 64-unit MLPs (a rollout batch of 64 rows, an
+update minibatch of 1024): a second torch thread gained at most 7 % idle and, being
+OpenMP, cost 4-60x with one core busy (docs/architecture.md). BLAS likewise: `set_threads`
+limits NumPy's BLAS (OpenBLAS) to one thread through threadpoolctl; its threads spin after
+each product on the cores numba's parallel step needs next (evaluating the v1 agent on 100
+expert episodes: 9.3 s with OpenBLAS's default pool, 1.2-1.6 s limited to one).
 """
 
 from __future__ import annotations
 
 import os
+import threading
 
 __all__ = [
+    "DEFAULT_LAYER",
+    "TORCH_THREADS",
     "available_cpus",
     "busy_cpus",
     "default_threads",
+    "launch_lock",
     "load_average",
     "machine_line",
+    "prefer_layer",
     "set_threads",
     "threading_layer",
 ]
+
+DEFAULT_LAYER = "workqueue"
+TORCH_THREADS = 1
+# Held around every parallel kernel launch: workqueue aborts on two concurrent launches.
+launch_lock = threading.Lock()
 
 
 def available_cpus() -> int:
@@ -56,22 +70,32 @@ def load_average() -> float | None:
 
 
 def busy_cpus(load: float | None = None) -> int:
-    """How many of the available CPUs other work keeps busy (load average, rounded)."""
+    """How many of the available CPUs other work keeps busy (load average, rounded); the
+    benchmarks warn with it, the thread default does not use it."""
     load = load_average() if load is None else load
     if load is None:
         return 0
     return min(int(round(load)), available_cpus())
 
 
-def default_threads(load: float | None = None) -> int:
-    """Threads worth starting now: available CPUs minus busy ones, at least 1."""
-    return max(available_cpus() - busy_cpus(load), 1)
+def default_threads() -> int:
+    """Threads to start when none are asked for: the CPUs this process may use."""
+    return available_cpus()
+
+
+def prefer_layer() -> None:
+    """Choose `DEFAULT_LAYER` for numba's pool unless the user chose one (the
+    ``NUMBA_THREADING_LAYER`` variable); no effect once the pool has started."""
+    import numba
+
+    if not os.environ.get("NUMBA_THREADING_LAYER") and numba.config.THREADING_LAYER == "default":
+        numba.config.THREADING_LAYER = DEFAULT_LAYER
 
 
 def set_threads(threads: int | None = 0, torch: bool = False) -> int:
-    """Use `threads` numba threads (and torch threads with `torch=True`), and one BLAS
-    thread; 0 or None: the machine's `default_threads()`. Returns the number numba uses (at
-    most the pool size it started with, ``NUMBA_NUM_THREADS``)."""
+    """Use `threads` numba threads, one BLAS thread and (with `torch=True`) `TORCH_THREADS`
+    torch threads; 0 or None: `default_threads()`. Returns the number numba uses (at most
+    the pool size it started with, ``NUMBA_NUM_THREADS``)."""
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)):
         raise ValueError(f"--threads must be an integer, got {threads!r}")
     if threads is not None and threads < 0:
@@ -79,6 +103,7 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
     import numba
     from threadpoolctl import threadpool_limits
 
+    prefer_layer()
     n = threads or default_threads()
     used = min(n, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(used)
@@ -86,14 +111,18 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
     if torch:
         import torch as _torch
 
-        _torch.set_num_threads(n)
+        _torch.set_num_threads(TORCH_THREADS)  # module docstring: OpenMP under load
     return used
+
+
+prefer_layer()  # at import: library use (auv3d.make, the batch) gets the layer the CLI gets
 
 
 def threading_layer() -> str:
     """The threading layer numba runs (starting its pool if needed)."""
     from numba.np.ufunc import parallel
 
+    prefer_layer()
     parallel._launch_threads()
     return parallel.threading_layer()
 

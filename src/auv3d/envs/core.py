@@ -27,12 +27,14 @@ from __future__ import annotations
 import math
 import time
 import types
+from contextlib import nullcontext
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numba import get_num_threads, njit, prange
 
+from auv3d.common.threads import launch_lock
 from auv3d.envs.action import residual_command
 from auv3d.envs.config import EnvConfig
 from auv3d.envs.observation import STATE_NAMES, obs_names, observe_extras_one, observe_one
@@ -622,13 +624,15 @@ class AUVBatch:
         args = (a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
                 sim.guidance, self.obstacles, self.sonar, e, self.episode_consts, self.consts,
                 self.nav, self.nav_consts)  # fmt: skip
-        kernel = _step_parallel if self._parallel and get_num_threads() > 1 else _step_serial
+        parallel = self._parallel and get_num_threads() > 1
+        kernel = _step_parallel if parallel else _step_serial
         entry = self._entries.get(kernel)
-        if entry is not None:
-            entry(*args)
-        else:  # the first step goes through numba's dispatcher (compiles or loads the cache)
-            kernel(*args)
-            self._entries[kernel] = _entry_point(kernel, args)
+        with launch_lock if parallel else nullcontext():  # common/threads.py
+            if entry is not None:
+                entry(*args)
+            else:  # the first step goes through numba's dispatcher (compiles or loads the cache)
+                kernel(*args)
+                self._entries[kernel] = _entry_point(kernel, args)
         return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
 
     def _refill_noise(self) -> None:

@@ -21,6 +21,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from auv3d.common.threads import launch_lock
+
 from auv3d.sim import guidance as gd
 from auv3d.vehicle.actuators import SpeedController, fin_filter_gain, fin_lowpass, speed_pi
 from auv3d.vehicle.current import CurrentParams, current_velocity_ned, gauss_markov_step
@@ -200,14 +202,9 @@ class Simulator:
         """Advance every vehicle by h. fin_cmd (N, 2): commanded rudder and elevator [rad]
         (clipped to the fin limit); xi (N,): standard-normal draws for the current speed."""
         cmd = np.ascontiguousarray(fin_cmd, dtype=np.float64)
-        _step_kernel(
-            self.state,
-            cmd,
-            self._zeros if xi is None else xi,
-            self.consts,
-            self.model.coef,
-            self.model.M_inv,
-        )
+        with launch_lock:  # a parallel kernel (common/threads.py)
+            _step_kernel(self.state, cmd, self._zeros if xi is None else xi, self.consts,
+                         self.model.coef, self.model.M_inv)  # fmt: skip
         self._track()
 
     def tracking(self, i: int) -> gd.Guidance:

@@ -27,6 +27,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from auv3d.common.threads import launch_lock
+
 __all__ = ["PathBatch", "QPMIPath", "random_waypoints"]
 
 # Closest-point search around the previous parameter [m of u]: window and coarse spacing.
@@ -352,8 +354,9 @@ class PathBatch:
     def closest(self, p: np.ndarray, u_guess: np.ndarray, out: np.ndarray | None = None):
         """Warm-started closest-point parameters (N,) for positions p (N, 3)."""
         out = np.empty(len(self.paths)) if out is None else out
-        closest_batch(self.knots, self.qc, self.qb, self.qa, self.n, p, u_guess,
-                      SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING, out)  # fmt: skip
+        with launch_lock:  # a parallel kernel (common/threads.py)
+            closest_batch(self.knots, self.qc, self.qb, self.qa, self.n, p, u_guess,
+                          SEARCH_BACK, SEARCH_AHEAD, SEARCH_SPACING, out)  # fmt: skip
         return out
 
 
