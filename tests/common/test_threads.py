@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import time
+from pathlib import Path
+
 import numba
 import numpy as np
 import pytest
@@ -26,8 +30,6 @@ def test_busy_cpus_counts_the_load_for_the_benchmark_warning(monkeypatch):
 
 def test_the_pool_runs_the_default_layer_unless_the_user_chose_one():
     # workqueue: its workers sleep between kernels where OpenMP's spin (module docstring)
-    import os
-
     expected = os.environ.get("NUMBA_THREADING_LAYER") or threads.DEFAULT_LAYER
     if expected in ("workqueue", "omp", "tbb"):
         assert threads.threading_layer() == expected
@@ -141,24 +143,43 @@ def test_small_batches_run_the_serial_kernel():
     assert core_mod.AUVBatch(1, "beginner")._parallel is False
 
 
+def _busy_jiffies() -> int:
+    """CPU time [clock ticks] all processes have used since boot (/proc/stat)."""
+    fields = [int(v) for v in Path("/proc/stat").read_text().split("\n")[0].split()[1:]]
+    return sum(fields) - fields[3] - fields[4]  # all but idle and iowait
+
+
 def test_training_at_two_threads_is_not_slower_than_at_one():
     # issue 20: with the omp layer, torch beside numba's pool trained 8x slower at 2
     # threads (ratio 0.12-0.36 measured). A subprocess, so that numba's pool starts before
-    # torch is imported, as in `auv3d train`; medians of interleaved measurements.
+    # torch is imported, as in `auv3d train`; medians of interleaved measurements. The
+    # figure is an idle-machine one: when other processes took CPU meanwhile, it says so
+    # and skips (with a core busy, 2 threads lose a little to 1 with any threading layer).
     import json
-    import os
+    import resource
     import subprocess
     import sys
-    from pathlib import Path
 
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("numba's pool has a single thread here")
+    if numba.config.NUMBA_NUM_THREADS < 2 or threads.available_cpus() < 2:
+        pytest.skip("fewer than 2 CPUs or pool threads here")
+    if not Path("/proc/stat").exists():
+        pytest.skip("no /proc/stat to tell an idle machine")
     script = Path(__file__).parents[2] / "benchmarks" / "bench_train_threads.py"
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_NUM_THREADS",)}
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    ticks = os.sysconf("SC_CLK_TCK")
+    own0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    busy0, t0 = _busy_jiffies(), time.monotonic()
     out = subprocess.run(
         [sys.executable, "-c", f"import json, runpy; m = runpy.run_path({str(script)!r}); "
          "print(json.dumps(m['measure'](rounds=3, rollouts=1)))"],
         capture_output=True, text=True, env=env, timeout=300, check=True,
     )  # fmt: skip
+    busy, wall = (_busy_jiffies() - busy0) / ticks, time.monotonic() - t0
+    own1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    own = own1.ru_utime + own1.ru_stime - own0.ru_utime - own0.ru_stime
+    others = (busy - own) / wall  # cores other processes kept busy meanwhile
     res = json.loads(out.stdout.strip().splitlines()[-1])
+    if others > 0.3:
+        pytest.skip(f"the machine was busy ({others:.1f} cores of other work): ratio "
+                    f"{res['ratio']:.2f} is no idle figure")  # fmt: skip
     assert res["ratio"] >= 0.9, res

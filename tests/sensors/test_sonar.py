@@ -237,6 +237,48 @@ def test_culling_keeps_spheres_at_the_window_edge():
     np.testing.assert_allclose(img, reference_scan(ZERO, ZERO, [outside], [3.0]), atol=1e-9)
 
 
+@pytest.mark.parametrize("inside", [1.0 - 1e-6, 1.0 + 1e-6])
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_row_cull_keeps_a_sphere_grazing_a_row(inside, side):
+    """The row broad phase skips a row only when its elevation lies outside a sphere's
+    angular disc: a sphere whose disc reaches just over (or stops just short of) the
+    elevation of row 3 is hit (or missed) by the ray of row 3 beneath its centre."""
+    L, r = 15.0, 2.0
+    alpha = math.asin(r / L)
+    el = math.radians(ELEV_DEG[3]) - side * alpha * inside
+    az = math.radians(AZIM_DEG[9])
+    c = L * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), -math.sin(el)])
+    img = scan(ZERO, ZERO, [c], [r])
+    np.testing.assert_allclose(img, reference_scan(ZERO, ZERO, [c], [r]), atol=1e-9)
+    assert (img[3, 9] < RANGE) == (inside < 1.0)
+
+
+def test_row_cull_with_rays_of_varying_elevation_in_a_row():
+    """Rays that do not share an elevation per row (any ray set cast_rays accepts): each
+    row's band covers them all, so random scenes still match brute force."""
+    from auv3d.world.obstacles import cast_rays
+
+    rng = np.random.default_rng(5)
+    rays = BODY_RAYS + rng.normal(0.0, 0.08, BODY_RAYS.shape)
+    rays[..., 0] = np.abs(rays[..., 0]) + 0.05
+    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+    for _ in range(50):
+        centers, radii = random_field(rng, int(rng.integers(1, 10)))
+        ob = pad_obstacles([(centers, radii)])
+        out = np.empty((15, 15))
+        cast_rays(ob, 0, ZERO, ZERO, rays, RANGE, out)
+        oc = centers
+        c2 = np.einsum("mk,mk->m", oc, oc) - radii**2
+        if np.any(c2 <= 0):
+            continue
+        b = rays.reshape(-1, 3) @ oc.T
+        disc = b**2 - c2
+        with np.errstate(invalid="ignore"):
+            t = np.where((disc >= 0) & (b > 0), b - np.sqrt(disc), np.inf)
+        ref = np.minimum(t.min(axis=1), RANGE).reshape(15, 15)
+        np.testing.assert_allclose(out, ref, atol=1e-6)
+
+
 # --------------------------------------------------------------------------------------------
 # Against brute force
 # --------------------------------------------------------------------------------------------

@@ -212,6 +212,39 @@ def clearance(ob, n, px, py, pz):
     return best
 
 
+# Rows whose elevation band lies this far (in sine of elevation) outside an obstacle's
+# angular disc are skipped; ~1e9 times the rounding error of the terms, so no hit is lost.
+ROW_CULL_MARGIN = 1e-7
+
+
+@njit(cache=True, inline="always")
+def _disc_edges(xb, yb, zb, L2, R):
+    """The angular disc of a sphere of radius R [m] seen in the direction (xb, yb, zb) [m]
+    ({b}, |.|^2 = L2): sines of its upper and lower edge elevations, each times L2 [m^2], or
+    +-inf where the disc reaches over that pole (or the sonar is inside the sphere).
+
+    With el the centre's elevation (sin el = -zb / L, cos el = q / L, q = |(xb, yb)|) and
+    half the disc's angular radius (sin half = R / L, cos half = sqrt(L2 - R^2) / L):
+    sin(el +- half) L2 = -zb sqrt(L2 - R^2) +- q R, and the edge is below its pole where
+    cos(el +- half) L2 = q sqrt(L2 - R^2) -+ (-zb) R > 0."""
+    c2 = L2 - R * R
+    if c2 <= 0.0:
+        return math.inf, -math.inf
+    sc, q, up = math.sqrt(c2), math.sqrt(xb * xb + yb * yb), -zb
+    upper = up * sc + q * R if q * sc - up * R > 0.0 else math.inf
+    lower = up * sc - q * R if q * sc + up * R > 0.0 else -math.inf
+    return upper, lower
+
+
+@njit(cache=True, inline="always")
+def _row_misses(s_lo, s_hi, upper, lower, L2):
+    """No ray whose elevation's sine lies in [s_lo, s_hi] meets the disc with edges
+    `_disc_edges`: the angle between two directions is at least their elevations' difference,
+    so a row wholly above the upper edge or below the lower one misses."""
+    m = ROW_CULL_MARGIN * L2
+    return s_lo * L2 > upper + m or s_hi * L2 < lower - m
+
+
 @njit(cache=True)
 def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
     """Distances [m] along body-frame rays ray_dirs_b (R, C, 3) (unit, x component > 0) from
@@ -228,6 +261,14 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
             out[j, i] = range_m
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(attitude[0], attitude[1],
                                                                attitude[2])  # fmt: skip
+    # Broad phase over rows: the band [lo, hi] of the sines of the elevations (-d_z) of each
+    # image row's rays (one elevation for `ray_directions`' rays, a band for any others).
+    row_lo, row_hi = np.empty(n_rows), np.empty(n_rows)
+    for j in range(n_rows):
+        lo, hi = math.inf, -math.inf
+        for i in range(n_cols):
+            lo, hi = min(lo, -ray_dirs_b[j, i, 2]), max(hi, -ray_dirs_b[j, i, 2])
+        row_lo[j], row_hi[j] = lo, hi
     centers, radii = ob.sphere_center[n], ob.sphere_radius[n]
     for m in range(ob.n_spheres[n]):
         # Sphere |x - c| = r: the smaller root of t^2 - 2 b t + (|c - p|^2 - r^2) = 0 with
@@ -254,7 +295,10 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
             continue
         yb = R01 * ox + R11 * oy + R21 * oz
         zb = R02 * ox + R12 * oy + R22 * oz
+        upper, lower = _disc_edges(xb, yb, zb, L2, r)
         for j in range(n_rows):
+            if _row_misses(row_lo[j], row_hi[j], upper, lower, L2):
+                continue
             for i in range(n_cols):
                 b = ray_dirs_b[j, i, 0] * xb + ray_dirs_b[j, i, 1] * yb + ray_dirs_b[j, i, 2] * zb
                 if b > 0.0:  # outside the sphere both roots have the sign of b
@@ -304,7 +348,11 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
         # about the centre is h |A_x| + r sqrt(1 - A_x^2) (the support function), exact.
         if -Px + h * abs(Ax) + r * math.sqrt(max(1.0 - Ax * Ax, 0.0)) < 0.0:
             continue
+        # Rows: the bounding sphere's angular disc (about P's opposite, the centre as seen)
+        upper, lower = _disc_edges(-Px, -Py, -Pz, L2, math.sqrt(r * r + h * h))
         for j in range(n_rows):
+            if _row_misses(row_lo[j], row_hi[j], upper, lower, L2):
+                continue
             for i in range(n_cols):
                 dx, dy, dz = ray_dirs_b[j, i, 0], ray_dirs_b[j, i, 1], ray_dirs_b[j, i, 2]
                 k = dx * Ax + dy * Ay + dz * Az
