@@ -330,6 +330,7 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert "for λ_r = 0.5 it prints 81 %, but its own 0.54 m and 0.81 m give" in report
 
 
+@pytest.mark.slow  # trains every seed of a tiny study: ~17 s (make test-slow)
 def test_reproduce_retrains_every_seed(tmp_path):
     """--train on a tiny budget: one v0 agent of two really trained seeds, retrained."""
     from auv3d.training.train import resolve_config, train

@@ -32,6 +32,7 @@ def sweep(tmp_path_factory):
     ray.shutdown()
 
 
+@pytest.mark.slow  # Ray start-ups: 40-60 s each (make test-slow)
 def test_two_trial_sweep_writes_table_checkpoints_and_best_policies(sweep):
     exp, rows, _ = sweep
     assert [(r["lambda_r"], r["status"]) for r in rows] == [(0.9, "finished"), (0.1, "finished")]
@@ -56,6 +57,7 @@ def test_two_trial_sweep_writes_table_checkpoints_and_best_policies(sweep):
         assert policy.meta["training"]["lambda_r"] == float(lam)
 
 
+@pytest.mark.slow  # Ray start-ups: 40-60 s each (make test-slow)
 def test_restored_sweep_keeps_finished_trials(sweep):
     from auv3d.training.sweep import run_sweep
 
@@ -94,6 +96,7 @@ def test_every_seed_is_checked_before_ray_starts(tmp_path, monkeypatch):
         sweep.run_sweep([0.5], [0], storage=tmp_path, threads=0)
 
 
+@pytest.mark.slow  # Ray start-ups: 40-60 s each (make test-slow)
 def test_interrupted_sweep_resumes_unfinished_trials(tmp_path):
     """SIGINT the sweep once its first trial has finished; the rerun keeps that trial and
     completes the other (about 40 s: two Ray start-ups)."""

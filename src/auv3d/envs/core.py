@@ -367,6 +367,20 @@ MAX_NUM_ENVS = 1 << 17  # a batch holds ~3 kB per env before its episodes: at mo
 
 
 @njit(cache=True)
+def _clip_finite(a, out):
+    """out = clip(a, -1, 1) and True, or False (out unspecified) if a holds NaN or inf: the
+    check and the clip of `AUVBatch.check_actions` in one compiled call (a few NumPy calls
+    cost ~10 us a step, most of the single env's overhead)."""
+    for n in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            v = a[n, k]
+            if not math.isfinite(v):
+                return False
+            out[n, k] = min(max(v, -1.0), 1.0)
+    return True
+
+
+@njit(cache=True)
 def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
     """Sensing and observation of vehicle n right after a reset (the first scan, model §4)."""
     x = s.x
@@ -608,9 +622,9 @@ class AUVBatch:
         a = raw.astype(np.float64, copy=False)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        if not np.isfinite(a).all():
+        if not _clip_finite(a, self._cmd):
             raise ValueError("actions contain NaN or inf")
-        return np.clip(a, -1.0, 1.0, out=self._cmd)
+        return self._cmd
 
     def _step_once(self, actions):
         a = self.check_actions(actions)
@@ -684,7 +698,7 @@ class AUVBatch:
             "path_length": float(sim.paths.length[i]),
             "distance_to_end": float(tr[gd.DIST_END]) if finite else math.inf,
             "min_clearance": float(self.clearance[i]),
-            "state": np.nan_to_num(sim.x[i].copy()),
+            "state": sim.x[i].copy() if finite else np.nan_to_num(sim.x[i]),
             "current_ned": sim.v_c_n[i].copy(),
             "reward_terms": dict(zip(REWARD_TERMS, self.terms[i].tolist(), strict=True)),
             "lambda_r": float(self.lam[i]),
