@@ -243,8 +243,8 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 THREADS_HELP = (
-    "numba (and torch) threads; 0: the CPUs not already busy, from the load "
-    "average (default: %(default)s)"
+    "numba threads (torch and BLAS keep one); 0: the CPUs this process may use "
+    "(default: %(default)s)"
 )
 
 
@@ -297,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--total-steps", type=int,
                     help="scale all stage budgets to add up to this, rounded to whole "
                     "rollouts (default: the preset's budgets)")  # fmt: skip
-    _add_threads(tr, None, "numba/torch threads; 1: reproducible weights (default: the "
+    _add_threads(tr, None, "numba threads; 1: reproducible weights (default: the "
                  "config's threads, 0: from the machine)")  # fmt: skip
     tr.add_argument("--out", help="run folder (default: runs/<preset>_lambda<l>_seed<s>)")
     tr.add_argument("--resume", metavar="RUN", help="continue the run in this folder")
@@ -407,7 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--address", help="Ray cluster address (auto or HOST:PORT); none: local Ray")
     sw.add_argument("--cpus-per-trial", type=int, default=2,
                     help="CPUs Ray gives each trial (default: %(default)s)")  # fmt: skip
-    _add_threads(sw, None, "numba/torch threads per trial (default: --cpus-per-trial)")
+    _add_threads(sw, None, "numba threads per trial (default: --cpus-per-trial)")
     sw.add_argument("--num-envs", type=int, default=64,
                     help="environments per trial (default: %(default)s)")  # fmt: skip
     sw.add_argument("--episodes", type=int, default=100,
