@@ -9,7 +9,9 @@ every kind:
   `set_obstacles`),
 * the distance from a point to the nearest surface (`clearance`: collisions and the
   clearance statistics),
-* exact ray intersection for the sonar (`cast_rays`).
+* exact ray intersection for the sonar (`cast_rays`), after a broad phase that skips whole
+  image rows outside each obstacle's angular disc (exact: no reading changes; the dead
+  end's 101 spheres scan 2x faster).
 
 Adding a shape means adding its arrays here (and to `set_obstacles`), its branch in `clearance`
 and `cast_rays`, its field on `Scenario` and its TOML table (`auv3d.world.scenarios`:
