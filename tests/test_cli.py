@@ -596,3 +596,133 @@ def test_evaluate_and_render_override_the_policys_environment_and_say_so(tmp_pat
     assert main(["render", "autopilot", "--scenario", "test_path", "--out",
                  str(tmp_path / "a.gif"), "--set", "bogus=1", "--no-progress"]) == 2  # fmt: skip
     assert "unknown key bogus" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 21: outputs never land on a file the user did not name, counts are bounded, 0 is not
+# "the default" where a number was given
+# --------------------------------------------------------------------------------------------
+
+AGENT_V0 = Path(__file__).resolve().parents[1] / "agents" / "v0" / "lambda0.5"
+
+
+def _policy_copy(tmp_path: Path) -> Path:
+    import shutil
+
+    p = tmp_path / "P"
+    shutil.copytree(AGENT_V0, p, ignore=shutil.ignore_patterns("seeds"))
+    return p
+
+
+def test_render_into_a_policy_folder_is_refused_and_its_weights_kept(tmp_path, capsys):
+    """Case 1: `render P --out P/policy.gif` wrote its rollout over P/policy.npz."""
+    p = _policy_copy(tmp_path)
+    before = {f.name: f.read_bytes() for f in p.iterdir() if f.is_file()}
+    rc = main(["render", str(p), "--scenario", "test_path", "--out", str(p / "policy.gif"),
+               "--every", "50", "--no-progress"])  # fmt: skip
+    assert rc == 2
+    one_line_error(capsys.readouterr().err, r"P is a policy folder \(policy.npz, policy.json\)")
+    assert {f.name: f.read_bytes() for f in p.iterdir() if f.is_file()} == before
+    load_policy(p)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["evaluate", "autopilot", "--out", "{P}"],
+        ["evaluate", "autopilot", "--out", "{P}/eval"],
+        ["plot", "x.npz", "--out", "{P}"],
+        ["demo", "--out", "{P}"],
+        ["reproduce", "--out", "{P}/report"],
+        ["bench", "--json", "{P}/bench.json"],
+        ["export", "{P}", "--onnx", "{P}/policy.onnx"],
+        ["train", "--out", "{P}/run"],
+        ["render", "autopilot", "--out", "{P}/seeds/x.gif"],
+    ],
+)
+def test_no_command_writes_into_a_policy_folder(tmp_path, capsys, monkeypatch, args):
+    p = _policy_copy(tmp_path)
+    (p / "seeds").mkdir()
+    monkeypatch.chdir(tmp_path)
+    before = sorted(str(f) for f in p.rglob("*"))
+    assert main([a.replace("{P}", str(p)) for a in args]) == 2
+    one_line_error(capsys.readouterr().err, "is a policy folder")
+    assert sorted(str(f) for f in p.rglob("*")) == before
+
+
+def test_render_never_overwrites_an_unrelated_file_beside_its_gif(tmp_path, capsys):
+    data = tmp_path / "episode.npz"
+    data.write_bytes(b"my measurements")
+    gif = tmp_path / "episode.gif"
+    assert main(["render", "autopilot", "--scenario", "test_path", "--out", str(gif),
+                 "--every", "400", "--no-progress"]) == 2  # fmt: skip
+    one_line_error(capsys.readouterr().err, r"episode.npz, which exists and is not an earlier")
+    assert data.read_bytes() == b"my measurements" and not gif.exists()
+    data.unlink()  # its own earlier rollout is replaced
+    for _ in range(2):
+        assert main(["render", "autopilot", "--scenario", "test_path", "--out", str(gif),
+                     "--every", "400", "--no-progress"]) == 0  # fmt: skip
+    from auv3d.analysis.rollout import Rollout
+
+    assert Rollout.load(data).meta["rendered_as"] == "episode.gif"
+
+
+def test_a_new_evaluation_replaces_the_rollouts_of_an_earlier_one(tmp_path, capsys):
+    """Case 18: old rollouts/advanced_*.npz stayed beside metrics of other scenarios."""
+    out = tmp_path / "ev"
+    common = ["--episodes", "2", "--save-rollouts", "2", "--out", str(out), "--no-progress"]
+    assert main(["evaluate", "autopilot", "--scenario", "test_path", *common]) == 0
+    assert sorted(p.name for p in (out / "rollouts").iterdir()) == [
+        "test_path_000.npz", "test_path_001.npz",
+    ]  # fmt: skip
+    assert main(["evaluate", "autopilot", "--scenario", "horizontal", *common[:-3],
+                 "--save-rollouts", "1", "--out", str(out), "--no-progress"]) == 0  # fmt: skip
+    assert [p.name for p in (out / "rollouts").iterdir()] == ["horizontal_000.npz"]
+    assert list(json.loads((out / "metrics.json").read_text())) == ["horizontal"]
+    assert not [p for p in out.iterdir() if p.name.startswith(".rollouts")]
+    # a file evaluate did not write is refused, before any work, and kept
+    (out / "rollouts" / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(["evaluate", "autopilot", "--scenario", "test_path", *common]) == 2
+    one_line_error(capsys.readouterr().err, r"holds files evaluate did not write \(notes.txt\)")
+    assert sorted(p.name for p in (out / "rollouts").iterdir()) == [
+        "horizontal_000.npz", "notes.txt",
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("args", "pattern"),
+    [
+        # case 3: no bound, 16 GB in 60 s
+        (["evaluate", "autopilot", "--episodes", "1000000000"],
+         r"--episodes must be at most 100,000 \(each is held in memory\), got 1,000,000,000"),
+        (["evaluate", "autopilot", "--save-rollouts", "5000"], "--save-rollouts must be at most"),
+        (["reproduce", "--episodes", "1000000000"], "--episodes must be at most 100,000"),
+        (["bench", "--num-envs", "1000000000"], "--num-envs must be at most 131,072"),
+        (["sweep", "--num-envs", "1000000000"], "--num-envs must be at most 131,072"),
+        (["sweep", "--total-steps", "0"], "--total-steps must be positive, got 0"),
+        (["render", "autopilot", "--fps", "1000000"], "--fps must be at most 100"),
+        # case 17: --total-steps 0 trained the preset's 4,096 steps
+        (["train", "--preset", "smoke", "--total-steps", "0"],
+         "--total-steps must be positive, got 0"),
+        (["train", "--preset", "smoke", "--set", "num_envs=1000000000"],
+         "num_envs must be >= 1 and <= 131,072"),
+        # case 19: the noise level is named, and bounded
+        (["evaluate", "autopilot", "--noise", "1e300"],
+         r"noise must be a number >= 0 and <= 10 \(0 exact, 1 realistic\), got 1e\+300"),
+        (["evaluate", "autopilot", "--noise", "1e9"], "noise must be a number >= 0 and <= 10"),
+        (["evaluate", "autopilot", "--scenario", "."], r"\.: is a folder, not a scenario file"),
+    ],
+)  # fmt: skip
+def test_unbounded_counts_and_levels_are_one_line_before_any_work(tmp_path, capsys,
+                                                                  monkeypatch, args, pattern):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    import auv3d.analysis.evaluate as ev
+    import auv3d.training.train as tr
+
+    monkeypatch.setattr(tr, "train", lambda *a, **k: pytest.fail("trained before checking"))
+    if "--noise" not in args and "." not in args:
+        monkeypatch.setattr(ev, "evaluate", lambda *a, **k: pytest.fail("flew before checking"))
+    assert main(args) == 2
+    one_line_error(capsys.readouterr().err, pattern)
+    assert not list(tmp_path.iterdir())

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import shutil
 import sys
+from pathlib import Path
 
 from auv3d import __version__
 
@@ -18,6 +22,15 @@ def _non_negative(**values: int) -> None:
     for name, v in values.items():
         if v < 0:
             raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {v}")
+
+
+def _at_most(limit: int, **values: int) -> None:
+    """Counts that size what is held in memory at once are bounded (issue 21: --episodes 1e9
+    grew to 16 GB); the line says what the bound protects."""
+    for name, v in values.items():
+        if v > limit:
+            raise ValueError(f"--{name.replace('_', '-')} must be at most {limit:,} (each is held "
+                             f"in memory), got {v:,}")  # fmt: skip
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -36,9 +49,12 @@ def _bench(args: argparse.Namespace) -> int:
     from auv3d.studies.bench import check_seconds, run_env_bench
 
     check_seconds(args.seconds)
+    from auv3d.envs.config import MAX_NUM_ENVS
+
     sizes = tuple(args.num_envs)
     if any(n < 1 for n in sizes):
         raise ValueError(f"--num-envs must be positive, got {sizes}")
+    _at_most(MAX_NUM_ENVS, num_envs=max(sizes))
     if args.train:
         from auv3d.studies.bench import run_train_bench
 
@@ -69,6 +85,8 @@ def _train(args: argparse.Namespace) -> int:
             raise ValueError(f"--resume continues a run with its own config.toml; drop {flags}")
         cfg = load_toml(TrainConfig, out / "config.toml")
     else:
+        if args.total_steps == 0:  # in the config 0 means "the preset's budgets": not asked
+            raise ValueError("--total-steps must be positive, got 0")  # (< 0: the config says)
         cfg = resolve_config(
             args.preset or "default",
             args.config,
@@ -124,37 +142,81 @@ def _env_override(args: argparse.Namespace, policy):
 def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from auv3d.analysis.evaluate import evaluate, load_controller, markdown_table, write_tables
+    from auv3d.analysis.evaluate import (
+        MAX_EPISODES,
+        MAX_RECORDED,
+        evaluate,
+        load_controller,
+        markdown_table,
+        write_tables,
+    )
     from auv3d.common.files import safe_filename
 
     _positive(episodes=args.episodes)
     _non_negative(seed=args.seed, save_rollouts=args.save_rollouts)
+    _at_most(MAX_EPISODES, episodes=args.episodes)
+    _at_most(MAX_RECORDED, save_rollouts=args.save_rollouts)
     twice = sorted({s for s in args.scenario if args.scenario.count(s) > 1})
     if twice:  # refused, not merged: one row per scenario name
         raise ValueError(f"--scenario {', '.join(twice)} given more than once")
+    out = Path(args.out) if args.out else None
+    stale = _earlier_rollouts(out) if out is not None else []  # refused here if not ours
     policy = load_controller(args.policy)
     config = _env_override(args, policy)
     results = {}
-    out = Path(args.out) if args.out else None
     keep = args.save_rollouts if out is not None else 0  # record only what is saved
-    for sc in args.scenario:
-        metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, config=config,
-                                     record=keep, progress=_progress(args),
-                                     noise=args.noise)  # fmt: skip
-        if metrics["scenario"] in results:
-            name = metrics["scenario"]
-            raise ValueError(f"two scenarios are named {name!r} ({sc} and an earlier one): "
-                             "their rows and rollout files would collide")  # fmt: skip
-        results[metrics["scenario"]] = metrics
+    staging = out / f".rollouts.partial-{os.getpid()}" if out is not None else None
+    try:
+        for sc in args.scenario:
+            metrics, rollouts = evaluate(policy, sc, args.episodes, args.seed, config=config,
+                                         record=keep, progress=_progress(args),
+                                         noise=args.noise)  # fmt: skip
+            if metrics["scenario"] in results:
+                name = metrics["scenario"]
+                raise ValueError(f"two scenarios are named {name!r} ({sc} and an earlier one): "
+                                 "their rows and rollout files would collide")  # fmt: skip
+            results[metrics["scenario"]] = metrics
+            if staging is not None:
+                stem = safe_filename(metrics["scenario"])
+                for ro in rollouts[: args.save_rollouts]:
+                    ro.save(staging / f"{stem}_{ro.meta['episode']:03d}.npz")
         if out is not None:
-            stem = safe_filename(metrics["scenario"])
-            for ro in rollouts[: args.save_rollouts]:
-                ro.save(out / "rollouts" / f"{stem}_{ro.meta['episode']:03d}.npz")
+            # The new evaluation replaces the earlier one whole: its rollouts go, so that
+            # rollouts/ holds exactly the episodes metrics.* describe.
+            for f in stale:
+                f.unlink()
+            (out / "rollouts").mkdir(parents=True, exist_ok=True)
+            if staging.is_dir():
+                for f in sorted(staging.iterdir()):
+                    f.replace(out / "rollouts" / f.name)
+    finally:
+        if staging is not None and staging.is_dir():
+            shutil.rmtree(staging)
     print(markdown_table(results), end="")
     if out is not None:
         write_tables(results, out)
         print(f"wrote {out}/metrics.json, metrics.csv, metrics.md and rollouts/")
     return 0
+
+
+_ROLLOUT_NAME = re.compile(r"^.+_\d{3,}\.npz$")  # what `auv3d evaluate` names its rollouts
+
+
+def _earlier_rollouts(out: Path) -> list:
+    """The rollout files an earlier `evaluate --out OUT` left in OUT/rollouts (replaced by
+    this evaluation's); anything else there is refused, before any work, not deleted."""
+    folder = out / "rollouts"
+    if not folder.exists():
+        return []
+    if not folder.is_dir():
+        raise ValueError(f"{folder} is a file, not a folder")
+    entries = sorted(folder.iterdir())
+    foreign = [p.name for p in entries if not (p.is_file() and _ROLLOUT_NAME.match(p.name))]
+    if foreign:
+        more = ", ..." if len(foreign) > 3 else ""
+        raise ValueError(f"{folder} holds files evaluate did not write ("
+                         f"{', '.join(foreign[:3])}{more}); choose another --out")  # fmt: skip
+    return entries
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -185,10 +247,12 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    from auv3d.analysis.evaluate import MAX_EPISODES
     from auv3d.studies.reproduce import reproduce
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
+    _at_most(MAX_EPISODES, episodes=args.episodes)
     if args.train_steps is not None and not args.train:
         raise ValueError("--train-steps needs --train")
     if args.train_steps is not None and args.train_steps < 1:
@@ -213,16 +277,37 @@ def _render(args: argparse.Namespace) -> int:
         raise ValueError(f"{out}: only .gif output is supported")
     _positive(every=args.every, fps=args.fps)
     _non_negative(seed=args.seed)
+    if args.fps > 100:
+        raise ValueError(f"--fps must be at most 100 (GIF frames last >= 10 ms), got {args.fps}")
+    # The rollout is saved beside OUT, a file the user did not name: only over one that an
+    # earlier render of this OUT wrote, never over anything else.
+    beside = out.with_suffix(".npz")
+    if beside.exists() and not _rendered_as(beside, out.name):
+        raise ValueError(
+            f"{out}: render saves the episode's rollout as {beside}, which exists "
+            "and is not an earlier render's; move it or choose another --out"
+        )
     ScenarioSource(args.scenario, EnvConfig().scenario)  # an unknown scenario fails before flying
     policy = load_controller(args.policy)
     config = _env_override(args, policy)
     _, rollouts = evaluate(policy, args.scenario, 1, args.seed, config=config, record=True,
                            progress=_progress(args))  # fmt: skip
-    saved = rollouts[0].save(out.with_suffix(".npz"))
+    rollouts[0].meta["rendered_as"] = out.name
+    saved = rollouts[0].save(beside)
     ro = Rollout.load(saved)  # animate from the saved file, like every figure
     render_rollout(ro, out, fps=args.fps, every=args.every)
     print(f"wrote {out} ({ro.meta['end_reason']}, {ro.t[-1]:.0f} s) and {saved}")
     return 0
+
+
+def _rendered_as(path, gif_name: str) -> bool:
+    """Whether `path` is the rollout an earlier ``render --out .../gif_name`` saved."""
+    from auv3d.analysis.rollout import Rollout
+
+    try:
+        return Rollout.load(path).meta.get("rendered_as") == gif_name
+    except (ValueError, OSError):
+        return False
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -234,7 +319,15 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    from auv3d.analysis.evaluate import MAX_EPISODES
+    from auv3d.envs.config import MAX_NUM_ENVS
     from auv3d.training.sweep import run_sweep
+
+    if args.total_steps == 0:  # in the config 0 means "the preset's budgets": not asked for
+        raise ValueError("--total-steps must be positive, got 0")
+    _positive(episodes=args.episodes, num_envs=args.num_envs, cpus_per_trial=args.cpus_per_trial)
+    _at_most(MAX_EPISODES, episodes=args.episodes)
+    _at_most(MAX_NUM_ENVS, num_envs=args.num_envs)
 
     rows = run_sweep(args.lambda_r, args.seeds, args.preset, args.set, args.address,
                      args.cpus_per_trial, args.num_envs, args.total_steps or 0, args.storage,
@@ -475,15 +568,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    """Output paths fail here, before any work, when a file stands where a folder must be."""
-    from auv3d.common.files import check_output_path
+    """Output paths fail here, before any work, when a file stands where a folder must be, or
+    when they would land in a policy folder (every command's outputs, and what it writes
+    beside them, stay out of policy folders)."""
+    from auv3d.common.files import check_output_path, check_outside_policies
 
     kind = getattr(args, "out_kind", None)
     if kind and getattr(args, "out", None):
         check_output_path(args.out, folder=kind == "folder")
-    for name in ("json", "onnx"):
+        check_outside_policies(args.out, folder=kind == "folder")
+    for name in ("json", "onnx", "readme"):
         if getattr(args, name, None):
             check_output_path(getattr(args, name))
+            check_outside_policies(getattr(args, name))
+    if getattr(args, "resume", None):
+        check_outside_policies(args.resume, folder=True)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -237,3 +237,41 @@ def test_controller_meta_of_a_policy_with_fixed_or_drawn_lambda():
     drawn = default_env_config("v1").replace(reward={"lambda_r_range": [0.1, 0.9]})
     m = controller_meta(Folder(), drawn)
     assert m["lambda_r"] is None and m["lambda_r_range"] == [0.1, 0.9] and m["version"] == "v1"
+
+
+def test_batches_of_episodes_give_the_numbers_of_one_batch(monkeypatch):
+    """Issue 21, case 3: episodes are flown in batches of EVAL_BATCH so that memory does not
+    grow with the count; the metrics and recordings are those of one batch."""
+    import auv3d.analysis.evaluate as ev
+
+    one, ros_one = evaluate(AutopilotPolicy(), "advanced", episodes=5, seed=3, record=3)
+    monkeypatch.setattr(ev, "EVAL_BATCH", 2)
+    from auv3d.envs import core
+
+    made, real = [], core.AUVBatch
+
+    def counting(n, *a, **k):  # evaluate builds its batches through core.AUVBatch
+        made.append(n)
+        return real(n, *a, **k)
+
+    monkeypatch.setattr(core, "AUVBatch", counting)
+    many, ros_many = evaluate(AutopilotPolicy(), "advanced", episodes=5, seed=3, record=3)
+    assert made == [2, 2, 1]
+    assert many == one
+    assert [r.meta["episode"] for r in ros_many] == [0, 1, 2]
+    for a, b in zip(ros_one, ros_many, strict=True):
+        assert a.meta == b.meta
+        np.testing.assert_array_equal(a.x, b.x)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "pattern"),
+    [
+        ({"episodes": 10**9}, r"episodes must be at most 100,000 per scenario"),
+        ({"episodes": True}, "episodes must be a positive integer"),
+        ({"episodes": 2000, "record": True}, "record at most 1,024 episodes"),
+    ],
+)
+def test_evaluate_refuses_what_cannot_fit(kwargs, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        evaluate(AutopilotPolicy(), "beginner", **kwargs)

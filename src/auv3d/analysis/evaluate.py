@@ -5,8 +5,10 @@
 POLICY is a policy folder or file (`auv3d.policies.policy`), or ``autopilot`` for the LOS+PID
 baseline.
 Episode i is the first episode of environment i of one batch, seeded ``seed + i``: the same
-episodes for every policy, and the same numbers as running them one by one (tested). The policy
-acts deterministically. Rates come with 95 % Wilson score intervals.
+episodes for every policy, and the same numbers as running them one by one (tested). Batches
+hold at most `EVAL_BATCH` episodes, so that memory does not grow with the episode count beyond
+one summary per episode (at most `MAX_EPISODES` per scenario). The policy acts
+deterministically. Rates come with 95 % Wilson score intervals.
 """
 
 from __future__ import annotations
@@ -26,6 +28,9 @@ from auv3d.envs.config import EnvConfig
 from auv3d.envs.observation import ObservationConfig, ObservationLayout, observation_layout
 
 __all__ = [
+    "EVAL_BATCH",
+    "MAX_EPISODES",
+    "MAX_RECORDED",
     "AutopilotPolicy",
     "controller_meta",
     "evaluate",
@@ -33,6 +38,15 @@ __all__ = [
     "wilson_interval",
     "write_tables",
 ]
+
+
+EVAL_BATCH = 1024
+"""Episodes flown at once; more are flown in successive batches of this size (the same
+numbers: each episode is its own environment, seeded seed + i)."""
+MAX_EPISODES = 100_000
+"""Episodes per scenario: each keeps a summary of ~1 kB (100 MB at most)."""
+MAX_RECORDED = 1024
+"""Recorded episodes per scenario: each rollout holds its whole history (~2 MB at 4000 steps)."""
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -169,28 +183,60 @@ def evaluate(
         config = getattr(policy, "env_config", None)
     if noise is not None:
         config = with_noise(config, getattr(config, "version", "v0"), noise)
-    if not isinstance(episodes, int) or episodes < 1:
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if episodes > MAX_EPISODES:
+        raise ValueError(f"episodes must be at most {MAX_EPISODES:,} per scenario (each keeps "
+                         f"its summary in memory), got {episodes:,}")  # fmt: skip
     if isinstance(record, bool):
         n_rec = episodes if record else 0
     elif isinstance(record, int) and record >= 0:
         n_rec = min(record, episodes)
     else:
         raise ValueError(f"record must be True, False or a count >= 0, got {record!r}")
-    core = AUVBatch(episodes, scenario, config=config)
-    if isinstance(policy, AutopilotPolicy):  # reads the observation by name
-        policy = policy.for_env(core.config)
-    names = getattr(policy, "meta", {}).get("obs_names")
-    if names is not None and list(names) != list(core.obs_names):
-        raise ValueError(
-            f"the policy observes {len(names)} values ({names[-1]} last) but this environment "
-            f"gives {len(core.obs_names)} ({core.obs_names[-1]} last): evaluate it in the "
-            "environment it was trained in (its policy.json env_config)"
-        )
-    for i in range(episodes):
-        core.seed_env(i, seed + i)
+    if n_rec > MAX_RECORDED:
+        raise ValueError(f"record at most {MAX_RECORDED:,} episodes (each rollout keeps its "
+                         f"whole history in memory), got {n_rec:,}")  # fmt: skip
+    batches = -(-episodes // EVAL_BATCH)
+    summaries: list[dict] = []
+    rollouts: list = []
+    bar = None
+    for b in range(batches):
+        first = b * EVAL_BATCH
+        n = min(EVAL_BATCH, episodes - first)
+        core = AUVBatch(n, scenario, config=config)
+        if b == 0:
+            if isinstance(policy, AutopilotPolicy):  # reads the observation by name
+                policy = policy.for_env(core.config)
+            names = getattr(policy, "meta", {}).get("obs_names")
+            if names is not None and list(names) != list(core.obs_names):
+                raise ValueError(
+                    f"the policy observes {len(names)} values ({names[-1]} last) but this "
+                    f"environment gives {len(core.obs_names)} ({core.obs_names[-1]} last): "
+                    "evaluate it in the environment it was trained in (its policy.json "
+                    "env_config)"
+                )
+            limit = -(-core.config.episode.max_steps // core.repeat)
+            bar = tqdm(total=limit * batches, desc=f"evaluate {core.scenario_name}", unit="step",
+                       disable=not progress, dynamic_ncols=True)  # fmt: skip
+        s, r = _evaluate_batch(policy, core, first, episodes, seed, max(n_rec - first, 0), bar)
+        summaries += s
+        rollouts += r
+    bar.set_postfix_str(f"{episodes}/{episodes} episodes done")  # shown once more, as it ended
+    bar.close()
+    metrics = summarise(summaries, core.scenario_name)
+    metrics["noise"] = float(core.config.sensors.noise)  # the sensor noise level it ran at
+    return metrics, rollouts
+
+
+def _evaluate_batch(policy, core, first: int, total: int, seed: int, n_rec: int, bar):
+    """Episodes first ... first + N - 1 (N = core.num_envs) of an evaluation of `total`,
+    the first `n_rec` of them recorded: (summaries, rollouts)."""
+    N = core.num_envs
+    n_rec = min(n_rec, N)
+    for i in range(N):
+        core.seed_env(i, seed + first + i)
         core.reset_env(i)
-    N = episodes
     running = np.ones(N, dtype=bool)
     summaries: list[dict | None] = [None] * N
     end_step = np.zeros(N, dtype=np.int64)
@@ -224,8 +270,7 @@ def evaluate(
     start = np.ones(N, dtype=bool)
     step = 0
     limit = -(-core.config.episode.max_steps // core.repeat)
-    bar = tqdm(total=limit, desc=f"evaluate {core.scenario_name}", unit="step",
-               disable=not progress, dynamic_ncols=True)  # fmt: skip
+    at_start = bar.n
     while running.any():
         action, _ = policy.predict(obs, episode_start=start, deterministic=True)
         start[:] = False
@@ -244,11 +289,9 @@ def evaluate(
             end_step[i] = step
         running &= ~done
         bar.update(1)
-        bar.set_postfix_str(f"{N - int(running.sum())}/{N} episodes done", refresh=False)
-    bar.set_postfix_str(f"{N}/{N} episodes done")  # shown once more, as it ended
-    bar.close()
-    metrics = summarise(summaries, core.scenario_name)
-    metrics["noise"] = float(core.config.sensors.noise)  # the sensor noise level it ran at
+        finished = first + N - int(running.sum())
+        bar.set_postfix_str(f"{finished}/{total} episodes done", refresh=False)
+    bar.update(at_start + limit - bar.n)  # a batch that ended early: its share of the bar
     rollouts = []
     if record:
         stack = {
@@ -280,8 +323,8 @@ def evaluate(
                     sonar_t=sonar_step[keep] * h,
                     **Rollout.obstacle_arrays(sc),
                     meta={
-                        "episode": i,
-                        "seed": seed + i,
+                        "episode": first + i,
+                        "seed": seed + first + i,
                         "success": summaries[i]["success"],
                         "end_reason": summaries[i]["end_reason"],
                         "h": h,
@@ -292,7 +335,7 @@ def evaluate(
                     },
                 )
             )
-    return metrics, rollouts
+    return summaries, rollouts
 
 
 def summarise(summaries: list[dict], scenario: str) -> dict:

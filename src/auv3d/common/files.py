@@ -6,9 +6,11 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-__all__ = ["check_output_path", "safe_filename"]
+__all__ = ["POLICY_FILES", "check_output_path", "check_outside_policies", "safe_filename"]
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]+")
+POLICY_FILES = ("policy.npz", "policy.json")
+"""A folder holding either is a policy folder (`auv3d.policies.policy`)."""
 
 
 def safe_filename(name: str) -> str:
@@ -26,4 +28,18 @@ def check_output_path(path: str | Path, folder: bool = False) -> Path:
     for parent in [path, *path.parents] if folder else path.parents:
         if parent.exists() and not parent.is_dir():
             raise ValueError(f"{path}: {parent} is a file, not a folder")
+    return path
+
+
+def check_outside_policies(path: str | Path, folder: bool = False) -> Path:
+    """`path` if no existing folder it would be written in (`path` itself with `folder`, else
+    its parent, and every folder above) is a policy folder; otherwise a ValueError naming it.
+    A command's outputs and the files it writes beside them must never land among a policy's
+    weights (``render --out P/policy.gif`` once overwrote ``P/policy.npz``)."""
+    path = Path(path)
+    start = path if folder else path.parent
+    for parent in [start, *start.parents]:
+        if parent.is_dir() and any((parent / f).is_file() for f in POLICY_FILES):
+            raise ValueError(f"{path}: {parent} is a policy folder ({', '.join(POLICY_FILES)});"
+                             " write outputs outside it")  # fmt: skip
     return path

@@ -52,6 +52,7 @@ __all__ = [
 
 VERSIONS = ("v0", "v1")
 H_MAX = 0.2  # [s] largest step the integration is stable at (tests/envs/test_config.py)
+MAX_NUM_ENVS = 1 << 17  # environments of one batch: ~3 kB each before their episodes, ~0.5 GB
 
 
 def top_speed(vehicle: VehicleParams, randomization: RandomizationConfig) -> float:

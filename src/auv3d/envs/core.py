@@ -36,7 +36,7 @@ from numba import get_num_threads, njit, prange
 
 from auv3d.common.threads import launch_lock
 from auv3d.envs.action import residual_command
-from auv3d.envs.config import EnvConfig
+from auv3d.envs.config import MAX_NUM_ENVS, EnvConfig
 from auv3d.envs.observation import STATE_NAMES, obs_names, observe_extras_one, observe_one
 from auv3d.envs.reward import (
     ARRIVAL,
@@ -363,7 +363,6 @@ _step_serial = njit(cache=True)(_variant(_step_body, "_step_body_serial"))
 # The parallel kernel runs from this many envs, and only with more than one thread
 # (benchmarks/bench_threads.py: on 2 cores it never won below 64 envs, idle or busy).
 PARALLEL_MIN_ENVS = 64
-MAX_NUM_ENVS = 1 << 17  # a batch holds ~3 kB per env before its episodes: at most ~0.5 GB
 
 
 @njit(cache=True)
