@@ -673,3 +673,26 @@ def test_init_policy_missing_folder_is_one_clear_error(tmp_path):
     cfg = tiny(("beginner",), (ROLLOUT,), [*V1_TINY, f'init_policy="{tmp_path / "nope"}"'])
     with pytest.raises(ConfigError, match=r"init_policy: .*nope"):
         run(cfg, tmp_path / "ft")
+
+
+def test_resume_without_its_checkpoint_is_refused_and_nothing_deleted(tmp_path):
+    """Issue 21, case 2: with checkpoints/ gone, --resume started from step 0 and deleted the
+    logged episodes ("dropped 80 episodes") although state.json recorded the steps."""
+    import shutil
+
+    out = tmp_path / "r"
+    cfg = tiny(("beginner",), (2048,), ["checkpoint_every=512"])
+    run(cfg, out)
+    state = read_state(out)
+    state.update(finished=False, stage=1, stage_start=0)  # as if interrupted
+    (out / "state.json").write_text(json.dumps(state))
+    shutil.rmtree(out / "checkpoints")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert (out / "episodes.csv").read_text().count("\n") > 2
+    with pytest.raises(ValueError, match=r"cannot resume: .*last.zip is missing, but state.json "
+                       r"records 2,048 steps and episodes.csv \d+ episodes; nothing was changed"):
+        run(cfg, out, resume=True)
+    after = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert {p: b for p, b in after.items() if p.name != ".lock"} == {
+        p: b for p, b in before.items() if p.name != ".lock"
+    }

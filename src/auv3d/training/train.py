@@ -52,6 +52,7 @@ from auv3d.common.config import parse_override, set_nested
 from auv3d.common.files import safe_filename
 from auv3d.common.threads import set_threads
 from auv3d.envs.config import (
+    MAX_NUM_ENVS,
     ConfigError,
     EnvConfig,
     dump_toml,
@@ -214,8 +215,8 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
 
     def __post_init__(self) -> None:
-        if self.num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        if not 1 <= self.num_envs <= MAX_NUM_ENVS:
+            raise ValueError(f"num_envs must be >= 1 and <= {MAX_NUM_ENVS:,}, got {self.num_envs}")
         if self.threads < 0:
             raise ValueError(f"threads must be >= 0, got {self.threads}")
         if self.total_steps < 0:
@@ -514,6 +515,14 @@ class TrainRun:
                              f"{', '.join(others[:3])}{', ...' if len(others) > 3 else ''}); "
                              "choose a new or empty --out")  # fmt: skip
 
+    def logged_episodes(self) -> int:
+        """Rows of episodes.csv (0 without it)."""
+        path = self.out / "episodes.csv"
+        if not path.exists():
+            return 0
+        with path.open(newline="") as f:
+            return max(sum(1 for _ in csv.reader(f)) - 1, 0)
+
     def truncate_episodes(self, timesteps: int) -> int:
         """Drop episodes.csv rows logged after `timesteps` (the checkpoint resumed from), so
         that a resumed run does not log them twice; returns how many were dropped."""
@@ -783,6 +792,14 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
     start_stage = state["stage"] - 1  # index of the stage to go on with
     stage_start = int(state["stage_start"])
     model = None
+    if resume and not last.exists():  # input check: resuming from nothing would lose the run
+        logged = run.logged_episodes()
+        if state.get("num_timesteps", 0) or state.get("stages") or logged:
+            raise ValueError(
+                f"{out}: cannot resume: {last} is missing, but state.json records "
+                f"{state.get('num_timesteps', 0):,} steps and episodes.csv {logged} episodes; "
+                "nothing was changed (restore the checkpoint, or train anew in another --out)"
+            )
     if resume and last.exists():
         model = PPO.load(last, device="cpu")  # includes the optimiser state
         model.tensorboard_log = str(tb_dir)
