@@ -11,13 +11,17 @@ Comments and docstrings cite "model §N": section N of ``docs/model.md``, the mo
 in the project's own words (its sections are numbered like the task's specification).
 """
 
-from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
-from auv3d.envs import ENV_ID, ENV_IDS, make, make_vec
-from auv3d.envs.config import EnvConfig
-from auv3d.policies.policy import Policy, load_policy
-from auv3d.sim.simulator import Simulator
-from auv3d.vehicle.parameters import VehicleParams
-from auv3d.world.path import QPMIPath
+from auv3d.common.numba_cache import ensure_cache_dir
+
+ensure_cache_dir()  # before any compiled function is defined (a read-only install, issue 21)
+
+from auv3d.control.autopilot import AutopilotGains, LOSAutopilot  # noqa: E402
+from auv3d.envs import ENV_ID, ENV_IDS, make, make_vec  # noqa: E402
+from auv3d.envs.config import EnvConfig  # noqa: E402
+from auv3d.policies.policy import Policy, load_policy  # noqa: E402
+from auv3d.sim.simulator import Simulator  # noqa: E402
+from auv3d.vehicle.parameters import VehicleParams  # noqa: E402
+from auv3d.world.path import QPMIPath  # noqa: E402
 
 __version__ = "0.1.0"
 
