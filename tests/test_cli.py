@@ -714,8 +714,8 @@ def test_a_new_evaluation_replaces_the_rollouts_of_an_earlier_one(tmp_path, caps
         (["evaluate", "autopilot", "--scenario", "."], r"\.: is a folder, not a scenario file"),
     ],
 )  # fmt: skip
-def test_unbounded_counts_and_levels_are_one_line_before_any_work(tmp_path, capsys,
-                                                                  monkeypatch, args, pattern):  # fmt: skip
+def test_unbounded_counts_and_levels_are_one_line_before_work(tmp_path, capsys, monkeypatch,
+                                                              args, pattern):  # fmt: skip
     monkeypatch.chdir(tmp_path)
     import auv3d.analysis.evaluate as ev
     import auv3d.training.train as tr

@@ -275,3 +275,17 @@ def test_batches_of_episodes_give_the_numbers_of_one_batch(monkeypatch):
 def test_evaluate_refuses_what_cannot_fit(kwargs, pattern):
     with pytest.raises(ValueError, match=pattern):
         evaluate(AutopilotPolicy(), "beginner", **kwargs)
+
+
+def test_a_corrupt_rollout_leaves_no_file_open(tmp_path):
+    import gc
+    import warnings
+
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"PK\x03\x04" + bytes(100))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(ValueError, match="not a readable rollout file"):
+            Rollout.load(junk)
+        gc.collect()
+    assert not [w for w in caught if issubclass(w.category, ResourceWarning)]

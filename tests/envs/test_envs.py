@@ -787,3 +787,17 @@ def test_single_env_refuses_non_real_actions_like_the_vec_env(action):
     vec.reset()
     with pytest.raises(ValueError, match="actions must be real numbers"):
         vec.step(action[None, :])
+
+
+@pytest.mark.parametrize("config", [3, [1], 2.5])
+def test_a_config_of_the_wrong_type_is_one_clear_error(config):
+    with pytest.raises(ValueError, match="config must be an EnvConfig, a dict of changes or a "
+                       "TOML file, got"):  # fmt: skip
+        PathColav3dEnv("beginner", config=config)
+
+
+@pytest.mark.parametrize("h", [1e-300, 1e-4])
+def test_a_step_too_small_to_mean_anything_is_refused(h):
+    """h = 1e-300 raised OverflowError (the sonar period in steps)."""
+    with pytest.raises(ValueError, match=r"h must be in \[0.001, 0.2\] s"):
+        auv3d.EnvConfig(h=h)

@@ -695,3 +695,10 @@ def test_weights_that_overflow_float32_are_refused_and_predict_never_nan(exporte
     )
     with pytest.raises(ValueError, match="network gave NaN or inf actions"):
         policy.predict(np.full(OBS_DIM, 0.5, dtype=np.float32))
+
+
+@pytest.mark.parametrize("dtype", [complex, object, bool, str])
+def test_predict_refuses_non_real_observations(exported, dtype):
+    """A complex observation lost its imaginary part behind a ComplexWarning."""
+    with pytest.raises(ValueError, match="observation must be real numbers"):
+        load_policy(exported).predict(np.zeros(OBS_DIM, dtype=dtype))

@@ -159,3 +159,20 @@ def test_params_frozen_and_hashable():
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.m = 1.0  # type: ignore[misc]
     assert hash(p) == hash(VehicleParams()) and p == VehicleParams()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"d": 1e-300}, r"d must be smaller than L, in \[0.01 L, 0.9999 L\]"),  # e = 1: log(x/0)
+        # one ulp below L: e ~ 1e-8, and Lamb's k-factors cancel into an added mass of +18 kg
+        ({"d": math.nextafter(1.08, 0)}, r"d must be smaller than L, in \[0.01 L, 0.9999 L\]"),
+        ({"fin_max_deg": 1e-300}, r"fin_max_deg must be in \[1, 90\]"),
+        ({"fin_max_deg": 1e300}, r"fin_max_deg must be in \[1, 90\]"),
+    ],
+)
+def test_extreme_values_that_divided_by_zero_are_refused(kwargs, match):
+    """Issue 21's hostile rerun: these raised ZeroDivisionError when an env was built, or
+    (near a sphere) gave added masses of the wrong sign."""
+    with pytest.raises(ValueError, match=match):
+        VehicleParams(**kwargs)

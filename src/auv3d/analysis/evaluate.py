@@ -85,7 +85,10 @@ class AutopilotPolicy:
                                observation_layout(config))  # fmt: skip
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
-        obs = np.asarray(obs, dtype=np.float64)
+        raw = np.asarray(obs)
+        if raw.dtype.kind not in "fiu":  # as `Policy.predict`: nothing cast silently
+            raise ValueError(f"observation must be real numbers, got dtype {raw.dtype}")
+        obs = raw.astype(np.float64)
         single = obs.ndim == 1
         obs = np.atleast_2d(obs)
         if obs.shape[0] != self.autopilot.int_chi.shape[0]:

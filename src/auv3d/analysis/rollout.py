@@ -109,8 +109,8 @@ class Rollout:
             raise FileNotFoundError(f"rollout file not found: {path}") from None
         if magic != b"PK\x03\x04":  # an .npz is a zip archive; anything else is not ours
             raise ValueError(f"{path}: not a rollout file (not an .npz archive)")
-        try:
-            with np.load(path, allow_pickle=False) as f:
+        try:  # our own file handle: np.load leaves its own open when the archive is corrupt
+            with path.open("rb") as fh, np.load(fh, allow_pickle=False) as f:
                 data = {k: f[k] for k in f.files}
         except FileNotFoundError:
             raise FileNotFoundError(f"rollout file not found: {path}") from None

@@ -52,6 +52,7 @@ __all__ = [
 
 VERSIONS = ("v0", "v1")
 H_MAX = 0.2  # [s] largest step the integration is stable at (tests/envs/test_config.py)
+H_MIN = 1e-3  # [s] smallest step (a 1 Hz sonar is then 1000 steps apart)
 MAX_NUM_ENVS = 1 << 17  # environments of one batch: ~3 kB each before their episodes, ~0.5 GB
 
 
@@ -135,9 +136,10 @@ class EnvConfig:
                 )
         # RK4 keeps this vehicle bounded up to h = 0.2 s: the LOS autopilot on test_path and
         # expert stays within 1.7 m/s for h <= 0.2 s and blows up (|nu| > 1e10) from 0.25 s.
-        if not (math.isfinite(self.h) and 0 < self.h <= H_MAX):
-            raise ValueError(f"h must be in (0, {H_MAX}] s (RK4 is unstable for this vehicle "
-                             f"beyond), got {self.h}")  # fmt: skip
+        if not (math.isfinite(self.h) and H_MIN <= self.h <= H_MAX):
+            raise ValueError(f"h must be in [{H_MIN}, {H_MAX}] s (RK4 is unstable for this "
+                             f"vehicle beyond; below, the 1 Hz sonar period in steps and the "
+                             f"time limit lose their meaning), got {self.h}")  # fmt: skip
         if not (math.isfinite(self.lookahead) and self.lookahead > 0):
             raise ValueError(f"lookahead must be > 0, got {self.lookahead}")
         # Collisions are sampled: the clearance is computed at each step's position. Between

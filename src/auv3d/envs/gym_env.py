@@ -202,6 +202,9 @@ def as_config(config, version: str = "v0") -> EnvConfig:
         return config
     if config is None:
         return default_env_config(version)
+    if not isinstance(config, (dict, str, Path)):
+        raise ConfigError(f"config must be an EnvConfig, a dict of changes or a TOML file, got "
+                          f"{type(config).__name__}")  # fmt: skip
     data = config if isinstance(config, dict) else read_toml(config)  # errors name the file
     try:
         return from_dict(EnvConfig, env_dict(data, version))

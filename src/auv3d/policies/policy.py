@@ -111,7 +111,10 @@ class Policy:
 
         `lambda_r` sets the trade-off of a lambda-conditioned policy (one that observes
         ``lambda_r``): the observation's lambda_r entry is replaced by it."""
-        obs = np.asarray(obs, dtype=np.float32)
+        raw = np.asarray(obs)
+        if raw.dtype.kind not in "fiu":  # complex, strings, objects, booleans: not cast silently
+            raise ValueError(f"observation must be real numbers, got dtype {raw.dtype}")
+        obs = raw.astype(np.float32)
         if lambda_r is not None:
             names = self.meta["obs_names"]
             if "lambda_r" not in names:

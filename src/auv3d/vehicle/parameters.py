@@ -104,8 +104,12 @@ class VehicleParams:
                 raise ValueError(f"VehicleParams.{name} must be > 0, got {getattr(self, name)}")
         if self.T_f < 0:
             raise ValueError(f"VehicleParams.T_f must be >= 0, got {self.T_f}")
-        if self.d >= self.L:
-            raise ValueError("VehicleParams.d must be smaller than L (prolate spheroid)")
+        if not 0.01 * self.L <= self.d <= 0.9999 * self.L:  # Lamb's k-factors (e = 0 or 1 divide)
+            raise ValueError(f"VehicleParams.d must be smaller than L, in [0.01 L, 0.9999 L] "
+                             f"(a spheroid), got d = {self.d} m, L = {self.L} m")  # fmt: skip
+        if not 1.0 <= self.fin_max_deg <= 90.0:  # fins and the observation divide by it
+            raise ValueError(f"VehicleParams.fin_max_deg must be in [1, 90], got "
+                             f"{self.fin_max_deg}")  # fmt: skip
 
     @property
     def W(self) -> float:
