@@ -5,8 +5,9 @@
 The process starts numba's pool the way the CLI does (`set_threads` before torch is first
 imported), builds one SB3 PPO model with the default preset's hyperparameters on the batched
 env (beginner, 64 envs), then trains `--rollouts` rollouts at a time, alternating 1 and 2
-numba threads for `--rounds` rounds; each figure is the median over the rounds of env-steps
-(PPO updates included) per second of wall time. The ratio 2 threads / 1 thread is what
+numba threads for `--rounds` rounds; each figure is env-steps (PPO updates included) per
+second of wall time, the best and the median over the rounds. The ratio of the best figures
+(robust to this VM's transient slow-downs of up to 20 %), 2 threads / 1 thread, is what
 `tests/common/test_threads.py` holds at >= 0.9: on this 2-core VM the omp layer with torch
 beside it ran 8x slower at 2 threads (common/threads.py).
 """
@@ -50,13 +51,15 @@ def measure(rounds: int = 3, rollouts: int = 4, threads=(1, 2)) -> dict:
             rates[t].append(steps / (time.perf_counter() - t0))
     env.close()
     med = {t: statistics.median(r) for t, r in rates.items()}
+    best = {t: max(r) for t, r in rates.items()}
     return {
         "layer": threading_layer(),
         "torch_threads": torch.get_num_threads(),
         "steps_per_measurement": steps,
         "env_steps_per_s": {str(t): r for t, r in rates.items()},
         "median": {str(t): m for t, m in med.items()},
-        "ratio": med[threads[-1]] / med[threads[0]],
+        "best": {str(t): b for t, b in best.items()},
+        "ratio": best[threads[-1]] / best[threads[0]],
     }
 
 
@@ -68,8 +71,9 @@ def main() -> None:
     args = ap.parse_args()
     res = measure(args.rounds, args.rollouts)
     for t, m in res["median"].items():
-        print(f"{t} numba thread(s): {m:10,.0f} env-steps/s (median of {args.rounds})")
-    print(f"ratio 2/1: {res['ratio']:.2f} (layer {res['layer']}, torch threads "
+        print(f"{t} numba thread(s): best {res['best'][t]:10,.0f}, median {m:10,.0f} "
+              f"env-steps/s ({args.rounds} rounds)")  # fmt: skip
+    print(f"ratio 2/1 (best): {res['ratio']:.2f} (layer {res['layer']}, torch threads "
           f"{res['torch_threads']})")  # fmt: skip
     if args.json:
         with open(args.json, "w") as f:

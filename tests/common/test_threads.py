@@ -152,7 +152,7 @@ def _busy_jiffies() -> int:
 def test_training_at_two_threads_is_not_slower_than_at_one():
     # issue 20: with the omp layer, torch beside numba's pool trained 8x slower at 2
     # threads (ratio 0.12-0.36 measured). A subprocess, so that numba's pool starts before
-    # torch is imported, as in `auv3d train`; medians of interleaved measurements. The
+    # torch is imported, as in `auv3d train`; best of interleaved measurements. The
     # figure is an idle-machine one: when other processes took CPU meanwhile, it says so
     # and skips (with a core busy, 2 threads lose a little to 1 with any threading layer).
     import json
@@ -171,7 +171,7 @@ def test_training_at_two_threads_is_not_slower_than_at_one():
     busy0, t0 = _busy_jiffies(), time.monotonic()
     out = subprocess.run(
         [sys.executable, "-c", f"import json, runpy; m = runpy.run_path({str(script)!r}); "
-         "print(json.dumps(m['measure'](rounds=3, rollouts=1)))"],
+         "print(json.dumps(m['measure'](rounds=4, rollouts=1)))"],
         capture_output=True, text=True, env=env, timeout=300, check=True,
     )  # fmt: skip
     busy, wall = (_busy_jiffies() - busy0) / ticks, time.monotonic() - t0

@@ -689,8 +689,11 @@ def test_resume_without_its_checkpoint_is_refused_and_nothing_deleted(tmp_path):
     shutil.rmtree(out / "checkpoints")
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert (out / "episodes.csv").read_text().count("\n") > 2
-    with pytest.raises(ValueError, match=r"cannot resume: .*last.zip is missing, but state.json "
-                       r"records 2,048 steps and episodes.csv \d+ episodes; nothing was changed"):
+    with pytest.raises(
+        ValueError,
+        match=r"cannot resume: .*last.zip is missing, but state.json "
+        r"records 2,048 steps and episodes.csv \d+ episodes; nothing was changed",
+    ):
         run(cfg, out, resume=True)
     after = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert {p: b for p, b in after.items() if p.name != ".lock"} == {

@@ -361,8 +361,10 @@ def _variant(fn, name: str):
 _step_parallel = njit(cache=True, parallel=True)(_variant(_step_body, "_step_body_parallel"))
 _step_serial = njit(cache=True)(_variant(_step_body, "_step_body_serial"))
 # The parallel kernel runs from this many envs, and only with more than one thread
-# (benchmarks/bench_threads.py: on 2 cores it never won below 64 envs, idle or busy).
-PARALLEL_MIN_ENVS = 64
+# (benchmarks/bench_threads.py, 2 cores, idle, workqueue layer: parallel / serial 0.6-0.8 at
+# 64 envs, 0.8-1.1 at 128-256, 1.2 at 512, 1.5-1.7 at 1024-4096; waking workqueue's sleeping
+# workers costs more than omp's spinning ones did, where it won from 64).
+PARALLEL_MIN_ENVS = 512
 
 
 @njit(cache=True)

@@ -22,7 +22,6 @@ import numpy as np
 from numba import njit, prange
 
 from auv3d.common.threads import launch_lock
-
 from auv3d.sim import guidance as gd
 from auv3d.vehicle.actuators import SpeedController, fin_filter_gain, fin_lowpass, speed_pi
 from auv3d.vehicle.current import CurrentParams, current_velocity_ned, gauss_markov_step
