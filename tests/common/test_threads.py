@@ -149,6 +149,7 @@ def _busy_jiffies() -> int:
     return sum(fields) - fields[3] - fields[4]  # all but idle and iowait
 
 
+@pytest.mark.alone  # a timing check: make test runs it after the rest, alone
 def test_training_at_two_threads_is_not_slower_than_at_one():
     # issue 20: with the omp layer, torch beside numba's pool trained 8x slower at 2
     # threads (ratio 0.12-0.36 measured). A subprocess, so that numba's pool starts before
