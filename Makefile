@@ -25,9 +25,12 @@ demo: venv
 # The docs build first, warnings as errors: a docstring that no longer renders or a broken
 # link or anchor fails `make test`. No --quiet: with it mkdocs 1.6 drops warnings before
 # --strict counts them, and a broken build passes.
-# The suite on both cores (pytest-xdist), then the timing checks alone (marker `alone`).
+# numba's cache compiled first, one part per core (tests/warm_numba_cache.py); then the
+# suite on both cores (pytest-xdist), then the timing checks alone (marker `alone`).
 test: venv
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+	$(BIN)/python tests/warm_numba_cache.py serial & pid=$$!; \
+	  $(BIN)/python tests/warm_numba_cache.py parallel && wait $$pid
 	$(BIN)/python -m pytest -q -n 2 -m "not slow and not alone"
 	$(BIN)/python -m pytest -q -m "alone and not slow"
 
