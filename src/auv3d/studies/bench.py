@@ -176,12 +176,15 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
             state = train(cfg, Path(tmp) / "run", echo=lambda *a: None, progress=False)
         stage = state["stages"][1]
         rate = stage["steps"] / stage["wall_time_s"]
+        import numba
+
         rec = {"preset": preset, "env_steps_per_s": rate, "num_envs": cfg.num_envs,
-               "threads": torch.get_num_threads(), "steps": stage["steps"],
-               "load_average": _load()}  # fmt: skip
+               "threads": numba.get_num_threads(), "torch_threads": torch.get_num_threads(),
+               "steps": stage["steps"], "load_average": _load()}  # fmt: skip
         records.append(rec)
         echo(f"{preset:8s} num_envs {cfg.num_envs:4d}  {rate:10,.0f} env-steps/s "
-             f"({stage['steps']:,} steps in {stage['wall_time_s']:.1f} s)")  # fmt: skip
+             f"({stage['steps']:,} steps in {stage['wall_time_s']:.1f} s; numba threads "
+             f"{rec['threads']}, torch {rec['torch_threads']})")  # fmt: skip
     _write_json(records, json_path, echo)
     return records
 
