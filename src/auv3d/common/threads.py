@@ -1,8 +1,8 @@
 """Threads for numba and torch: one place that decides how many, and how they wait.
 
 Every command that computes calls `set_threads(args.threads)` once, before its first
-compiled call; `auv3d.make`, `auv3d.make_vec` and the envs apply the same default. The
-default (``--threads 0``) is the number of CPUs this process may use
+compiled call (library use keeps numba's own default, all CPUs). The default
+(``--threads 0``) is the number of CPUs this process may use
 (`os.sched_getaffinity`). The load average is not consulted: it counts this process's own
 recent past and the command before it, so the second of two identical commands got half the
 threads (issue 20).
@@ -17,8 +17,10 @@ omp pool and PyTorch then share one GNU OpenMP runtime (the first loaded binds b
 system's libgomp when numba's pool starts before torch is imported, as in the CLI; torch's
 bundled copy otherwise); its spinning workers hold the cores that the other's next
 parallel region, and the Python thread between them, need. workqueue cannot launch kernels
-from two Python threads at once (it aborts the process), so every parallel kernel here runs
-under `launch_lock`.
+from two Python threads at once (it aborts the process), so every parallel kernel the package
+launches runs under `launch_lock` (the step, `Simulator.step`'s kernel and guidance,
+`PathBatch.closest`); code that calls the public batch kernels itself (`sonar.scan_batch`,
+`sonar.pool_closeness_batch`, `dynamics.rk4_batch`) from several threads takes it too.
 
 torch: one intra-op thread. The policies are 64-unit MLPs (a rollout batch of 64 rows, an
 update minibatch of 1024): a second torch thread gained at most 7 % idle and, being
@@ -103,7 +105,6 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
     import numba
     from threadpoolctl import threadpool_limits
 
-    prefer_layer()
     n = threads or default_threads()
     used = min(n, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(used)
@@ -122,7 +123,6 @@ def threading_layer() -> str:
     """The threading layer numba runs (starting its pool if needed)."""
     from numba.np.ufunc import parallel
 
-    prefer_layer()
     parallel._launch_threads()
     return parallel.threading_layer()
 

@@ -195,7 +195,8 @@ class Simulator:
         gd.track_one(i, self.paths.arrays, self.x, self.v_n, self.guidance, self.track)
 
     def _track(self) -> None:
-        gd.track_batch(self.paths.arrays, self.x, self.v_n, self.guidance, self.track)
+        with launch_lock:  # a parallel kernel (common/threads.py)
+            gd.track_batch(self.paths.arrays, self.x, self.v_n, self.guidance, self.track)
 
     def step(self, fin_cmd: np.ndarray, xi: np.ndarray | None = None) -> None:
         """Advance every vehicle by h. fin_cmd (N, 2): commanded rudder and elevator [rad]

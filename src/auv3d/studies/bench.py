@@ -157,6 +157,7 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
     set-up excluded)."""
     import tempfile
 
+    import numba
     import torch
 
     from auv3d.training.train import resolve_config, train
@@ -176,8 +177,6 @@ def run_train_bench(presets=("default", "paper"), steps: int = 200_000, warmup: 
             state = train(cfg, Path(tmp) / "run", echo=lambda *a: None, progress=False)
         stage = state["stages"][1]
         rate = stage["steps"] / stage["wall_time_s"]
-        import numba
-
         rec = {"preset": preset, "env_steps_per_s": rate, "num_envs": cfg.num_envs,
                "threads": numba.get_num_threads(), "torch_threads": torch.get_num_threads(),
                "steps": stage["steps"], "load_average": _load()}  # fmt: skip
