@@ -52,7 +52,7 @@ ABLATIONS = {
         "heading_bias_walk_deg", "rate_sigma_deg_s", "rate_bias_deg_s", "rate_bias_walk_deg_s"],
     "DVL noise and dropouts": ["dvl_sigma_frac", "dvl_sigma_m_s", "dvl_water_sigma_frac",
                                "dvl_water_sigma_m_s", "dvl_dropout"],
-    "position-fix noise (exact fixes every 30 s)": ["fix_sigma_m"],
+    "position-fix noise (exact fixes)": ["fix_sigma_m", "fix_range_frac"],
     "sonar noise, dropouts, clutter": ["sonar_sigma_m", "sonar_sigma_frac", "sonar_dropout",
                                        "sonar_clutter"],
 }  # fmt: skip

@@ -1,15 +1,19 @@
-"""Robustness to sensor noise: success / collision / tracking error against the noise level.
+"""Robustness to sensor noise: success on the truth and on the estimate, collisions, the
+navigation bound, against the sensor setting.
 
     PYTHONPATH=src NUMBA_NUM_THREADS=1 python experiments/robustness.py \
-        [--episodes 100] [--seed 1000] [--scenario expert] [--noise 0 0.5 1 2] \
-        [--controllers autopilot agents/v0/lambda0.5 ...] [--out experiments/robustness.md]
+        [--episodes 100] [--seed 1000] [--scenario expert] [--settings 0 1 2 stress30] \
+        [--controllers autopilot agents/v1/lambda0.5 ...] [--out experiments/robustness.md]
 
-Each controller flies the same episodes (seeds seed + i) at every noise level
-(`SensorConfig.noise`: 0 exact, 1 realistic, 2 twice as bad; docs/sensing.md lists the models
-and their numbers), each in the environment it was trained in but for the noise level. An agent
-folder with seeds (<folder>/seeds/seed*/) is evaluated seed by seed and reported as mean ± std
-(ddof = 1) over its seeds, beside its shipped policy. The default seed 1000 is the test set:
-these numbers are reported, nothing is chosen on them.
+Settings (`auv3d.sensors.navigation.SETTINGS`, docs/sensing.md): 0 exact, 1 realistic (the
+USBL model that follows the geometry), 2 every sigma and the fix period doubled, stress30 one
+1 m fix every 30 s. Each controller flies the same episodes (seeds seed + i) at every
+setting, in the environment it was trained in but for its sensors, which are the setting's
+(not the numbers a policy was trained with). The navigation bound (auv3d.analysis.navigation)
+is measured on each controller's own episodes. An agent folder with seeds
+(<folder>/seeds/seed*/) is evaluated seed by seed and reported as mean ± std (ddof = 1) over
+its seeds, beside its shipped policy. The default seed 1000 is the test set: these numbers
+are reported, nothing is chosen on them (choose on --seed 5000, the validation episodes).
 """
 
 from __future__ import annotations
@@ -22,10 +26,24 @@ from pathlib import Path
 import numpy as np
 
 from auv3d.analysis.evaluate import evaluate, load_controller
+from auv3d.analysis.navigation import navigation_summary
+from auv3d.envs.gym_env import as_config
+from auv3d.sensors.navigation import SETTINGS, sensor_setting
 
 CONTROLLERS = ("autopilot", "agents/v0/lambda0.5", "agents/v1/lambda0.5",
                "agents/robust/lambda0.5")  # fmt: skip
-KEYS = ("success_rate", "collision_rate", "mean_tracking_error_m")
+KEYS = ("success_rate", "estimate_success_rate", "collision_rate", "navigation_bound",
+        "mean_tracking_error_m")  # fmt: skip
+SCALES = (100, 100, 100, 100, 1)
+
+
+def fly(policy, setting: str, scenario: str, episodes: int, seed: int) -> dict:
+    """Metrics of `policy` at sensor `setting`, with the navigation summary."""
+    cfg = getattr(policy, "env_config", None)
+    cfg = as_config(cfg, getattr(cfg, "version", "v0")) if cfg is not None else as_config(None)
+    cfg = cfg.replace(sensors=sensor_setting(setting).__dict__)
+    m, ros = evaluate(policy, scenario, episodes, seed, config=cfg, record=True)
+    return m | navigation_summary(ros, cfg.episode.success_radius)
 
 
 def members(name: str) -> list[tuple[str, str]]:
@@ -41,7 +59,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--scenario", default="expert")
-    ap.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.5, 1.0, 2.0])
+    ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS))
     ap.add_argument("--out", default="experiments/robustness.md")
     args = ap.parse_args()
@@ -50,53 +68,61 @@ def main() -> None:
     for name in args.controllers:
         for label, path in members(name):
             policy = load_controller(path)
-            for noise in args.noise:
+            for setting in args.settings:
                 t0 = time.perf_counter()
-                m, _ = evaluate(policy, args.scenario, args.episodes, args.seed, record=False,
-                                noise=noise)  # fmt: skip
-                slot = results.setdefault(name, {}).setdefault(noise, {"seeds": []})
+                m = fly(policy, setting, args.scenario, args.episodes, args.seed)
+                slot = results.setdefault(name, {}).setdefault(setting, {"seeds": []})
                 if label == name:
                     slot["shipped"] = m
                 else:
                     slot["seeds"].append(m)
-                print(f"{label:34s} noise {noise:3g}: success {m['success_rate']:.2f} collision "
-                      f"{m['collision_rate']:.2f} error {m['mean_tracking_error_m']:.2f} m "
+                print(f"{label:34s} {setting:8s}: success {m['success_rate']:.2f} (estimate "
+                      f"{m['estimate_success_rate']:.2f}, bound {m['navigation_bound']:.2f}) "
+                      f"collision {m['collision_rate']:.2f} "
                       f"({time.perf_counter() - t0:.0f} s)", flush=True)  # fmt: skip
     out = Path(args.out)
     command = ("PYTHONPATH=src NUMBA_NUM_THREADS=1 python experiments/robustness.py "
                f"--episodes {args.episodes} --seed {args.seed} --scenario {args.scenario} "
-               f"--noise {' '.join(f'{k:g}' for k in args.noise)} "
+               f"--settings {' '.join(args.settings)} "
                f"--controllers {' '.join(args.controllers)}")  # fmt: skip
     lines = [f"# Robustness to sensor noise ({args.scenario}, {args.episodes} episodes, seeds "
              f"{args.seed} + i)", "", f"Command: `{command}`", "",
-             "noise: `SensorConfig.noise` (0 exact, 1 realistic, 2 twice as bad; "
-             "docs/sensing.md). Cells: success % / collision % / true tracking error [m]; "
+             "Settings (docs/sensing.md): 0 exact, 1 realistic (USBL fixes every 5 s, sigma = "
+             "max(0.3 m, 1 % of the slant range), 10 % lost), 2 every sigma and the fix period "
+             "doubled, stress30 one 1 m fix every 30 s. Success: on the truth (what counts); "
+             "on the estimate: the estimated position reached the goal without a collision. "
+             "Navigation bound: the share of episodes whose final estimate lies within the "
+             "success radius of the truth across the path (auv3d.analysis.navigation). "
              "'seeds' rows are mean ± std over the training seeds, the others the shipped "
-             f"policy with 95 % Wilson intervals. Wall time {time.perf_counter() - t_all:.0f} s "
-             "(2-core machine, one numba thread).", "",
-             "| controller | noise | success % | success 95 % CI | collision % "
-             "| collision 95 % CI | tracking error [m] | end reasons |",
-             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    for name, by_noise in results.items():
-        for noise, slot in by_noise.items():
+             f"policy (success with its 95 % Wilson interval). Wall time "
+             f"{time.perf_counter() - t_all:.0f} s (2-core machine, one numba thread).", "",
+             "| controller | setting | success % | success 95 % CI | success on the estimate % "
+             "| collision % | navigation bound % | tracking error [m] | end reasons |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name, by_setting in results.items():
+        for setting, slot in by_setting.items():
             m = slot["shipped"]
-            s, c = m["success_ci95"], m["collision_ci95"]
+            s = m["success_ci95"]
             ends = ", ".join(f"{k} {v}" for k, v in sorted(m["end_reasons"].items()))
-            lines.append(f"| {name} | {noise:g} | {100 * m['success_rate']:.0f} | "
-                         f"[{100 * s[0]:.0f}, {100 * s[1]:.0f}] | {100 * m['collision_rate']:.0f} "
-                         f"| [{100 * c[0]:.0f}, {100 * c[1]:.0f}] | "
+            bound = "-" if setting == "0" else f"{100 * m['navigation_bound']:.0f}"
+            lines.append(f"| {name} | {setting} | {100 * m['success_rate']:.0f} | "
+                         f"[{100 * s[0]:.0f}, {100 * s[1]:.0f}] | "
+                         f"{100 * m['estimate_success_rate']:.0f} | "
+                         f"{100 * m['collision_rate']:.0f} | {bound} | "
                          f"{m['mean_tracking_error_m']:.2f} | {ends} |")  # fmt: skip
             if len(slot["seeds"]) >= 2:
-                cells = []
-                for key, scale in zip(KEYS, (100, 100, 1), strict=True):
+                c = []
+                for key, scale in zip(KEYS, SCALES, strict=True):
                     v = np.array([sm[key] for sm in slot["seeds"]]) * scale
-                    cells.append(f"{v.mean():.{0 if scale == 100 else 2}f} ± "
-                                 f"{v.std(ddof=1):.{0 if scale == 100 else 2}f}")  # fmt: skip
-                lines.append(f"| {name}, {len(slot['seeds'])} seeds | {noise:g} | {cells[0]} | "
-                             f"| {cells[1]} | | {cells[2]} | |")  # fmt: skip
+                    c.append(f"{v.mean():.{0 if scale == 100 else 2}f} ± "
+                             f"{v.std(ddof=1):.{0 if scale == 100 else 2}f}")  # fmt: skip
+                if setting == "0":
+                    c[3] = "-"
+                lines.append(f"| {name}, {len(slot['seeds'])} seeds | {setting} | {c[0]} | | "
+                             f"{c[1]} | {c[2]} | {c[3]} | {c[4]} | |")  # fmt: skip
     out.write_text("\n".join(lines) + "\n")
     out.with_suffix(".json").write_text(json.dumps(
-        {n: {f"{k:g}": v for k, v in d.items()} for n, d in results.items()}, indent=1,
+        results, indent=1,
         default=float) + "\n")  # fmt: skip
     print(f"wrote {out} and {out.with_suffix('.json')}")
 

@@ -22,7 +22,8 @@ H = 0.1
 # Every number of a model (the others of SensorConfig are timing and filter tuning)
 MODEL_FIELDS = [f for f, v in SensorConfig().__dict__.items()
                 if f not in ("noise", "fix_period_s", "current_process_sigma",
-                             "current_prior_sigma", "sonar_latency")]  # fmt: skip
+                             "current_prior_sigma", "sonar_latency", "fix_bearing_split",
+                             "usbl_position")]  # fmt: skip
 
 
 def only(noise: float = 1.0, **numbers) -> EnvConfig:
@@ -196,6 +197,83 @@ def test_current_estimate_converges_from_the_zero_prior():
     assert np.allclose(b.arrays.meas[:, 12:15], b.nav.c_est)
 
 
+# --- the USBL model ---------------------------------------------------------------------------
+
+
+def _reset_fix_errors(n: int, **numbers) -> tuple[np.ndarray, AUVBatch]:
+    """(n, 2) horizontal errors of the reset's fix (the estimate starts at it) with only the
+    fix model on, and the batch."""
+    b = batch(n, "beginner", only(**numbers))
+    return b.nav.p_est[:, :2] - b.sim.x[:, :2], b
+
+
+def test_usbl_fix_sigma_grows_with_the_slant_range():
+    """sigma = max(sigma_min, k_range rho) per horizontal axis, at the configured numbers; the
+    filter starts with that sigma as its variance (each fix's own sigma)."""
+    k = 0.01
+    for lift, want in ((0.0, 0.3), (150.0, 1.5), (400.0, 4.0)):
+        # beginner paths start at the origin (the vehicle within ~10 m of it): the
+        # transducer `lift` m above the origin
+        e, b = _reset_fix_errors(2000, fix_sigma_m=0.3, fix_range_frac=k,
+                                 usbl_position=(0.0, 0.0, -lift))  # fmt: skip
+        rho = np.linalg.norm(b.sim.x[:, :3] - b.nav.usbl, axis=1)
+        sigma = np.maximum(0.3, k * rho)
+        assert abs(np.median(sigma) - want) < 0.1
+        np.testing.assert_allclose((e / sigma[:, None]).std(axis=0), 1.0, rtol=0.08)
+        np.testing.assert_allclose(np.sqrt(b.nav.P_nav[:, 0, 0]), sigma, rtol=0.02)
+
+
+def test_usbl_bearing_split_puts_the_large_error_across_the_bearing():
+    e, b = _reset_fix_errors(2000, fix_sigma_m=0.2, fix_range_frac=0.01, fix_bearing_split=True,
+                             usbl_position=(-300.0, 0.0, 0.0))  # fmt: skip
+    # the transducer lies ~300 m south: north is the bearing, east across it
+    np.testing.assert_allclose(e.std(axis=0), [0.2, 3.0], rtol=0.08)
+    np.testing.assert_allclose(np.sqrt(b.nav.P_nav[:, [0, 1], [0, 1]]).mean(axis=0), [0.2, 3.0],
+                               rtol=0.05)  # fmt: skip
+    across = e[:, 1] / np.abs(e[:, 1]).mean()
+    assert abs(np.corrcoef(e[:, 0], across)[0, 1]) < 0.1  # independent along and across
+
+
+def test_default_transducer_is_at_the_surface_above_the_start():
+    b = batch(3, "expert", EnvConfig().replace(sensors={"noise": 1.0}))
+    for i in range(3):
+        start = b.scenarios[i].path.waypoints[0]
+        np.testing.assert_array_equal(b.nav.usbl[i], [start[0], start[1], 0.0])
+
+
+def test_no_fix_comes_faster_than_the_two_way_travel_time():
+    """Asked for every step (0.1 s), fixes from a transducer 1.5 km away come every 2 s (two
+    ways at 1500 m/s), and the filter counts exactly those."""
+    b = batch(4, "beginner", only(fix_sigma_m=0.3, fix_period_s=0.1,
+                                  usbl_position=(0.0, 0.0, -1500.0)))  # fmt: skip
+    assert b.nav_consts.fix_steps == 1
+    r = run(b, 400, c=lambda b: b.nav.fix_count)
+    gaps = np.diff(np.flatnonzero(np.diff(r["c"][:, 0]) > 0))
+    assert gaps.min() >= 20 and gaps.max() <= 21  # 2 rho / c = 2.0 s (rho grows a little)
+    near = batch(4, "beginner", only(fix_sigma_m=0.3, fix_period_s=0.1))
+    r = run(near, 50, c=lambda b: b.nav.fix_count)
+    assert (r["c"][-1] == 51).all()  # a few metres away: a fix every step, and the reset's
+
+
+def test_fixes_are_lost_at_the_drop_rate():
+    p = 0.3
+    b = batch(200, "beginner", only(fix_sigma_m=0.3, fix_period_s=0.1, fix_dropout=p))
+    steps = 100
+    run(b, steps)
+    got = (b.nav.fix_count - 1).sum() / (200 * steps)  # the reset's fix is never lost
+    sd = math.sqrt(p * (1 - p) / (200 * steps))
+    assert abs(got - (1 - p)) < 4 * sd, got
+
+
+def test_noise_two_doubles_every_sigma_and_the_fix_period():
+    one, two = (SensorConfig(noise=k).consts(H, 10) for k in (1.0, 2.0))
+    assert one.fix_steps == round(5.0 / H) and two.fix_steps == 2 * one.fix_steps
+    assert two.fix_min == 2 * one.fix_min == 0.6 and two.fix_frac == 2 * one.fix_frac == 0.02
+    assert two.p_fix_drop == 2 * one.p_fix_drop
+    half = SensorConfig(noise=0.5).consts(H, 10)
+    assert half.fix_steps == one.fix_steps and half.fix_min == 0.15  # the period never shorter
+
+
 # --- determinism, exactness and the truth ---------------------------------------------------
 
 
@@ -290,6 +368,9 @@ def test_sonar_noise_corrupts_only_the_observed_image():
         ({"dvl_dropout": 1.5}, "sensors.dvl_dropout is a probability"),
         ({"fix_period_s": 0}, "sensors.fix_period_s must be > 0"),
         ({"sonar_latency": 1}, "sonar_latency"),
+        ({"fix_dropout": 2}, "sensors.fix_dropout is a probability"),
+        ({"usbl_position": [1, 2]}, "sensors.usbl_position must be"),
+        ({"fix_bearing_split": "yes"}, "fix_bearing_split"),
         ({"nosie": 1}, "nosie"),
     ],
 )

@@ -262,6 +262,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
                                               nv.dvl_ok)  # fmt: skip
     psi_bias, p_est, v_est, P_nav, P_c, c_est = (nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav,
                                                  nv.P_c, nv.c_est)  # fmt: skip
+    usbl, fix_age, fix_count = nv.usbl, nv.fix_age, nv.fix_count
     # What the agent observes, and the autopilot under v1's residual actions flies on: the
     # estimate with the navigation models on, else the truth.
     seen, seen_rates = (nv.track, meas) if nc.nav_on else (track, x)
@@ -302,7 +303,8 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         # The observation (model §4) from the measured state and the sonar image
         if nc.nav_on:  # sensors and estimator; guidance errors of the estimated position
             navigate_arrays(n, steps[n], x, v_n, wn, un, bias, walk, white, dvl, dvl_ok,
-                            psi_bias, p_est, v_est, P_nav, P_c, c_est, nc, meas)  # fmt: skip
+                            psi_bias, p_est, v_est, P_nav, P_c, c_est, usbl, fix_age,
+                            fix_count, nc, meas)  # fmt: skip
             _track_estimate(n, knots, qc, qb, qa, pn, pend, p_est, v_est, g, seen)
         else:
             measure_state(n, x, v_c_n, meas)
@@ -574,6 +576,7 @@ class AUVBatch:
         if self.nav_consts.nav_on:  # its own stream, seeded from the env's generator
             self._nav_rngs[i] = np.random.default_rng(rng.integers(2**63))
             self._draw_sensor_noise(i, first=True)
+            self.nav.usbl[i] = self.config.sensors.transducer(sc.path.waypoints[0])
         e.ap_int[i] = 0.0
         e.steps[i] = 0
         e.terms[i] = 0.0

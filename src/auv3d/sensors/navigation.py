@@ -85,11 +85,14 @@ __all__ = [
     "NOISE_COLUMNS",
     "NavArrays",
     "NavConsts",
+    "SETTINGS",
+    "STRESS_FIX",
     "SensorConfig",
     "measure_state",
     "nav_reset",
     "navigate",
     "navigate_arrays",
+    "sensor_setting",
 ]
 
 MEASURED_NAMES = ("x_n", "y_n", "z_n", "phi", "theta", "psi", "u_r", "v_r", "w_r", "p", "q",
@@ -107,6 +110,12 @@ MAX_NOISE = 10.0
 before; a level of 1e300 would overflow the observation)."""
 MAX_MODEL_VALUE = 1e3
 """Largest value of any one sensor model's number (sigma [deg, m, m/s, -], rate, ...)."""
+MAX_EXTENT_M = 1e6
+"""Largest |coordinate| [m] of the USBL transducer."""
+BOOL_FIELDS = ("fix_bearing_split", "sonar_latency")
+SOUND_SPEED = 1500.0
+"""Speed of sound in sea water [m/s] (1450-1550 with temperature, salinity and depth), for
+the two-way travel time that bounds the USBL's fix rate."""
 
 
 @dataclass(frozen=True)
@@ -148,10 +157,23 @@ class SensorConfig:
     """Probability [-] that a step's DVL ping is lost (the last reading is held)."""
     depth_sigma_m: float = 0.05
     """Pressure-depth white noise [m], 1 sigma."""
-    fix_period_s: float = 30.0
-    """Time between position fixes (USBL) [s]; not scaled by `noise`."""
-    fix_sigma_m: float = 1.0
-    """Position-fix noise per horizontal axis [m], 1 sigma."""
+    fix_period_s: float = 5.0
+    """Time between USBL position fixes [s] at noise <= 1; at noise k > 1 it is k times
+    longer. Never shorter, per fix, than the two-way acoustic travel time 2 rho / c."""
+    fix_sigma_m: float = 0.3
+    """USBL fix noise floor sigma_min [m], 1 sigma per horizontal axis (and the range-wise
+    sigma with `fix_bearing_split`)."""
+    fix_range_frac: float = 0.01
+    """USBL fix noise growth k_range [-]: sigma = max(sigma_min, k_range rho) per horizontal
+    axis, rho the slant range to the transducer (0: a constant sigma_min at every range)."""
+    fix_dropout: float = 0.1
+    """Probability [-] that a fix is lost (no reply decoded: multipath, a busy channel)."""
+    fix_bearing_split: bool = False
+    """Split the fix error into range-wise sigma_min and bearing-wise max(sigma_min, k_range
+    rho) (the bearing error dominates far away) instead of the same sigma on both axes."""
+    usbl_position: tuple[float, ...] = ()
+    """NED position [m] of the USBL transducer, [x, y, z]; empty (default): at the surface
+    z = 0 (the scenarios' depth reference) straight above the path's start."""
     current_process_sigma: float = 0.02
     """Current estimator's random-walk process noise [m/s/sqrt(s)] (a filter tuning, not
     scaled by `noise`)."""
@@ -169,8 +191,16 @@ class SensorConfig:
     """Observe the previous scan instead of the latest (one scan of latency), at any noise."""
 
     def __post_init__(self) -> None:
+        pos = self.usbl_position
+        if not (isinstance(pos, tuple) and len(pos) in (0, 3)
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                        and math.isfinite(v) and abs(v) <= MAX_EXTENT_M for v in pos)):
+            raise ValueError(f"sensors.usbl_position must be [] or [x, y, z] with finite "
+                             f"|values| <= {MAX_EXTENT_M:g} m, got {pos!r}")  # fmt: skip
         for name, value in self.__dict__.items():
-            if name == "sonar_latency":
+            if name == "usbl_position":
+                continue
+            if name in BOOL_FIELDS:
                 if not isinstance(value, bool):
                     raise ValueError(f"sensors.{name} must be true or false, got {value!r}")
                 continue
@@ -182,11 +212,13 @@ class SensorConfig:
             raise ValueError(f"sensors.noise must be in [0, {MAX_NOISE:g}] (0 exact, 1 realistic), "
                              f"got {self.noise!r}")  # fmt: skip
         for name, value in self.__dict__.items():  # each model's number, before `noise` scales it
-            if name not in ("noise", "sonar_latency", "fix_period_s") and value > MAX_MODEL_VALUE:
+            if name in ("noise", "fix_period_s", "usbl_position") or name in BOOL_FIELDS:
+                continue
+            if value > MAX_MODEL_VALUE:
                 raise ValueError(f"sensors.{name} must be <= {MAX_MODEL_VALUE:g}, got {value!r}")
         if self.fix_period_s > 1e6:
             raise ValueError(f"sensors.fix_period_s must be <= 1e6 s, got {self.fix_period_s!r}")
-        for name in ("dvl_dropout", "sonar_dropout", "sonar_clutter"):
+        for name in ("dvl_dropout", "fix_dropout", "sonar_dropout", "sonar_clutter"):
             if getattr(self, name) > 1.0:
                 raise ValueError(f"sensors.{name} is a probability in [0, 1], got "
                                  f"{getattr(self, name)!r}")  # fmt: skip
@@ -228,8 +260,11 @@ class SensorConfig:
             dvlw_floor=k * self.dvl_water_sigma_m_s,
             p_dvl_drop=min(k * self.dvl_dropout, 1.0),
             depth_sigma=k * self.depth_sigma_m,
-            fix_steps=max(1, round(self.fix_period_s / h)),
-            fix_sigma=k * self.fix_sigma_m,
+            fix_steps=max(1, round(self.fix_period_s * max(1.0, k) / h)),
+            fix_min=k * self.fix_sigma_m,
+            fix_frac=k * self.fix_range_frac,
+            fix_split=self.fix_bearing_split,
+            p_fix_drop=min(k * self.fix_dropout, 1.0),
             current_q=self.current_process_sigma,
             current_p0=self.current_prior_sigma**2,
             sonar_s0=k * self.sonar_sigma_m,
@@ -240,6 +275,13 @@ class SensorConfig:
             scans=scans,
             period=int(period),
         )
+
+    def transducer(self, start) -> tuple[float, float, float]:
+        """NED position [m] of the USBL transducer for a path starting at `start` (x, y, z):
+        `usbl_position`, or at the surface (z = 0) above the start."""
+        if self.usbl_position:
+            return tuple(float(v) for v in self.usbl_position)
+        return float(start[0]), float(start[1]), 0.0
 
     def sigma_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(white, turn-on bias, bias walk) of [phi, theta, psi, p, q, r] at this noise level,
@@ -253,6 +295,23 @@ class SensorConfig:
         r = self.rate_bias_walk_deg_s
         walk = k * np.array([a, a, hd, r, r, r])
         return white, bias0, walk
+
+
+STRESS_FIX = {"fix_period_s": 30.0, "fix_sigma_m": 1.0, "fix_range_frac": 0.0,
+              "fix_dropout": 0.0}  # fmt: skip
+"""The sparse-fix stress setting (with noise = 1): one fix every 30 s, 1 m per axis at every
+range, none lost (the realistic setting before the USBL model followed the geometry)."""
+SETTINGS = {"0": {"noise": 0.0}, "1": {"noise": 1.0}, "2": {"noise": 2.0},
+            "stress30": {"noise": 1.0, **STRESS_FIX}}  # fmt: skip
+"""The named sensor settings of the robustness study: 0 exact, 1 realistic, 2 every sigma and
+the fix period doubled, stress30 (`STRESS_FIX`)."""
+
+
+def sensor_setting(name: str) -> SensorConfig:
+    """The `SensorConfig` of a named setting (`SETTINGS`); an unknown name is a ValueError."""
+    if name not in SETTINGS:
+        raise ValueError(f"unknown sensor setting {name!r}; choose from {', '.join(SETTINGS)}")
+    return SensorConfig(**SETTINGS[name])
 
 
 CHUNK_STEPS = 100  # steps of sensor noise drawn at a time (about)
@@ -280,8 +339,11 @@ class NavConsts(NamedTuple):
     dvlw_floor: float
     p_dvl_drop: float  # probability a ping is lost
     depth_sigma: float  # [m]
-    fix_steps: int  # steps between position fixes
-    fix_sigma: float  # [m] per horizontal axis
+    fix_steps: int  # steps between USBL fixes (at least; and never faster than 2 rho / c)
+    fix_min: float  # fix sigma floor [m]: sigma = max(fix_min, fix_frac rho)
+    fix_frac: float  # fix sigma growth with the slant range rho [-]
+    fix_split: bool  # range-wise fix_min, bearing-wise max(fix_min, fix_frac rho)
+    p_fix_drop: float  # probability a fix is lost
     current_q: float  # current random-walk sigma [m/s/sqrt(s)]
     current_p0: float  # prior variance of the current [m^2/s^2]
     sonar_s0: float  # range sigma = s0 + frac d [m]
@@ -297,7 +359,7 @@ class NavArrays(NamedTuple):
     """Per-env sensor noise draws, sensor memories and the estimator state."""
 
     wn: np.ndarray  # (N, K+1, 21) standard normals per step, columns ATT ... FIX
-    un: np.ndarray  # (N, K+1) uniforms per step (DVL dropout)
+    un: np.ndarray  # (N, K+1, 2) uniforms per step: DVL dropout, fix dropout
     su: np.ndarray  # (N, S+1, R, C) uniforms per scan and ray
     white: np.ndarray  # (6,) AHRS white-noise sigmas [rad, rad/s]
     bias0: np.ndarray  # (6,) turn-on bias sigmas
@@ -311,6 +373,9 @@ class NavArrays(NamedTuple):
     v_est: np.ndarray  # (N, 3) estimated NED ground velocity [m/s]
     c_est: np.ndarray  # (N, 3) estimated NED current [m/s]
     P_c: np.ndarray  # (N,) variance of the current estimate per axis [m^2/s^2]
+    usbl: np.ndarray  # (N, 3) NED position of the USBL transducer [m]
+    fix_age: np.ndarray  # (N,) int: steps since the last fix was asked for
+    fix_count: np.ndarray  # (N,) int: fixes received in the episode (the reset's included)
     track: np.ndarray  # (N, 10) guidance from the estimate (columns guidance.TRACK_FIELDS)
     dist_meas: np.ndarray  # (N, R, C) the measured (noisy) sonar image [m]
     dist_prev: np.ndarray  # (N, R, C) the previous measured image (latency) [m]
@@ -323,13 +388,15 @@ class NavArrays(NamedTuple):
         R, C = shape if (nc.sonar_on or nc.latency) else (1, 1)
         white, bias0, walk = sensors.sigma_arrays()
         return NavArrays(
-            wn=np.zeros((num, K + 1, NOISE_COLUMNS)), un=np.ones((num, K + 1)),
+            wn=np.zeros((num, K + 1, NOISE_COLUMNS)), un=np.ones((num, K + 1, 2)),
             su=np.ones((num, S + 1, R, C)),
             white=white, bias0=bias0, walk=walk, bias=np.zeros((num, 6)),
             dvl=np.zeros((num, 6)), dvl_ok=np.ones(num, dtype=np.bool_),
             p_est=np.zeros((num, 3)), P_nav=np.zeros((num, 3, 3)), psi_bias=np.zeros(num),
             v_est=np.zeros((num, 3)),
-            c_est=np.zeros((num, 3)), P_c=np.zeros(num), track=np.zeros((num, 10)),
+            c_est=np.zeros((num, 3)), P_c=np.zeros(num), usbl=np.zeros((num, 3)),
+            fix_age=np.zeros(num, dtype=np.int64), fix_count=np.zeros(num, dtype=np.int64),
+            track=np.zeros((num, 10)),
             dist_meas=np.zeros((num, R, C)), dist_prev=np.zeros((num, R, C)),
         )  # fmt: skip
 
@@ -352,23 +419,58 @@ def noise_row(step, chunk):
 
 @njit(cache=True)
 def nav_reset(n, x, nv, nc):
-    """Start vehicle n's estimator at a reset: turn-on AHRS biases, a position fix, the
-    current prior (zero, variance current_p0)."""
+    """Start vehicle n's estimator at a reset: turn-on AHRS biases, a position fix (never
+    lost: the vehicle is launched where it is known to be), the current prior (zero,
+    variance current_p0). The transducer nv.usbl[n] must be set before."""
     w = nv.wn[n, nc.chunk]
     for a in range(6):
         nv.bias[n, a] = nv.bias0[a] * w[BIAS + a]
-    nv.p_est[n, 0] = x[n, 0] + nc.fix_sigma * w[FIX]
-    nv.p_est[n, 1] = x[n, 1] + nc.fix_sigma * w[FIX + 1]
+    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], x[n, 2], nv.usbl[n], w[FIX],
+                                       w[FIX + 1], nc)  # fmt: skip
+    nv.p_est[n, 0] = z_N
+    nv.p_est[n, 1] = z_E
     nv.p_est[n, 2] = x[n, 2]
     P = nv.P_nav[n]
     P[:, :] = 0.0
-    P[0, 0] = P[1, 1] = nc.fix_sigma * nc.fix_sigma
+    P[0, 0], P[0, 1], P[1, 0], P[1, 1] = r00, r01, r01, r11
     P[2, 2] = nv.bias0[2] * nv.bias0[2]  # the heading bias: its turn-on spread
+    nv.fix_age[n] = 0
+    nv.fix_count[n] = 1
     nv.psi_bias[n] = 0.0
     for a in range(3):
         nv.c_est[n, a] = 0.0
     nv.P_c[n] = nc.current_p0
     nv.dvl_ok[n] = True
+
+
+@njit(cache=True, inline="always")
+def _fix_sigmas(dN, dE, dD, nc):
+    """(sigma_r, sigma_t, u_N, u_E) of a USBL fix whose vehicle lies (dN, dE, dD) [m] from the
+    transducer: the 1-sigma errors along and across the horizontal bearing unit vector u.
+    Isotropic: both max(fix_min, fix_frac rho), rho the slant range; with `fix_split`, the
+    range-wise error is fix_min (USBL ranges are accurate; the angle is not)."""
+    rho = math.sqrt(dN * dN + dE * dE + dD * dD)
+    s_t = max(nc.fix_min, nc.fix_frac * rho)
+    s_r = nc.fix_min if nc.fix_split else s_t
+    dh = math.hypot(dN, dE)
+    if dh > 1e-9:
+        return s_r, s_t, dN / dh, dE / dh
+    return s_r, s_t, 1.0, 0.0  # straight below the transducer: any bearing
+
+
+@njit(cache=True)
+def usbl_fix(x_N, x_E, x_D, z_D, usbl, w0, w1, nc):
+    """A USBL fix of a vehicle at the true NED position (x_N, x_E, x_D): the measured
+    horizontal position (z_N, z_E), with errors sigma_r w0 along and sigma_t w1 across the
+    bearing (`_fix_sigmas` at the true slant range), and the covariance (r00, r01, r11) the
+    receiver reports with it: the same model at the slant range of the fix itself (z_D the
+    measured depth), which is all a real receiver knows."""
+    s_r, s_t, uN, uE = _fix_sigmas(x_N - usbl[0], x_E - usbl[1], x_D - usbl[2], nc)
+    z_N = x_N + s_r * w0 * uN - s_t * w1 * uE
+    z_E = x_E + s_r * w0 * uE + s_t * w1 * uN
+    s_r, s_t, uN, uE = _fix_sigmas(z_N - usbl[0], z_E - usbl[1], z_D - usbl[2], nc)
+    a, b = s_r * s_r, s_t * s_t  # R = a u u^T + b t t^T, t = (-u_E, u_N)
+    return z_N, z_E, a * uN * uN + b * uE * uE, (a - b) * uN * uE, a * uE * uE + b * uN * uN
 
 
 @njit(cache=True)
@@ -394,10 +496,10 @@ def _nav_predict(P, h, v_N, v_E, q_pos, q_psi):
 
 
 @njit(cache=True)
-def _fix_update(P, p, psi_bias, n, z_N, z_E, r):
+def _fix_update(P, p, psi_bias, n, z_N, z_E, r00, r01, r11):
     """Kalman update of vehicle n's [p_N, p_E, heading bias] estimate with a position fix
-    (z_N, z_E) of variance r [m^2] per axis: H = [I_2 0]."""
-    S00, S01, S11 = P[0, 0] + r, P[0, 1], P[1, 1] + r
+    (z_N, z_E) of covariance [[r00, r01], [r01, r11]] [m^2]: H = [I_2 0]."""
+    S00, S01, S11 = P[0, 0] + r00, P[0, 1] + r01, P[1, 1] + r11
     det = S00 * S11 - S01 * S01
     if det <= 0.0:
         return
@@ -437,13 +539,13 @@ def navigate(n, step, x, v_n, nv, nc, meas):
     (0 at a reset: readings only, no integration, no fix, no current update). The compiled env
     step calls `navigate_arrays` with the arrays of `nv` bound once outside its loop."""
     navigate_arrays(n, step, x, v_n, nv.wn, nv.un, nv.bias, nv.walk, nv.white, nv.dvl,
-                    nv.dvl_ok, nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav, nv.P_c, nv.c_est, nc,
-                    meas)  # fmt: skip
+                    nv.dvl_ok, nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav, nv.P_c, nv.c_est,
+                    nv.usbl, nv.fix_age, nv.fix_count, nc, meas)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
 def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi_bias, p_est,
-                    v_est, P_nav, P_c, c_est, nc, meas):  # fmt: skip
+                    v_est, P_nav, P_c, c_est, usbl, fix_age, fix_count, nc, meas):  # fmt: skip
     """`navigate` on the arrays of `NavArrays` (same names). Inlined, with arrays the caller
     bound before its loop: each field of a struct read inside the env step's loop costs an
     atomic reference count up and down per read (docs/architecture.md); measured 745 ns a
@@ -461,7 +563,7 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
     psi_m = x[n, 5] + b[2] + white[2] * w[ATT + 2]  # the AHRS heading (before wrapping)
     # DVL: bottom track v_g^b = R^T v_n and water track nu_r (linear part), one ping a step
     d = dvl[n]
-    ok = step == 0 or un[n, j] >= nc.p_dvl_drop  # the reset's first ping is received
+    ok = step == 0 or un[n, j, 0] >= nc.p_dvl_drop  # the reset's first ping is received
     if ok:
         R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(x[n, 3], x[n, 4], x[n, 5])
         vx, vy, vz = v_n[n, 0], v_n[n, 1], v_n[n, 2]
@@ -497,9 +599,20 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
         U = math.hypot(ve0, ve1)
         q_pos = (h * sg) ** 2 + (h * U * white[2]) ** 2  # DVL and white heading noise
         _nav_predict(P_nav[n], h, ve0, ve1, q_pos, walk[2] ** 2 * h)
-        if step % nc.fix_steps == 0:  # position fix (USBL)
-            _fix_update(P_nav[n], p, psi_bias, n, x[n, 0] + nc.fix_sigma * w[FIX],
-                        x[n, 1] + nc.fix_sigma * w[FIX + 1], nc.fix_sigma**2)  # fmt: skip
+        # USBL: a fix is asked for every fix_steps, but no sooner than the reply to the last
+        # one can come back (two-way travel time 2 rho / c); a reply can be lost.
+        fix_age[n] += 1
+        if fix_age[n] >= nc.fix_steps:
+            u0, u1, u2 = usbl[n, 0], usbl[n, 1], usbl[n, 2]
+            rho = math.sqrt((x[n, 0] - u0) ** 2 + (x[n, 1] - u1) ** 2 + (x[n, 2] - u2) ** 2)
+            if fix_age[n] * h >= 2.0 * rho / SOUND_SPEED:
+                fix_age[n] = 0
+                if un[n, j, 1] >= nc.p_fix_drop:
+                    z_depth = x[n, 2] + nc.depth_sigma * w[DEPTH]
+                    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], z_depth,
+                                                       usbl[n], w[FIX], w[FIX + 1], nc)
+                    _fix_update(P_nav[n], p, psi_bias, n, z_N, z_E, r00, r01, r11)
+                    fix_count[n] += 1
         # Current: random-walk prediction, then the DVL's two modes as its measurement
         P_c[n] += nc.current_q * nc.current_q * h
         if ok:

@@ -1,0 +1,69 @@
+"""What navigation allows: the navigation bound, and success judged on the vehicle's estimate.
+
+Success is judged on the truth: the vehicle ends within the success radius of the goal. A
+controller steers on its estimate, so when the estimate is off by more than that radius
+across the path at the end, even a controller that flies the estimated path exactly to the
+estimated goal misses the true goal. The *navigation bound* of a set of episodes is the
+share of them whose final estimate is off the truth by less than the success radius normal
+to the path's end tangent (the along-track part of the error only moves the point where the
+vehicle stops). It bounds the success rate of any controller that steers on the estimate
+(not exactly: an offset just under the radius can still end by the end-of-path rule first);
+it says nothing about exact sensing, where it is 1.
+
+*Success on the estimate* asks the same question the vehicle does: did the estimated
+position come within the success radius of the goal, without a collision. The gap between
+the two rates is the navigation's share of the misses.
+
+Both read recorded episodes (`auv3d.analysis.rollout.Rollout`) with sensor noise on, whose
+`meas` holds the estimate; under exact sensing the estimate is the truth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auv3d.world.path import QPMIPath
+
+__all__ = ["end_normal_error", "estimate_success", "navigation_bound", "navigation_summary"]
+
+
+def _estimate(ro) -> np.ndarray:
+    """(T+1, 3) estimated NED position of a rollout (the truth under exact sensing)."""
+    return ro.meas[:, :3] if len(ro.meas) else ro.x[:, :3]
+
+
+def end_normal_error(ro) -> float:
+    """|component of the final navigation error normal to the path at its end| [m]."""
+    path = QPMIPath(ro.waypoints)
+    t = path.derivative(path.length)
+    t = t / np.linalg.norm(t)
+    err = _estimate(ro)[-1] - ro.x[-1, :3]
+    return float(np.linalg.norm(err - (err @ t) * t))
+
+
+def estimate_success(ro, radius: float) -> bool:
+    """Whether the estimated position came within `radius` [m] of the goal at some step of
+    an episode that did not collide."""
+    if ro.meta.get("end_reason") == "collision":  # a collision ends the episode
+        return False
+    d = np.linalg.norm(_estimate(ro) - ro.waypoints[-1], axis=1)
+    return bool(d.min() < radius)
+
+
+def navigation_bound(rollouts, radius: float) -> float:
+    """Share of `rollouts` whose final estimate is off the truth by less than `radius`
+    across the path's end (module docstring)."""
+    if not rollouts:
+        raise ValueError("navigation_bound needs at least one rollout")
+    return float(np.mean([end_normal_error(r) < radius for r in rollouts]))
+
+
+def navigation_summary(rollouts, radius: float) -> dict:
+    """{navigation_bound, estimate_success_rate, final_nav_error_m (median |estimate - truth|
+    at the end)} of a set of episodes."""
+    final = [float(np.linalg.norm(_estimate(r)[-1] - r.x[-1, :3])) for r in rollouts]
+    return {
+        "navigation_bound": navigation_bound(rollouts, radius),
+        "estimate_success_rate": float(np.mean([estimate_success(r, radius) for r in rollouts])),
+        "final_nav_error_m": float(np.median(final)),
+    }
