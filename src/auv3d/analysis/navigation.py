@@ -46,8 +46,20 @@ def estimate_success(ro, radius: float) -> bool:
     an episode that did not collide."""
     if ro.meta.get("end_reason") == "collision":  # a collision ends the episode
         return False
-    d = np.linalg.norm(_estimate(ro) - ro.waypoints[-1], axis=1)
-    return bool(d.min() < radius)
+    return bool(_min_distance(_estimate(ro), ro.waypoints[-1]) < radius)
+
+
+def _min_distance(points: np.ndarray, goal: np.ndarray) -> float:
+    """Least distance [m] from `goal` to the polyline through `points` (T, 3): recorded
+    samples lie one decision apart (v1: 0.75 m at 1.5 m/s), too far apart to take the
+    nearest sample for the nearest approach."""
+    if len(points) == 1:
+        return float(np.linalg.norm(points[0] - goal))
+    a, b = points[:-1], points[1:]
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", goal - a, ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return float(np.linalg.norm(a + t[:, None] * ab - goal, axis=1).min())
 
 
 def navigation_bound(rollouts, radius: float) -> float:
