@@ -15,7 +15,8 @@ Exact sensing is the default (the paper's assumption: "all states, including the
 current, available for feedback"): `SensorConfig.noise = 0` draws nothing and the row is the
 truth, bit for bit. With ``noise > 0`` every model below is on, its numbers (the *realistic*
 values, `SensorConfig`'s defaults) multiplied by `noise`: 0 exact, 1 realistic, 2 twice as
-bad. A model is switched off on its own by setting its numbers to 0.
+bad (and the fix period doubled). A model is switched off on its own by setting its numbers
+to 0. `SETTINGS` names the robustness study's settings, `STRESS_FIX` the sparse 30 s one.
 
 Sensor models (1 sigma at noise = 1; datasheet-class values for a small AUV):
 
@@ -36,9 +37,11 @@ DVL water track    0.5 % of speed + 5 mm/s (same pings)         water-track mode
                                                                 ~+-0.5 % +-5 mm/s
 depth              white 0.05 m                                 piezo-resistive pressure
                                                                 sensor, 0.05 % of a 100 m FS
-position fix       every 30 s, white 1 m per horizontal axis    USBL (Sonardyne Micro-Ranger,
-                                                                Evologics class): ~1 % of a
-                                                                100 m slant range
+position fix       USBL from a surface transducer: every 5 s,   USBL (Sonardyne Micro-Ranger,
+                   never faster than the two-way travel time    Evologics, HiPAP class): ~1 %
+                   2 rho / c; sigma = max(0.3 m, 1 % of the     of the slant range; fixes
+                   slant range rho) per horizontal axis;        every 2-10 s
+                   10 % lost (`usbl_fix`)
 sonar (per ray)    range: 0.05 m + 1 % of range; 2 % missed     multibeam forward-looking
                    returns; 0.5 % spurious returns at uniform   sonar (Tritech Gemini,
                    ranges; optional one-scan latency            Blueprint Oculus class)
