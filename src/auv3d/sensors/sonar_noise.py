@@ -26,7 +26,7 @@ import math
 
 from numba import njit
 
-__all__ = ["corrupt_scan", "normal_ppf"]
+__all__ = ["corrupt_scan", "median_of_scans", "normal_ppf"]
 
 _A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
       1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)  # fmt: skip
@@ -75,3 +75,26 @@ def corrupt_scan(dist, u, range_m, s0, frac, p_drop, p_clutter, out):
                 w = normal_ppf((uu - p) / (1.0 - p))
                 d = min(max(d + (s0 + frac * d) * w, 0.0), range_m)
             out[a, b] = d
+
+
+@njit(cache=True)
+def median_of_scans(img, hist, first, range_m):
+    """The vehicle's despeckling (`SensorConfig.sonar_median`): img (R, C) [m] becomes, ray
+    by ray, the median of itself and the two images before it, hist (2, R, C), which then
+    shift to hold the two latest measured images. At a reset (first) the image is kept as it
+    is and the history starts as [img, nothing seen (range_m)], so that from the next scan
+    on a return counts once it is in two of the three.
+
+    Clutter and missed returns are independent from scan to scan (module docstring), so a
+    false return survives only when it repeats on the same ray in two of three scans."""
+    for a in range(img.shape[0]):
+        for b in range(img.shape[1]):
+            d = img[a, b]
+            if first:
+                hist[0, a, b] = d
+                hist[1, a, b] = range_m
+                continue
+            p, q = hist[0, a, b], hist[1, a, b]
+            hist[1, a, b] = p
+            hist[0, a, b] = d
+            img[a, b] = max(min(d, p), min(max(d, p), q))
