@@ -9,7 +9,8 @@ Settings (`auv3d.sensors.navigation.SETTINGS`, docs/sensing.md): 0 exact, 1 real
 USBL model that follows the geometry), 2 every sigma and the fix period doubled, stress30 one
 1 m fix every 30 s. Each controller flies the same episodes (seeds seed + i) at every
 setting, in the environment it was trained in but for its sensors, which are the setting's
-(not the numbers a policy was trained with). The navigation bound (auv3d.analysis.navigation)
+(not the numbers a policy was trained with; its sonar despeckling, `sonar_median`, is
+the vehicle's processing and stays as trained). The navigation bound (auv3d.analysis.navigation)
 is measured on each controller's own episodes. An agent folder with seeds
 (<folder>/seeds/seed*/) is evaluated seed by seed and reported as mean ± std (ddof = 1) over
 its seeds, beside its shipped policy. The default seed 1000 is the test set: these numbers
@@ -26,24 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from auv3d.analysis.evaluate import evaluate, load_controller
-from auv3d.analysis.navigation import navigation_summary
-from auv3d.envs.gym_env import as_config
-from auv3d.sensors.navigation import SETTINGS, sensor_setting
+from auv3d.analysis.navigation import evaluate_setting
+from auv3d.sensors.navigation import SETTINGS
 
 CONTROLLERS = ("autopilot", "agents/v0/lambda0.5", "agents/v1/lambda0.5",
                "agents/robust/lambda0.5")  # fmt: skip
 KEYS = ("success_rate", "estimate_success_rate", "collision_rate", "navigation_bound",
         "mean_tracking_error_m")  # fmt: skip
 SCALES = (100, 100, 100, 100, 1)
-
-
-def fly(policy, setting: str, scenario: str, episodes: int, seed: int) -> dict:
-    """Metrics of `policy` at sensor `setting`, with the navigation summary."""
-    cfg = getattr(policy, "env_config", None)
-    cfg = as_config(cfg, getattr(cfg, "version", "v0")) if cfg is not None else as_config(None)
-    cfg = cfg.replace(sensors=sensor_setting(setting).__dict__)
-    m, ros = evaluate(policy, scenario, episodes, seed, config=cfg, record=True)
-    return m | navigation_summary(ros, cfg.episode.success_radius)
 
 
 def members(name: str) -> list[tuple[str, str]]:
@@ -70,7 +61,7 @@ def main() -> None:
             policy = load_controller(path)
             for setting in args.settings:
                 t0 = time.perf_counter()
-                m = fly(policy, setting, args.scenario, args.episodes, args.seed)
+                m = evaluate_setting(policy, setting, args.scenario, args.episodes, args.seed)
                 slot = results.setdefault(name, {}).setdefault(setting, {"seeds": []})
                 if label == name:
                     slot["shipped"] = m

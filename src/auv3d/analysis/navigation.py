@@ -20,11 +20,14 @@ Both read recorded episodes (`auv3d.analysis.rollout.Rollout`) with sensor noise
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from auv3d.world.path import QPMIPath
 
-__all__ = ["end_normal_error", "estimate_success", "navigation_bound", "navigation_summary"]
+__all__ = ["end_normal_error", "estimate_success", "evaluate_setting", "navigation_bound",
+           "navigation_summary"]
 
 
 def _estimate(ro) -> np.ndarray:
@@ -79,3 +82,22 @@ def navigation_summary(rollouts, radius: float) -> dict:
         "estimate_success_rate": float(np.mean([estimate_success(r, radius) for r in rollouts])),
         "final_nav_error_m": float(np.median(final)),
     }
+
+
+def evaluate_setting(policy, setting: str, scenario: str | Path = "expert", episodes: int = 100,
+                     seed: int = 1000) -> dict:  # fmt: skip
+    """`evaluate`'s metrics of `policy` at the named sensor setting
+    (`auv3d.sensors.navigation.SETTINGS`: "0", "1", "2", "stress30"), with its
+    `navigation_summary` merged in. The policy flies the environment it was trained in but
+    for its sensors, which are the setting's, not the numbers it was trained with (the
+    autopilot and other policies without one: the v0 defaults)."""
+    from auv3d.analysis.evaluate import evaluate
+    from auv3d.envs.gym_env import as_config
+    from auv3d.sensors.navigation import sensor_setting
+
+    sensors = sensor_setting(setting)
+    cfg = getattr(policy, "env_config", None)
+    cfg = as_config(cfg, cfg.version) if cfg is not None else as_config(None)
+    cfg = cfg.replace(sensors=sensors.__dict__ | {"sonar_median": cfg.sensors.sonar_median})
+    m, ros = evaluate(policy, scenario, episodes, seed, config=cfg, record=True)
+    return m | navigation_summary(ros, cfg.episode.success_radius)
