@@ -9,7 +9,7 @@ Settings (`auv3d.sensors.navigation.SETTINGS`, docs/sensing.md): 0 exact, 1 real
 USBL model that follows the geometry), 2 every sigma and the fix period doubled, stress30 one
 1 m fix every 30 s. Each controller flies the same episodes (seeds seed + i) at every
 setting, in the environment it was trained in but for its sensors, which are the setting's
-(not the numbers a policy was trained with; its sonar despeckling, `sonar_median`, is
+(not the numbers a policy was trained with; its sonar despeckling, `sonar_persistence_m`, is
 the vehicle's processing and stays as trained). The navigation bound (auv3d.analysis.navigation)
 is measured on each controller's own episodes. An agent folder with seeds
 (<folder>/seeds/seed*/) is evaluated seed by seed and reported as mean ± std (ddof = 1) over

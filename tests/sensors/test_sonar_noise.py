@@ -64,31 +64,34 @@ def test_dropout_rate_and_clutter_rate_and_clutter_ranges():
     assert abs(spurious.std() - RANGE / np.sqrt(12)) < 0.3
 
 
-def test_median_of_scans_keeps_what_persists_and_drops_one_scan_returns():
-    from auv3d.sensors.sonar_noise import median_of_scans
+def test_persistent_scan_keeps_what_persists_and_drops_one_scan_returns():
+    from auv3d.sensors.sonar_noise import persistent_scan
 
-    hist = np.zeros((2, 1, 4))
-    first = np.array([[10.0, 25.0, 25.0, 4.0]])  # ray 3: clutter in the reset's scan
-    median_of_scans(first, hist, True, 25.0)
-    np.testing.assert_array_equal(first, [[10.0, 25.0, 25.0, 4.0]])  # a reset: itself
-    # ray 0: an obstacle missed once (second scan); ray 1: clutter once; ray 2: a new obstacle
-    seq = [[10.0, 3.0, 8.0, 25.0], [25.0, 25.0, 8.0, 25.0], [10.0, 25.0, 8.0, 25.0]]
+    R, tol = 25.0, 3.0
+    hist = np.zeros((2, 1, 5))
+    first = np.array([[10.0, R, R, 4.0, 12.0]])  # ray 3: clutter in the reset's scan
+    persistent_scan(first, hist, True, R, tol)
+    np.testing.assert_array_equal(first, [[10.0, R, R, 4.0, 12.0]])  # a reset: itself
+    # ray 0: an obstacle closing in, missed once (second scan); ray 1: clutter once; ray 2: a
+    # new obstacle; ray 3: nothing after the reset's clutter; ray 4: an obstacle whose return
+    # is cut short by clutter once (second scan)
+    seq = [[8.5, 3.0, 8.0, R, 10.5], [R, R, 7.0, R, 2.0], [5.5, R, 5.5, R, 7.5]]
     out = []
     for row in seq:
         img = np.array([row])
-        median_of_scans(img, hist, False, 25.0)
+        persistent_scan(img, hist, False, R, tol)
         out.append(img[0].tolist())
-    assert out[0] == [10.0, 25.0, 25.0, 25.0]  # misses and clutter gone; the new one not yet
-    assert out[1] == [10.0, 25.0, 8.0, 25.0]  # the new obstacle, from its second scan on
-    assert out[2] == [10.0, 25.0, 8.0, 25.0]
+    assert out[0] == [8.5, R, R, R, 10.5]  # no lag; clutter gone; the new one not yet
+    assert out[1] == [8.5, R, 7.0, R, 10.5]  # the miss and the short return held one scan
+    assert out[2] == [5.5, R, 5.5, R, 7.5]  # agreeing with the scan before last
 
 
-def test_sonar_median_in_the_env_removes_clutter_from_the_observed_image():
+def test_sonar_persistence_in_the_env_removes_clutter_from_the_observed_image():
     from auv3d.envs.config import EnvConfig
     from auv3d.envs.core import AUVBatch
 
-    def clutter_cells(median):
-        cfg = EnvConfig().replace(sensors={"noise": 1.0, "sonar_median": median})
+    def clutter_cells(tol):
+        cfg = EnvConfig().replace(sensors={"noise": 1.0, "sonar_persistence_m": tol})
         b = AUVBatch(64, "beginner", config=cfg)  # open water: every close return is false
         for i in range(64):
             b.seed_env(i, i)
@@ -96,10 +99,12 @@ def test_sonar_median_in_the_env_removes_clutter_from_the_observed_image():
         n = 0
         for t in range(1, 101):
             b.step(np.zeros((64, 2)))
-            if t >= b.config.sonar.update_period_steps:  # the reset's scan is not filtered
-                n += int((b.pooled > 0.05).sum())
+            # the reset's scan is not filtered; clutter within tol of the maximum range
+            # (closeness < tol / range_m) agrees with "nothing" and stays, by design
+            if t >= b.config.sonar.update_period_steps:
+                n += int((b.pooled > 0.2).sum())
         assert (b.dist == b.config.sonar.range_m).all()  # nothing there: the truth
         return n
 
-    noisy, filtered = clutter_cells(False), clutter_cells(True)
+    noisy, filtered = clutter_cells(0.0), clutter_cells(3.0)
     assert noisy > 100 and filtered < noisy / 20, (noisy, filtered)

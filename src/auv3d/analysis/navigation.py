@@ -98,6 +98,7 @@ def evaluate_setting(policy, setting: str, scenario: str | Path = "expert", epis
     sensors = sensor_setting(setting)
     cfg = getattr(policy, "env_config", None)
     cfg = as_config(cfg, cfg.version) if cfg is not None else as_config(None)
-    cfg = cfg.replace(sensors=sensors.__dict__ | {"sonar_median": cfg.sensors.sonar_median})
+    keep = {"sonar_persistence_m": cfg.sensors.sonar_persistence_m}  # the vehicle's processing
+    cfg = cfg.replace(sensors=sensors.__dict__ | keep)
     m, ros = evaluate(policy, scenario, episodes, seed, config=cfg, record=True)
     return m | navigation_summary(ros, cfg.episode.success_radius)

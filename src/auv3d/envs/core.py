@@ -57,7 +57,7 @@ from auv3d.sensors.navigation import (
     noise_row,
 )
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
-from auv3d.sensors.sonar_noise import corrupt_scan, median_of_scans
+from auv3d.sensors.sonar_noise import corrupt_scan, persistent_scan
 from auv3d.sim import guidance as gd
 from auv3d.sim.episode import (
     DIVERGED,
@@ -157,11 +157,11 @@ COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
 def _sense(n, s, ob, sn, c, nv, nc, step):
     """Sonar scan of vehicle n, its pooled closeness image and r_oa. The scan is cast from
     the true pose (the sensor is on the vehicle); r_oa reads the true distances sn.dist, the
-    observation's image the measured ones (sensors.sonar_noise; then the median of three
-    scans, if on; latency: the previous scan)."""
+    observation's image the measured ones (sensors.sonar_noise; then the vehicle's
+    despeckling, if on; latency: the previous scan)."""
     x = s.x
     scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
-    if nc.sonar_on or nc.latency or nc.median:
+    if nc.sonar_on or nc.latency or nc.persistence > 0.0:
         img = nv.dist_meas[n]
         if nc.sonar_on:
             js = noise_row(step, nc.chunk) // nc.period  # this scan's row of draws
@@ -169,8 +169,8 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
                          nc.p_drop, nc.p_clutter, img)  # fmt: skip
         else:
             img[:, :] = sn.dist[n]
-        if nc.median:  # the vehicle's despeckling, before the latency
-            median_of_scans(img, nv.dist_hist[n], step == 0, c.range_m)
+        if nc.persistence > 0.0:  # the vehicle's despeckling, before the latency
+            persistent_scan(img, nv.dist_hist[n], step == 0, c.range_m, nc.persistence)
         if nc.latency:  # the observation shows the previous scan (the first: itself)
             prev = nv.dist_prev[n]
             if step == 0:

@@ -115,7 +115,7 @@ MAX_MODEL_VALUE = 1e3
 """Largest value of any one sensor model's number (sigma [deg, m, m/s, -], rate, ...)."""
 MAX_EXTENT_M = 1e6
 """Largest |coordinate| [m] of the USBL transducer."""
-BOOL_FIELDS = ("fix_bearing_split", "sonar_latency", "sonar_median")
+BOOL_FIELDS = ("fix_bearing_split", "sonar_latency")
 SOUND_SPEED = 1500.0
 """Speed of sound in sea water [m/s] (1450-1550 with temperature, salinity and depth), for
 the two-way travel time that bounds the USBL's fix rate."""
@@ -192,10 +192,11 @@ class SensorConfig:
     """Probability [-] that a ray reads a spurious return at a uniform random range."""
     sonar_latency: bool = False
     """Observe the previous scan instead of the latest (one scan of latency), at any noise."""
-    sonar_median: bool = False
-    """The vehicle's sonar processing: each ray reads the median of its last three measured
-    ranges (a return must persist over two scans of three), at any noise. Removes one-scan
-    clutter and missed returns; an obstacle appears one scan later (v1 option)."""
+    sonar_persistence_m: float = 0.0
+    """The vehicle's sonar processing (v1 option; 0: off): a ray's reading counts when it
+    agrees within this distance [m] with the same ray's reading in one of the two scans
+    before, else the ray holds its last reading if the two before agree, else reads nothing
+    (`sonar_noise.persistent_scan`). At any noise: it is processing, not a sensor model."""
 
     def __post_init__(self) -> None:
         pos = self.usbl_position
@@ -248,7 +249,7 @@ class SensorConfig:
     def exact(self) -> bool:
         """True: the observation is the truth (no model on, no latency)."""
         return not (self.navigation_on or self.sonar_noise_on or self.sonar_latency
-                    or self.sonar_median)
+                    or self.sonar_persistence_m > 0)
 
     def consts(self, h: float, period: int) -> NavConsts:
         """The compiled step's scalars at this noise level, for step h [s] and sonar update
@@ -261,7 +262,7 @@ class SensorConfig:
             nav_on=self.navigation_on,
             sonar_on=self.sonar_noise_on,
             latency=self.sonar_latency,
-            median=self.sonar_median,
+            persistence=self.sonar_persistence_m,
             h=float(h),
             dvl_frac=k * self.dvl_sigma_frac,
             dvl_floor=k * self.dvl_sigma_m_s,
@@ -341,7 +342,7 @@ class NavConsts(NamedTuple):
     nav_on: bool  # AHRS, DVL, depth, fixes and the estimator
     sonar_on: bool  # sonar range noise, dropout, clutter
     latency: bool  # one scan of sonar latency
-    median: bool  # each ray: the median of its last three measured ranges
+    persistence: float  # sonar persistence tolerance [m] (0: off)
     h: float  # step [s]
     dvl_frac: float  # bottom-track sigma = frac |v| + floor [m/s]
     dvl_floor: float
@@ -389,15 +390,16 @@ class NavArrays(NamedTuple):
     track: np.ndarray  # (N, 10) guidance from the estimate (columns guidance.TRACK_FIELDS)
     dist_meas: np.ndarray  # (N, R, C) the measured (noisy) sonar image [m]
     dist_prev: np.ndarray  # (N, R, C) the previous measured image (latency) [m]
-    dist_hist: np.ndarray  # (N, 2, R, C) the two measured images before this one (median)
+    dist_hist: np.ndarray  # (N, 2, R, C) the two measured images before this one
 
     @staticmethod
     def empty(num: int, nc: NavConsts, sensors: SensorConfig, shape: tuple[int, int]):
         """Buffers for `num` envs; noise buffers only as large as the models on need."""
         K = nc.chunk if nc.nav_on else 0
         S = nc.scans if nc.sonar_on else 0
-        R, C = shape if (nc.sonar_on or nc.latency or nc.median) else (1, 1)
-        Rh, Ch = shape if nc.median else (1, 1)
+        filtering = nc.persistence > 0
+        R, C = shape if (nc.sonar_on or nc.latency or filtering) else (1, 1)
+        Rh, Ch = shape if filtering else (1, 1)
         white, bias0, walk = sensors.sigma_arrays()
         return NavArrays(
             wn=np.zeros((num, K + 1, NOISE_COLUMNS)), un=np.ones((num, K + 1, 2)),

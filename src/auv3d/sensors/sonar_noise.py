@@ -26,7 +26,7 @@ import math
 
 from numba import njit
 
-__all__ = ["corrupt_scan", "median_of_scans", "normal_ppf"]
+__all__ = ["corrupt_scan", "normal_ppf", "persistent_scan"]
 
 _A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
       1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)  # fmt: skip
@@ -78,15 +78,19 @@ def corrupt_scan(dist, u, range_m, s0, frac, p_drop, p_clutter, out):
 
 
 @njit(cache=True)
-def median_of_scans(img, hist, first, range_m):
-    """The vehicle's despeckling (`SensorConfig.sonar_median`): img (R, C) [m] becomes, ray
-    by ray, the median of itself and the two images before it, hist (2, R, C), which then
-    shift to hold the two latest measured images. At a reset (first) the image is kept as it
-    is and the history starts as [img, nothing seen (range_m)], so that from the next scan
-    on a return counts once it is in two of the three.
+def persistent_scan(img, hist, first, range_m, tol):
+    """The vehicle's sonar despeckling (`SensorConfig.sonar_persistence_m`), ray by ray, in
+    place: the measured reading d (img (R, C) [m]) counts when it agrees within `tol` [m]
+    with the same ray's reading in one of the two scans before (hist (2, R, C), the latest
+    first); else the ray holds the last reading if those two agree; else it reads nothing
+    (range_m). Two readings agree when both are within tol of each other (two misses, both
+    range_m, agree). Then hist shifts to hold the two latest *measured* images. At a reset
+    (first) the image is kept and the history starts as [img, nothing seen].
 
-    Clutter and missed returns are independent from scan to scan (module docstring), so a
-    false return survives only when it repeats on the same ray in two of three scans."""
+    Clutter and missed returns are drawn independently per scan, so a false reading rarely
+    repeats on its ray; a real return moves by about the vehicle's travel per scan (1.5 m at
+    1.5 m/s and one scan a second), within tol, and shows without lag. An obstacle entering
+    the image shows from its second scan on."""
     for a in range(img.shape[0]):
         for b in range(img.shape[1]):
             d = img[a, b]
@@ -97,4 +101,6 @@ def median_of_scans(img, hist, first, range_m):
             p, q = hist[0, a, b], hist[1, a, b]
             hist[1, a, b] = p
             hist[0, a, b] = d
-            img[a, b] = max(min(d, p), min(max(d, p), q))
+            if abs(d - p) <= tol or abs(d - q) <= tol:
+                continue
+            img[a, b] = p if abs(p - q) <= tol else range_m
