@@ -246,6 +246,17 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    from auv3d.analysis.rollout import Rollout
+    from auv3d.analysis.viewer import write_viewer
+
+    rollouts = [Rollout.load(p) for p in args.rollout]
+    out = write_viewer(rollouts, args.out, title=args.title or "", max_frames=args.frames,
+                       ray_stride=args.ray_stride)  # fmt: skip
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, self-contained: open it in a browser)")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from auv3d.analysis.evaluate import MAX_EPISODES
     from auv3d.studies.reproduce import reproduce
@@ -430,6 +441,22 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("rollout", nargs="+", help="rollout .npz files (same scenario for one 3D view)")
     pl.add_argument("--out", default="figures", help="output folder (default: %(default)s)")
     pl.set_defaults(func=_plot, out_kind="folder")
+
+    vw = sub.add_parser(
+        "view",
+        help="an interactive 3D viewer of saved rollouts (.npz) as one HTML page",
+        description="Path, obstacles, every rollout's trajectory and, under a time slider, "
+        "each vehicle's pose and sonar rays; rotatable; plotly's JavaScript inlined, so the "
+        "page works offline. The rollouts must share one scene (path and obstacles).",
+    )
+    vw.add_argument("rollout", nargs="+", help="rollout .npz files of one scene")
+    vw.add_argument("--out", default="episode.html", help="output .html (default: %(default)s)")
+    vw.add_argument("--title", default=None, help="page title (default: the scenario)")
+    vw.add_argument("--frames", type=int, default=150,
+                    help="slider positions, evenly spaced in time (default: %(default)s)")  # fmt: skip
+    vw.add_argument("--ray-stride", type=int, default=1,
+                    help="draw every N-th sonar row and column (default: %(default)s, all)")  # fmt: skip
+    vw.set_defaults(func=_view, out_kind="file")
 
     rp = sub.add_parser(
         "reproduce",
