@@ -270,7 +270,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
     reproduce(args.agents, args.out, args.episodes, args.seed, progress=_progress(args),
               heldout=args.heldout, train=args.train, train_steps=args.train_steps,
-              readme=args.readme)  # fmt: skip
+              readme=args.readme, viewers=not args.no_viewers)  # fmt: skip
     return 0
 
 
@@ -453,9 +453,9 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--out", default="episode.html", help="output .html (default: %(default)s)")
     vw.add_argument("--title", default=None, help="page title (default: the scenario)")
     vw.add_argument("--frames", type=int, default=150,
-                    help="slider positions, evenly spaced in time (default: %(default)s)")  # fmt: skip
+                    help="slider positions, evenly spaced in time (default: 150)")  # fmt: skip
     vw.add_argument("--ray-stride", type=int, default=1,
-                    help="draw every N-th sonar row and column (default: %(default)s, all)")  # fmt: skip
+                    help="draw every N-th sonar row and column (default: 1, all)")  # fmt: skip
     vw.set_defaults(func=_view, out_kind="file")
 
     rp = sub.add_parser(
@@ -484,6 +484,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--readme", default=None, metavar="FILE",
                     help="also rewrite the results section of FILE (between its results "
                     "markers) from this report, e.g. README.md")  # fmt: skip
+    rp.add_argument("--no-viewers", action="store_true",
+                    help="leave the interactive 3D viewers out of report.html (and viewers/): "
+                    "a page of about 3 MB instead of 15 MB")  # fmt: skip
     _add_threads(rp)
     _add_no_progress(rp)
     rp.set_defaults(func=_reproduce, out_kind="folder")

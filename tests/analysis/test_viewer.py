@@ -233,3 +233,16 @@ def test_browser_check_fails_on_a_broken_viewer(browser, tmp_path, monkeypatch):
     page.write_text(page.read_text().replace("</body>", "<script>undefinedCall()</script></body>"))
     with pytest.raises(AssertionError, match="console errors"):
         _check_page(browser, page)
+
+
+def test_report_page_with_an_embedded_viewer_in_a_browser(browser, tmp_path):
+    """report.html's way: plotly.js once in the head, the viewer's div at its marker."""
+    from auv3d.studies.reproduce.render import markdown_to_html
+
+    div = viewer.viewer_div([_rollout("first"), _rollout("second", lateral=3.0)], "scene",
+                            div_id="viewer-scene", max_frames=20)  # fmt: skip
+    md = "# Report\n\nSome text.\n\n<!-- viewer:scene -->\n\n| a | b |\n|---|---|\n| 1 | 2 |\n"
+    page = tmp_path / "report.html"
+    page.write_text(markdown_to_html(md, "report", viewers={"scene": div}))
+    assert page.read_text().count('id="viewer-scene"') == 1
+    _check_page(browser, page)

@@ -5,6 +5,7 @@ a tiny budget."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -158,23 +159,35 @@ def test_quantitative_table_seed_and_paper_rows():
                        "seeds": {"seed0": _levels(0.8, 0.0, 1.5)}},  # one seed: no std row
         "autopilot": {"lambda_r": None, "version": "–", **_levels(0.6, 0.4, 0.3)},
     }  # fmt: skip
-    lines = quantitative_table(q)
-    i = lines.index("| v0 λ_r=0.5 | success | 50 [40–60] | 70 [60–80] | 70 [60–80] | "
-                    "70 [60–80] | 65 |")  # fmt: skip
+    success = quantitative_table(q, "success_rate")
+    assert success[0] == "| controller | intermediate | proficient | advanced | expert | avg. |"
+    i = success.index("| v0 λ_r=0.5 | 50 [40–60] | 70 [60–80] | 70 [60–80] | 70 [60–80] | 65 |")
     # seeds: intermediate 0.3, 0.5, 0.7; the others 0.5, 0.7, 0.9; averages 0.45, 0.65, 0.85
-    assert lines[i + 1] == ("| v0 λ_r=0.5, mean ± std over 3 seeds | success | 50 ± 20 | "
-                            "70 ± 20 | 70 ± 20 | 70 ± 20 | 65 ± 20 |")  # fmt: skip
-    assert lines[i + 2] == "| paper λ_r=0.5 | success | 100 | 100 | 86 | 59 | 86 |"
-    assert ("| v0 λ_r=0.5, mean ± std over 3 seeds | collision | 10 ± 0 | 10 ± 0 | 10 ± 0 | "
-            "10 ± 0 | 10 ± 0 |") in lines  # fmt: skip
-    assert ("| v0 λ_r=0.5, mean ± std over 3 seeds | error | 2.00 ± 1.00 | 2.00 ± 1.00 | "
-            "2.00 ± 1.00 | 2.00 ± 1.00 | 2.00 ± 1.00 |") in lines  # fmt: skip
-    # v1 is compared with the paper at the same lambda_r too; one seed gives no std row
-    j = lines.index("| v1 λ_r=0.5 | error | 1.50 | 1.50 | 1.50 | 1.50 | 1.50 |")
-    assert lines[j + 1] == "| paper λ_r=0.5 | error | 1.97 | 3.76 | 4.44 | 4.33 | 3.62 |"
-    assert not any(r.startswith("| v1 λ_r=0.5, mean ± std") for r in lines)
-    assert sum(r.startswith("| paper λ_r=0.5 |") for r in lines) == 6
-    assert "| autopilot | collision | " + "40 [30–50] | " * 4 + "40 |" in lines
+    assert success[i + 1] == ("| v0 λ_r=0.5, mean ± std over 3 seeds | 50 ± 20 | 70 ± 20 | "
+                              "70 ± 20 | 70 ± 20 | 65 ± 20 |")  # fmt: skip
+    # one seed gives no std row; the autopilot follows
+    assert success[i + 2] == ("| v1 λ_r=0.5 | 60 [50–70] | 80 [70–90] | 80 [70–90] | "
+                              "80 [70–90] | 75 |")  # fmt: skip
+    assert success[i + 3].startswith("| autopilot | 40 [30–50] |")
+    # the paper's Table 3 once, at the end, at every published lambda_r, in its order
+    assert success[-3:] == ["| paper λ_r=0.9 | 68 | 66 | 62 | 52 | 62 |",
+                            "| paper λ_r=0.5 | 100 | 100 | 86 | 59 | 86 |",
+                            "| paper λ_r=0.1 | 65 | 68 | 45 | 54 | 58 |"]  # fmt: skip
+    assert len(success) == 2 + 4 + 3
+    collision = quantitative_table(q, "collision_rate")
+    assert ("| v0 λ_r=0.5, mean ± std over 3 seeds | 10 ± 0 | 10 ± 0 | 10 ± 0 | 10 ± 0 | "
+            "10 ± 0 |") in collision  # fmt: skip
+    assert "| autopilot | " + "40 [30–50] | " * 4 + "40 |" in collision
+    error = quantitative_table(q, "mean_tracking_error_m")
+    assert ("| v0 λ_r=0.5, mean ± std over 3 seeds | 2.00 ± 1.00 | 2.00 ± 1.00 | 2.00 ± 1.00 | "
+            "2.00 ± 1.00 | 2.00 ± 1.00 |") in error  # fmt: skip
+    assert "| v1 λ_r=0.5 | 1.50 | 1.50 | 1.50 | 1.50 | 1.50 |" in error
+    assert error[-2] == "| paper λ_r=0.5 | 1.97 | 3.76 | 4.44 | 4.33 | 3.62 |"
+    for table in (success, collision, error):
+        assert not any(r.startswith("| v1 λ_r=0.5, mean ± std") for r in table)
+        assert sum(r.startswith("| paper λ_r=0.5 |") for r in table) == 1
+    with pytest.raises(KeyError):
+        quantitative_table(q, "nonsense")
 
 
 def _front(lams=(0.1, 0.3, 0.5, 0.7, 0.9)):
@@ -257,8 +270,13 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert main(["reproduce", "--agents", str(agents), "--out", str(out), "--episodes", "2",
                  "--heldout", str(heldout), "--no-progress"]) == 0  # fmt: skip
     report = (out / "report.md").read_text()
-    # The paper's published numbers stand beside ours, for v0 and v1 at the same lambda_r
-    assert report.count("| paper λ_r=0.5 | success | 100 | 100 | 86 | 59 | 86 |") == 3
+    # The headline first; the paper's Table 3 once per metric table (and in the headline)
+    assert report.index("## Headline") < report.index("## Agents") < report.index("## Quant")
+    headline = report.split("## Headline")[1].split("## Agents")[0]
+    assert headline.count("| paper λ_r=") == 3 and "| autopilot | 0 / 0 / 0 / 0 |" in headline
+    assert (out / "summary.md").read_text().strip() in headline
+    assert report.count("| paper λ_r=0.5 | 100 | 100 | 86 | 59 | 86 |") == 1
+    assert report.count("| paper λ_r=0.5 | ") == 1 + 3  # the headline, the three metrics
     assert "0.45 | 0.52 | 15 %" in report
     assert "model §10.8" in report and "evaluated in the original code" in report
     # Agents table: folder, version, lambda, seeds, budget and wall time
@@ -274,9 +292,9 @@ def test_reproduce_end_to_end(tmp_path, templates):
             assert q[label][level]["episodes"] == 2
     assert set(q["v0 λ_r=0.5"]["seeds"]) == {"seed0", "seed1"}
     # seeds are copies of one network here: the std over them is 0
-    assert "| v0 λ_r=0.5, mean ± std over 2 seeds | success | " in report
-    row = next(r for r in report.splitlines()
-               if r.startswith("| v0 λ_r=0.5, mean ± std over 2 seeds | error |"))  # fmt: skip
+    error = report.split("### Mean tracking error [m]")[1].split("###")[0]
+    row = next(r for r in error.splitlines()
+               if r.startswith("| v0 λ_r=0.5, mean ± std over 2 seeds |"))  # fmt: skip
     assert row.count("± 0.00") == 5
     assert "| v0 λ_r=0.5, mean ± std over 2 seeds | " in report.split("## Pure path")[1]
     # The conditioned agent's front at five lambdas, evaluated with lambda_r fixed
@@ -312,16 +330,28 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert "| controller | noise 0 | noise 0.5 | noise 1 | noise 2 |" in section
     assert (out / "figures" / "robustness.png").stat().st_size > 10_000
     page = (out / "report.html").read_text()
-    assert page.count("<table>") == 7
-    assert "<td>paper λ_r=0.5</td><td>success</td><td>100</td>" in page
+    # headline, agents, 3 metrics, front, path following, qualitative, robustness, held-out
+    assert page.count("<table>") == 10
+    assert "<td>paper λ_r=0.5</td>\n<td>100</td>\n<td>100</td>" in page
     # self-contained: every figure embedded (base64), none linked; each with its caption
     import base64
 
     png = (out / "figures" / "front.png").read_bytes()
     assert f'<img alt="front" src="data:image/png;base64,{base64.b64encode(png).decode()}">' in page
-    assert 'src="figures/' not in page and page.count('src="data:image/png;base64,') == 12
+    body = page.split("<body>", 1)[1]  # (the head holds plotly.js, which has an image of its own)
+    assert 'src="figures/' not in page and body.count('src="data:image/png;base64,') == 12
     assert page.count("<figcaption>") == 12
     assert report.count("![") == 12
+    # one interactive viewer per qualitative test, plotly.js inlined once, nothing remote
+    for sc in ("horizontal", "vertical", "deadend"):
+        assert f"<!-- viewer:{sc} -->" in report and f'id="viewer-{sc}"' in page
+        assert (out / "viewers" / f"{sc}.html").stat().st_size > 3_000_000
+    assert "<!-- viewer:" not in page and not re.search(r"<script[^>]*\bsrc=", page)
+    # the time series shows a controller that reached the end, and says which
+    shown = report.split("*test_path_current, ")[1].split(" (the agent")[0]
+    assert metrics["path_following"][shown]["test_path_current"]["success_rate"] == 1.0 or (
+        not any(v["test_path_current"]["success_rate"] for k, v in
+                metrics["path_following"].items() if k != "autopilot"))  # fmt: skip
     # the fits interpolate three points, said in the report and the figure; the sensitivity
     # is defined and the paper's inconsistent 81 % is pointed out
     assert metrics["trends"]["error"]["interpolates"] and metrics["trends"]["error"]["points"] == 3
@@ -365,7 +395,7 @@ def test_reproduce_retrains_every_seed(tmp_path):
     assert "## Retraining" in report and "(4,096 steps each)" in report
     assert f"training wall time {r['retrain']['wall_time_s']:.0f} s in all" in report
     assert f"| v0 λ_r=0.5 | seed1 | {runs[1]['total_steps']:,} | " in report
-    assert "| v0 λ_r=0.5, mean ± std over 2 seeds | success | " in report
+    assert "| v0 λ_r=0.5, mean ± std over 2 seeds | " in report
     assert any("retraining v0 λ_r=0.5 seed0" in m for m in msgs)
     assert "## Held-out scenarios" not in report
 
@@ -405,3 +435,31 @@ def test_summary_table_and_readme_update(tmp_path):
     readme.write_text("no markers")
     with pytest.raises(ValueError, match="no results markers"):
         update_readme(readme, table)
+
+
+def test_sections_render_in_order_and_drop_when_their_results_are_absent():
+    """Every section has its template; a section whose context is None is left out."""
+    from auv3d.studies.reproduce.render import SECTIONS, TEMPLATES, Report, render_markdown
+
+    assert [s.name for s in SECTIONS][:2] == ["headline", "agents"]
+    for s in SECTIONS:
+        assert (TEMPLATES / "sections" / f"{s.name}.md.j2").is_file(), s.name
+    tests = ("horizontal", "vertical", "deadend")
+    one = {"end_reasons": {"success": 1}, "mean_tracking_error_m": 0.5, "min_clearance_m": 2.0,
+           "success_rate": 1.0}  # fmt: skip
+    r = {"agents": [], "retrain": None, "heldout": None, "robustness": None, "front": {},
+         "trends": None, "wall_time_s": 12.0,
+         "quantitative": {"autopilot": {"lambda_r": None, "version": "–",
+                                        **_levels(0.5, 0.5, 0.25)}},
+         "path_following": {"autopilot": {"lambda_r": None, "test_path": one,
+                                          "test_path_current": one}},
+         "qualitative": {"autopilot": dict.fromkeys(tests, one)}}  # fmt: skip
+    md = render_markdown(r, Report(episodes=10, seed=7))
+    heads = [ln for ln in md.splitlines() if ln.startswith("## ")]
+    assert heads == ["## Headline", "## Agents", "## Quantitative results",
+                     "## Pure path following (test_path)", "## Qualitative tests"]  # fmt: skip
+    assert "Generated by `auv3d reproduce` in 12 s" in md and "same 10 episodes" in md
+    assert "<!-- viewer:" not in md  # no viewers were made
+    assert "\n\n\n" not in md
+    md = render_markdown(r, Report(10, 7, viewers=("deadend",)), sections=SECTIONS[5:6])
+    assert md.count("<!-- viewer:") == 3 and "## Headline" not in md

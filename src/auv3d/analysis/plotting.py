@@ -23,6 +23,7 @@ from auv3d.world.path import QPMIPath  # noqa: E402
 __all__ = [
     "controller_label",
     "draw_obstacles",
+    "error_zoom",
     "estimation_errors",
     "group_by_scene",
     "plot_estimation_errors",
@@ -152,8 +153,11 @@ def plot_trajectory_3d(rollouts: Sequence[Rollout], out: str | Path, title: str 
         _view_axes(vax, view)
     ax_err.set_xlabel("path parameter u [m]")
     ax_err.set_ylabel("tracking error |ε| [m]")
-    ax_err.set_title("tracking error along the path (zoomed)", fontsize=10)
-    ax_err.set_ylim(bottom=0)
+    top = error_zoom([ro.tracking_error for ro in rollouts])
+    peak = max((float(np.max(ro.tracking_error)) for ro in rollouts if len(ro.t)), default=0.0)
+    clipped = f"; axis cut at {top:.1f} m, peak {peak:.0f} m" if peak > top else ""
+    ax_err.set_title(f"tracking error along the path (zoomed{clipped})", fontsize=10)
+    ax_err.set_ylim(0, top)
     ax_err.grid(alpha=0.3)
     ax.set_xlabel("north x [m]")
     ax.set_ylabel("east y [m]")
@@ -163,6 +167,19 @@ def plot_trajectory_3d(rollouts: Sequence[Rollout], out: str | Path, title: str 
     ax.set_title(f"{title or first.scenario}: {who}")
     ax.legend(loc="upper left", fontsize=8)
     return _save(fig, out, dpi=100)
+
+
+def error_zoom(errors: Sequence[np.ndarray]) -> float:
+    """The top of a tracking-error axis that zooms to the runs that hold the path: 1.2 times
+    the median over runs of each run's 95th percentile, at least 1 m and never above the
+    largest error (a run that leaves the path, to avoid an obstacle or after a failure,
+    then runs off the top instead of flattening every other curve)."""
+    errors = [np.asarray(e, dtype=float) for e in errors if len(e)]
+    if not errors:
+        return 1.0
+    p95 = [float(np.percentile(e, 95)) for e in errors]
+    peak = max(float(np.max(e)) for e in errors)
+    return float(min(max(1.2 * np.median(p95), 1.0), max(peak * 1.05, 1.0)))
 
 
 def plot_timeseries(ro: Rollout, out: str | Path) -> Path:
@@ -183,8 +200,9 @@ def plot_timeseries(ro: Rollout, out: str | Path) -> Path:
     ax.plot(t, deg(ro.fins[:, 1]), label="elevator δ_s")
     ax.set_ylabel("fin angle [deg]")
     ax2 = ax.twinx()
-    ax2.plot(t, ro.thrust, "k:", lw=1, label="thrust")
+    (thrust,) = ax2.plot(t, ro.thrust, "k:", lw=1, label="thrust (right axis)")
     ax2.set_ylabel("thrust [N]")
+    fin_lines = [*ax.get_lines(), thrust]  # the twin axis's line in the fins' legend
     ax = axes[3]
     ax.plot(t, ro.track[:, gd.E], label="cross-track e")
     ax.plot(t, ro.track[:, gd.H], label="vertical-track h")
@@ -198,6 +216,7 @@ def plot_timeseries(ro: Rollout, out: str | Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
+    axes[2].legend(fin_lines, [ln.get_label() for ln in fin_lines], loc="upper right", fontsize=8)
     axes[0].set_title(f"{ro.scenario}: {controller_label(ro)}, {ro.meta.get('end_reason', '')}")
     return _save(fig, out)
 
@@ -383,6 +402,33 @@ def plot_robustness(
     return _save(fig, out)
 
 
+LABEL_OFFSETS = ((5, 4), (5, -10), (-34, 4), (-34, -10), (5, 14), (5, -20), (-34, 14),
+                 (-34, -20), (5, 24), (5, -30), (-34, 24), (-34, -30))  # fmt: skip
+
+
+def _place_labels(ax, labels, size: float = 7.0) -> list:
+    """Annotate points with short text labels without piling them up: each label takes the
+    first offset of `LABEL_OFFSETS` (right, below, left, further out) where its box, in
+    display points, overlaps no label placed before; one that finds none takes the last.
+    Returns the annotations."""
+    ax.figure.canvas.draw()  # settle the limits: boxes are measured in display points
+    scale = 72.0 / ax.figure.dpi
+    placed: list[tuple[float, float, float, float]] = []
+    out = []
+    for text, x, y, colour in labels:
+        px, py = (v * scale for v in ax.transData.transform((x, y)))
+        w, h = 0.6 * size * len(text), size + 1
+        for dx, dy in LABEL_OFFSETS:
+            box = (px + dx, py + dy, px + dx + w, py + dy + h)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3]
+                       for b in placed):  # fmt: skip
+                break
+        placed.append(box)
+        out.append(ax.annotate(text, (x, y), textcoords="offset points", xytext=(dx, dy),
+                               fontsize=size, color=colour))  # fmt: skip
+    return out
+
+
 def plot_front(curves: Sequence[dict], out: str | Path, points: Sequence[dict] = ()) -> Path:
     """The trade-off front: success rate (left) and collision rate (right) against the mean
     tracking error, one line per entry of `curves` (sorted by lambda_r), markers only for
@@ -395,6 +441,7 @@ def plot_front(curves: Sequence[dict], out: str | Path, points: Sequence[dict] =
     styles = [(c, True) for c in curves] + [(p, False) for p in points]
     markers = "osD^v<>ph*"
     panels = (("success", "success rate [%]"), ("collision", "collision rate [%]"))
+    labels: list = []  # (text, x, y, colour) of one panel, placed once its limits are known
     for ax, (key, ylabel) in zip(axes, panels, strict=True):
         for i, (s, line) in enumerate(styles):
             lams = s.get("lambda_r")
@@ -413,11 +460,12 @@ def plot_front(curves: Sequence[dict], out: str | Path, points: Sequence[dict] =
             colour = art[0].get_color()
             if lams is not None:
                 for lam, xi, yi in zip(np.asarray(lams)[order], x, y, strict=True):
-                    ax.annotate(f"λ={lam:g}", (xi, yi), textcoords="offset points",
-                                xytext=(5, 4), fontsize=7, color=colour)  # fmt: skip
+                    labels.append((f"λ={lam:g}", xi, yi, colour))
         ax.set_xlabel("mean tracking error [m] (average over the four levels)")
         ax.set_ylabel(ylabel)
         ax.set_ylim(-5, 105)
+        _place_labels(ax, labels)
+        labels.clear()
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="best")
     axes[0].set_title("success against tracking error")

@@ -261,9 +261,10 @@ def view_figure(rollouts: Sequence[Rollout], title: str = "", max_frames: int = 
             out.append(go.Scatter3d(**_xyz(_pose(ro, t)), mode="lines", legendgroup=label,
                                     showlegend=False, name=f"{label}: pose",
                                     line={"color": colour, "width": 8}))  # fmt: skip
-            out.append(go.Scatter3d(**_xyz(_sonar(ro, t, ray_stride)), mode="lines", legendgroup=label,
-                                    showlegend=False, name=f"{label}: sonar",
-                                    line={"color": colour, "width": 1.5}, opacity=0.6))  # fmt: skip
+            rays = _xyz(_sonar(ro, t, ray_stride))
+            out.append(go.Scatter3d(**rays, mode="lines", legendgroup=label, showlegend=False,
+                                    name=f"{label}: sonar", opacity=0.6,
+                                    line={"color": colour, "width": 1.5}))  # fmt: skip
         return out
 
     for trace in traces_at(0.0):
@@ -282,11 +283,12 @@ def view_figure(rollouts: Sequence[Rollout], title: str = "", max_frames: int = 
     }  # fmt: skip
     play = {"frame": {"duration": 100, "redraw": True}, "fromcurrent": True,
             "transition": {"duration": 0}, "mode": "immediate"}  # fmt: skip
+    pause = {"mode": "immediate", "frame": {"duration": 0}}
     buttons = {"type": "buttons", "direction": "left", "x": 0.0, "y": 0.0, "xanchor": "left",
                "yanchor": "top", "pad": {"t": 30, "r": 10}, "showactive": False,
                "buttons": [{"label": "play", "method": "animate", "args": [None, play]},
                            {"label": "pause", "method": "animate",
-                            "args": [[None], {"mode": "immediate", "frame": {"duration": 0}}]}]}  # fmt: skip
+                            "args": [[None], pause]}]}  # fmt: skip
     fig.update_layout(
         title=title or first.scenario,
         height=720,
@@ -296,7 +298,7 @@ def view_figure(rollouts: Sequence[Rollout], title: str = "", max_frames: int = 
                "xaxis": {"title": {"text": "north x [m]"}},
                "yaxis": {"title": {"text": "east y [m]"}},
                "zaxis": {"title": {"text": "down z [m]"}, "autorange": "reversed"},
-               "camera": {"up": {"x": 0, "y": 0, "z": -1}, "eye": {"x": -1.2, "y": -1.4, "z": -0.9}}},
+               "camera": {"eye": {"x": -1.3, "y": -1.3, "z": 0.9}}},
         sliders=[{**slider, "x": 0.12, "len": 0.88}],
         updatemenus=[buttons],
     )  # fmt: skip
@@ -313,21 +315,25 @@ def plotly_js() -> str:
 _CONFIG = {"displaylogo": False, "responsive": True}
 
 
-def viewer_div(rollouts: Sequence[Rollout], title: str = "", div_id: str | None = None,
-               max_frames: int = MAX_FRAMES, ray_stride: int = 1) -> str:  # fmt: skip
+def viewer_div(rollouts: Sequence[Rollout] | None = None, title: str = "",
+               div_id: str | None = None, max_frames: int = MAX_FRAMES, ray_stride: int = 1,
+               figure=None) -> str:  # fmt: skip
     """The viewer as an HTML fragment (a div and its script), without plotly.js: the page
-    that holds it must inline `plotly_js()` before it."""
-    fig = view_figure(rollouts, title, max_frames, ray_stride)
+    that holds it must inline `plotly_js()` before it. `figure`: a `view_figure` already
+    built (then the other arguments but `div_id` are not used)."""
+    fig = figure if figure is not None else view_figure(rollouts, title, max_frames, ray_stride)
     return fig.to_html(full_html=False, include_plotlyjs=False, div_id=div_id,
                        auto_play=False, config=_CONFIG)  # fmt: skip
 
 
-def write_viewer(rollouts: Sequence[Rollout], out: str | Path, title: str = "",
-                 max_frames: int = MAX_FRAMES, ray_stride: int = 1) -> Path:  # fmt: skip
-    """Write the viewer of `rollouts` as one self-contained HTML page (plotly.js inlined)."""
+def write_viewer(rollouts: Sequence[Rollout] | None, out: str | Path, title: str = "",
+                 max_frames: int = MAX_FRAMES, ray_stride: int = 1,
+                 figure=None) -> Path:  # fmt: skip
+    """Write the viewer of `rollouts` (or the `view_figure` `figure`) as one self-contained
+    HTML page, plotly.js inlined."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig = view_figure(rollouts, title, max_frames, ray_stride)
+    fig = figure if figure is not None else view_figure(rollouts, title, max_frames, ray_stride)
     page = fig.to_html(full_html=True, include_plotlyjs=True, auto_play=False, config=_CONFIG)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(page, encoding="utf-8")

@@ -1,0 +1,209 @@
+"""The evaluations a report needs, planned once and run once each (`Evaluations`), and the
+results dict (metrics.json) they fill (`evaluate_all`), with the rollouts the figures and the
+viewers are drawn from."""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from auv3d.analysis.evaluate import AutopilotPolicy, evaluate
+from auv3d.studies.reproduce.agents import Agent
+from auv3d.studies.reproduce.paper import (
+    FRONT_LAMBDAS,
+    LEVEL_SCENARIOS,
+    NOISE_LEVELS,
+    PATH_TESTS,
+    QUALITATIVE,
+    ROBUST_LAMBDA,
+    ROBUST_SCENARIO,
+)
+
+__all__ = ["Evaluations", "evaluate_all", "level_average"]
+
+
+def _config_at(policy, lam: float | None):
+    """The environment to evaluate `policy` in: its own, with lambda_r fixed at `lam` if given
+    (a lambda-conditioned policy observes it)."""
+    cfg = getattr(policy, "env_config", None)
+    if lam is None or cfg is None:
+        return cfg
+    return cfg.replace(reward={"lambda_r": float(lam), "lambda_r_range": []})
+
+
+def _policy_key(policy):
+    """Equal for policies that fly identically: every field of policy.json (the weights'
+    digest, action bounds, observation layout and normalisation, environment) but the training
+    summary, so that copies of one network with other summaries are evaluated once."""
+    meta = getattr(policy, "meta", None)
+    if meta and meta.get("policy_sha256"):
+        flight = {k: v for k, v in meta.items() if k not in ("training", "policy_sha256")}
+        return ("policy", json.dumps(flight, sort_keys=True))
+    if not meta or not meta.get("weights_sha256"):
+        return ("object", id(policy))
+    return (meta["weights_sha256"], json.dumps(meta.get("env_config"), sort_keys=True),
+            json.dumps(meta.get("obs_normalization"), sort_keys=True))  # fmt: skip
+
+
+class Evaluations:
+    """Collects the evaluations the report needs, runs each distinct one once."""
+
+    def __init__(self) -> None:
+        self.jobs: dict = {}
+        self.done: dict = {}
+
+    @staticmethod
+    def key(policy, lam, scenario, episodes, noise=None):
+        # the noise level the policy's own environment has is that evaluation, run once
+        cfg = getattr(policy, "env_config", None)
+        if noise is not None and float(noise) == (cfg.sensors.noise if cfg is not None else 0.0):
+            noise = None
+        return (_policy_key(policy), None if lam is None else float(lam), str(scenario), episodes,
+                None if noise is None else float(noise))  # fmt: skip
+
+    def add(self, label: str, policy, lam, scenario, episodes: int, record: bool = False,
+            noise: float | None = None) -> None:  # fmt: skip
+        """One evaluation; `noise` (None: the policy's own) sets the sensor noise level."""
+        k = self.key(policy, lam, scenario, episodes, noise)
+        old = self.jobs.get(k)
+        self.jobs[k] = (label, policy, lam, scenario, episodes, record or bool(old and old[5]),
+                        noise)  # fmt: skip
+
+    def run(self, seed: int, progress: bool) -> None:
+        from tqdm import tqdm
+
+        bar = tqdm(list(self.jobs.items()), desc="reproduce", unit="eval", disable=not progress)
+        for k, (label, policy, lam, sc, n, record, noise) in bar:
+            name = Path(str(sc)).stem
+            bar.set_postfix_str(f"{label} {name}" + (f" λ_r={lam:g}" if lam is not None else "")
+                                + (f" noise {noise:g}" if noise is not None else ""))  # fmt: skip
+            m, ros = evaluate(policy, sc, n, seed, config=_config_at(policy, lam), record=record,
+                              noise=noise)  # fmt: skip
+            self.done[k] = (m, ros[0] if record else None)
+        bar.close()
+
+    def metrics(self, policy, lam, scenario, episodes, noise=None) -> dict:
+        return self.done[self.key(policy, lam, scenario, episodes, noise)][0]
+
+    def rollout(self, policy, lam, scenario):
+        return self.done[self.key(policy, lam, scenario, 1)][1]
+
+
+def _slug(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", label.replace("λ_r=", "lambda")).strip("_")
+
+
+def level_average(res: dict, key: str) -> float:
+    """The average of `key` over the four levels of one controller's results."""
+    return float(np.mean([res[s][key] for s in LEVEL_SCENARIOS]))
+
+
+def _agent_info(a: Agent) -> dict:
+    def training(policy):
+        t = getattr(policy, "meta", {}).get("training", {})
+        return t.get("total_steps"), t.get("wall_time_s")
+
+    steps, wall = training(a.policy)
+    seed_walls = [w for w in (training(s.policy)[1] for s in a.seeds) if w is not None]
+    seed_steps = [training(s.policy)[0] for s in a.seeds]
+    return {"label": a.label, "folder": str(a.folder) if a.folder else "", "version": a.version,
+            "lambda_r": a.lambda_r, "conditioned": a.conditioned,
+            "seeds": [s.name for s in a.seeds], "total_steps": steps, "wall_time_s": wall,
+            "seeds_total_steps": seed_steps,
+            "training_seed": getattr(a.policy, "meta", {}).get("training", {}).get("seed"),
+            "seeds_wall_time_s": float(sum(seed_walls)) if seed_walls else None,
+            "trained_noise": _trained_noise(a.policy)}  # fmt: skip
+
+
+def _trained_noise(policy) -> float:
+    cfg = getattr(policy, "env_config", None)
+    return float(cfg.sensors.noise) if cfg is not None else 0.0
+
+
+def evaluate_all(agents: list[Agent], episodes: int, seed: int, heldout_files: list[Path],
+                 heldout: str | Path | None, progress: bool,
+                 rollout_dir: Path) -> tuple[dict, dict]:  # fmt: skip
+    """Every evaluation of the report for `agents` and the autopilot, each distinct one run
+    once; returns the results dict (metrics.json, without trends and wall time) and the
+    recorded rollouts per test scenario (saved into `rollout_dir`, each labelled)."""
+    controllers = [*agents, Agent("autopilot", None, AutopilotPolicy(), "–", "autopilot")]
+
+    def op(c: Agent):  # the lambda_r a controller is evaluated at (None: its own env)
+        return c.lambda_r if c.conditioned else None
+
+    ev = Evaluations()
+    for c in controllers:
+        members = [c.policy, *(s.policy for s in c.seeds)]
+        for p in members:
+            for sc in LEVEL_SCENARIOS:
+                ev.add(c.label, p, op(c), sc, episodes)
+            for sc in PATH_TESTS:
+                ev.add(c.label, p, op(c), sc, 1, record=p is c.policy)
+        for sc in QUALITATIVE:
+            ev.add(c.label, c.policy, op(c), sc, 1, record=True)
+        if c.conditioned:
+            for lam in FRONT_LAMBDAS:
+                for p in members:
+                    for sc in LEVEL_SCENARIOS:
+                        ev.add(c.label, p, lam, sc, episodes)
+        for f in heldout_files:
+            ev.add(c.label, c.policy, op(c), f, 1)
+    robust = [c for c in controllers if c.name == "autopilot"
+              or (not c.conditioned and c.lambda_r == ROBUST_LAMBDA)]  # fmt: skip
+    for c in robust:
+        for k in NOISE_LEVELS:
+            ev.add(c.label, c.policy, op(c), ROBUST_SCENARIO, episodes, noise=k)
+    ev.run(seed, progress)
+
+    results: dict = {"agents": [_agent_info(a) for a in agents], "retrain": None,
+                     "quantitative": {}, "path_following": {}, "qualitative": {},
+                     "front": {}, "heldout": None}  # fmt: skip
+    rollouts: dict = {}
+    for c in controllers:
+        base = {"lambda_r": c.lambda_r, "version": c.version, "conditioned": c.conditioned,
+                "trained_noise": _trained_noise(c.policy)}  # fmt: skip
+        q = results["quantitative"][c.label] = dict(base)
+        pf = results["path_following"][c.label] = dict(base)
+        ql = results["qualitative"][c.label] = dict(base)
+        for sc in LEVEL_SCENARIOS:
+            q[sc] = ev.metrics(c.policy, op(c), sc, episodes)
+        for sc in (*PATH_TESTS, *QUALITATIVE):
+            (pf if sc in PATH_TESTS else ql)[sc] = ev.metrics(c.policy, op(c), sc, 1)
+            ro = copy.copy(ev.rollout(c.policy, op(c), sc))
+            ro.meta = {**ro.meta, "label": c.label}
+            ro.save(rollout_dir / f"{sc}_{_slug(c.label)}.npz")
+            rollouts.setdefault(sc, []).append(ro)
+        if c.seeds:
+            q["seeds"] = {s.name: {sc: ev.metrics(s.policy, op(c), sc, episodes)
+                                   for sc in LEVEL_SCENARIOS} for s in c.seeds}  # fmt: skip
+            pf["seeds"] = {s.name: {sc: ev.metrics(s.policy, op(c), sc, 1) for sc in PATH_TESTS}
+                           for s in c.seeds}  # fmt: skip
+        if c.conditioned:
+            results["front"][c.label] = {
+                "version": c.version,
+                "lambdas": list(FRONT_LAMBDAS),
+                "shipped": {f"{lam:g}": {sc: ev.metrics(c.policy, lam, sc, episodes)
+                                         for sc in LEVEL_SCENARIOS} for lam in FRONT_LAMBDAS},
+                "seeds": {s.name: {f"{lam:g}": {sc: ev.metrics(s.policy, lam, sc, episodes)
+                                                for sc in LEVEL_SCENARIOS}
+                                   for lam in FRONT_LAMBDAS} for s in c.seeds},
+            }  # fmt: skip
+    if heldout_files:
+        results["heldout"] = {
+            "folder": str(heldout),
+            "files": [f.name for f in heldout_files],
+            "controllers": [c.label for c in controllers],
+            "results": {f.name: {c.label: ev.metrics(c.policy, op(c), f, 1) for c in controllers}
+                        for f in heldout_files},
+        }  # fmt: skip
+    results["robustness"] = {
+        "scenario": ROBUST_SCENARIO,
+        "noise": list(NOISE_LEVELS),
+        "results": {c.label: [ev.metrics(c.policy, op(c), ROBUST_SCENARIO, episodes, k)
+                              for k in NOISE_LEVELS] for c in robust},
+    }  # fmt: skip
+    return results, rollouts

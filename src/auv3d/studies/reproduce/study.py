@@ -1,0 +1,88 @@
+"""`reproduce`: discover the agents, run every evaluation, draw the figures, write the report;
+`write_report`: the figures, viewers and pages from a results dict and its rollouts alone."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from auv3d.studies.reproduce.agents import discover_agents, retrain_agents
+from auv3d.studies.reproduce.evaluations import evaluate_all
+from auv3d.studies.reproduce.figures import draw_figures
+from auv3d.studies.reproduce.paper import QUALITATIVE
+from auv3d.studies.reproduce.render import Report, markdown_to_html, render_markdown
+from auv3d.studies.reproduce.render import update_readme as _update_readme
+from auv3d.studies.reproduce.tables import summary_table
+
+__all__ = ["reproduce", "write_report"]
+
+# The report's viewers: slider positions and every third sonar row and column (a page of
+# about 3 MB per scene of nine controllers, beside plotly.js's 4.8 MB, inlined once)
+VIEWER_FRAMES = 80
+VIEWER_RAY_STRIDE = 3
+
+
+def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", episodes: int = 100,
+              seed: int = 1000, echo=print, progress: bool = True,
+              heldout: str | Path | None = Path("scenarios/heldout"), train: bool = False,
+              train_steps: int | None = None, readme: str | Path | None = None,
+              viewers: bool = True) -> dict:  # fmt: skip
+    """Evaluate every agent of `agents_dir` and the autopilot; write the report into `out`.
+
+    `heldout`: a folder of scenario files flown once by every controller (skipped if it does
+    not exist or is None). `train`: retrain every seed first (`retrain_agents`, into
+    out/retrained, `train_steps` steps each if given) and evaluate the retrained policies.
+    `viewers`: embed an interactive 3D viewer of each qualitative test in report.html (and
+    write it alone into out/viewers/)."""
+    t0 = time.perf_counter()
+    out = Path(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    agents = discover_agents(agents_dir)
+    retrain = None
+    if train:
+        agents, retrain = retrain_agents(agents, out / "retrained", train_steps, echo, progress)
+    heldout_files = []
+    if heldout is not None and Path(heldout).is_dir():
+        heldout_files = sorted(Path(heldout).glob("*.toml"))
+    results, rollouts = evaluate_all(agents, episodes, seed, heldout_files, heldout, progress,
+                                     out / "rollouts")  # fmt: skip
+    results["retrain"] = retrain
+    write_report(results, rollouts, out, episodes, seed, t0=t0, readme=readme, viewers=viewers)
+    echo(f"wrote {out}/report.md, report.html, summary.md, metrics.json, figures/, viewers/ and "
+         f"rollouts/ in {results['wall_time_s']:.0f} s")  # fmt: skip
+    return results
+
+
+def write_report(results: dict, rollouts: dict, out: str | Path, episodes: int, seed: int,
+                 t0: float | None = None, readme: str | Path | None = None,
+                 viewers: bool = True) -> dict:  # fmt: skip
+    """Figures, viewers, metrics.json, report.md, summary.md and report.html into `out`, from
+    the results dict and the rollouts per test scenario (`evaluate_all`'s). Fills the
+    results' ``trends`` and (with `t0`, a `time.perf_counter` reading) ``wall_time_s``."""
+    out = Path(out)
+    figs = out / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    drawn = draw_figures(results, rollouts, figs)
+    results["trends"] = drawn["trends"]
+    divs: dict[str, str] = {}
+    if viewers:
+        from auv3d.analysis.viewer import view_figure, viewer_div, write_viewer
+
+        for sc in QUALITATIVE:
+            if rollouts.get(sc):
+                fig = view_figure(rollouts[sc], sc, VIEWER_FRAMES, VIEWER_RAY_STRIDE)
+                write_viewer(None, out / "viewers" / f"{sc}.html", figure=fig)
+                divs[sc] = viewer_div(div_id=f"viewer-{sc}", figure=fig)
+    if t0 is not None:
+        results["wall_time_s"] = time.perf_counter() - t0
+    (out / "metrics.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
+    report = Report(episodes, seed, tuple(divs), drawn["timeseries"])
+    md = render_markdown(results, report)
+    (out / "report.md").write_text(md)
+    (out / "summary.md").write_text(summary_table(results))
+    page = markdown_to_html(md, "auv3d reproduction report", base=out, viewers=divs)
+    (out / "report.html").write_text(page)
+    if readme is not None:
+        _update_readme(readme, summary_table(results))
+    return results
