@@ -27,6 +27,9 @@ demo: venv
 # --strict counts them, and a broken build passes.
 # numba's cache compiled first, one part per core (tests/warm_numba_cache.py); then the
 # suite on both cores (pytest-xdist), then the timing checks alone (marker `alone`).
+# The 3D viewer's browser test drives Debian's chromium through Playwright: .ci/run installs
+# chromium and sets CI (without it the test fails there); elsewhere it skips, saying so, until
+# `apt-get install -y chromium`.
 test: venv
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 	$(BIN)/python tests/warm_numba_cache.py serial & pid=$$!; \

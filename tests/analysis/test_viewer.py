@@ -152,9 +152,8 @@ def browser():
             pytest.fail(f"chromium not found at {CHROMIUM}; .ci/run installs it (apt-get)")
         pytest.skip(f"chromium not found at {CHROMIUM} (apt-get install -y chromium; "
                     "CI installs it and fails here instead)")  # fmt: skip
-    sync_api = pytest.importorskip("playwright.sync_api") if not os.environ.get("CI") else None
-    if sync_api is None:
-        from playwright import sync_api
+    from playwright import sync_api  # a dev dependency: missing, the test fails
+
     with sync_api.sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
         yield b

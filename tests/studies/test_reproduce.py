@@ -1,4 +1,4 @@
-"""reproduce.py: curve fits, agent discovery (v0/v1 layout, seeds), the tables from known
+"""studies/reproduce: curve fits, agent discovery (v0/v1 layout, seeds), the tables from known
 numbers, the front figure, held-out scenarios and the report end to end (also with --train) on
 a tiny budget."""
 

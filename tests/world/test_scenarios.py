@@ -163,7 +163,7 @@ def test_scenario_file_errors_are_one_line_naming_the_key(tmp_path, text, messag
 
 
 def test_every_heldout_file_loads():
-    """studies/reproduce.py flies every file of scenarios/heldout; all of them must load."""
+    """studies/reproduce flies every file of scenarios/heldout; all of them must load."""
     files = sorted(PILLARS.parent.glob("*.toml"))
     assert PILLARS in files and len(files) >= 11
     for f in files:
