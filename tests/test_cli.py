@@ -632,6 +632,7 @@ def test_render_into_a_policy_folder_is_refused_and_its_weights_kept(tmp_path, c
         ["evaluate", "autopilot", "--out", "{P}"],
         ["evaluate", "autopilot", "--out", "{P}/eval"],
         ["plot", "x.npz", "--out", "{P}"],
+        ["view", "x.npz", "--out", "{P}/view.html"],
         ["demo", "--out", "{P}"],
         ["reproduce", "--out", "{P}/report"],
         ["bench", "--json", "{P}/bench.json"],
