@@ -7,6 +7,7 @@
   ``a / b / c / d``, every seed spread ``m ± s`` (but those the sentence calls validation
   results), every held-out count ``k of n`` and every two-decimal distance ``x.xx m`` must be
   a number of that file (or of the paper's tables, which the report prints beside ours).
+* The held-out block (between the held-out markers) is `heldout_line` of the same file.
 * The 500-episode table is ``agents/metrics/v1_lambda0.5_500.json``, the metrics.json of the
   `auv3d evaluate` command quoted above it.
 """
@@ -22,6 +23,8 @@ import pytest
 
 from auv3d.studies.reproduce import PAPER, README_END, README_START, summary_table
 from auv3d.studies.reproduce.paper import LEVEL_SCENARIOS
+from auv3d.studies.reproduce.render import HELDOUT_END, HELDOUT_START
+from auv3d.studies.reproduce.tables import heldout_line
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -36,8 +39,10 @@ def report() -> dict:
 
 def _results_prose() -> str:
     section = README.split("\n## Results\n", 1)[1].split("\n### Sensing and navigation", 1)[0]
-    block = section.split(README_START, 1)[1].split(README_END, 1)[0]
-    return section.replace(block, "")  # the prose around the generated block
+    for start, end in ((README_START, README_END), (HELDOUT_START, HELDOUT_END)):
+        block = section.split(start, 1)[1].split(end, 1)[0]
+        section = section.replace(block, "")  # the prose around the generated blocks
+    return section
 
 
 def test_results_block_is_the_committed_reports_summary(report):
@@ -47,6 +52,11 @@ def test_results_block_is_the_committed_reports_summary(report):
         "regenerate it (auv3d reproduce --agents agents --out report --readme README.md, then "
         "cp report/metrics.json agents/metrics/report.json)"
     )
+
+
+def test_heldout_block_is_the_committed_reports(report):
+    block = README.split(HELDOUT_START, 1)[1].split(HELDOUT_END, 1)[0]
+    assert block.strip() == heldout_line(report["heldout"]).strip()
 
 
 def _pct(x: float) -> int:
@@ -67,8 +77,8 @@ def _numbers(report: dict) -> dict[str, set]:
         quads.add(" / ".join(f"{v:.0f}" for v in paper["success"]))
         metres.update(f"{v:.2f}" for v in PAPER["path_following"][lam][:2])
     for res in pf.values():
-        metres.update(f"{res[s]['mean_tracking_error_m']:.2f}" for s in ("test_path",
-                                                                         "test_path_current"))  # fmt: skip
+        for s in ("test_path", "test_path_current"):
+            metres.add(f"{res[s]['mean_tracking_error_m']:.2f}")
     summary = summary_table(report)
     spreads.update(re.findall(r"\d+ ± \d+", summary))
     spreads.update(re.findall(r"\d+\.\d+ ± \d+\.\d+", summary))

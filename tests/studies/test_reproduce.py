@@ -463,3 +463,31 @@ def test_sections_render_in_order_and_drop_when_their_results_are_absent():
     assert "\n\n\n" not in md
     md = render_markdown(r, Report(10, 7, viewers=("deadend",)), sections=SECTIONS[5:6])
     assert md.count("<!-- viewer:") == 3 and "## Headline" not in md
+
+
+def test_heldout_line_and_its_readme_block(tmp_path):
+    from auv3d.studies.reproduce.render import (
+        HELDOUT_END,
+        HELDOUT_START,
+        README_END,
+        README_START,
+        update_readme,
+    )
+    from auv3d.studies.reproduce.tables import heldout_line
+
+    ok, hit = _m(1.0, 0.0, 1.0, n=1), _m(0.0, 1.0, 1.0, n=1)
+    h = {"files": ["a.toml", "b.toml"], "controllers": ["A", "autopilot"],
+         "results": {"a.toml": {"A": ok, "autopilot": hit},
+                     "b.toml": {"A": ok, "autopilot": ok}}}  # fmt: skip
+    line = heldout_line(h)
+    assert line == "Held-out scenarios succeeded in, of 2: A 2; autopilot 1.\n"
+    readme = tmp_path / "README.md"
+    readme.write_text(
+        f"{README_START}\nold\n{README_END}\nx\n{HELDOUT_START}\nold\n{HELDOUT_END}\n"
+    )
+    update_readme(readme, "table\n", line)
+    assert readme.read_text() == (f"{README_START}\ntable\n{README_END}\nx\n{HELDOUT_START}\n"
+                                  f"{line}{HELDOUT_END}\n")  # fmt: skip
+    readme.write_text(f"{README_START}\n{README_END}\n")
+    with pytest.raises(ValueError, match="no results markers"):
+        update_readme(readme, "table\n", line)

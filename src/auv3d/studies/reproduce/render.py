@@ -23,6 +23,8 @@ from auv3d.studies.reproduce import tables as tb
 from auv3d.studies.reproduce.paper import METRICS, QUALITATIVE
 
 __all__ = [
+    "HELDOUT_END",
+    "HELDOUT_START",
     "README_END",
     "README_START",
     "SECTIONS",
@@ -237,12 +239,23 @@ README_START = "<!-- results:start (written by `auv3d reproduce --readme README.
 README_END = "<!-- results:end -->"
 
 
-def update_readme(readme: str | Path, summary: str) -> None:
-    """Replace the text between the results markers of `readme` by `summary`."""
+HELDOUT_START = "<!-- heldout:start (written by `auv3d reproduce --readme README.md`) -->"
+HELDOUT_END = "<!-- heldout:end -->"
+
+
+def _replace_block(text: str, start: str, end: str, body: str, name: str) -> str:
+    if start not in text or end not in text:
+        raise ValueError(f"{name}: no results markers ({start} ... {end})")
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{start}\n{body}{end}{tail}"
+
+
+def update_readme(readme: str | Path, summary: str, heldout: str | None = None) -> None:
+    """Replace the text between the results markers of `readme` by `summary` and, given
+    `heldout` (`tables.heldout_line`), the text between its held-out markers."""
     readme = Path(readme)
-    text = readme.read_text()
-    if README_START not in text or README_END not in text:
-        raise ValueError(f"{readme}: no results markers ({README_START} ... {README_END})")
-    head, rest = text.split(README_START, 1)
-    _, tail = rest.split(README_END, 1)
-    readme.write_text(f"{head}{README_START}\n{summary}{README_END}{tail}")
+    text = _replace_block(readme.read_text(), README_START, README_END, summary, str(readme))
+    if heldout is not None:
+        text = _replace_block(text, HELDOUT_START, HELDOUT_END, heldout, str(readme))
+    readme.write_text(text)

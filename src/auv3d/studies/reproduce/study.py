@@ -13,7 +13,7 @@ from auv3d.studies.reproduce.figures import draw_figures
 from auv3d.studies.reproduce.paper import QUALITATIVE
 from auv3d.studies.reproduce.render import Report, markdown_to_html, render_markdown
 from auv3d.studies.reproduce.render import update_readme as _update_readme
-from auv3d.studies.reproduce.tables import summary_table
+from auv3d.studies.reproduce.tables import heldout_line, summary_table
 
 __all__ = ["reproduce", "write_report"]
 
@@ -84,5 +84,5 @@ def write_report(results: dict, rollouts: dict, out: str | Path, episodes: int, 
     page = markdown_to_html(md, "auv3d reproduction report", base=out, viewers=divs)
     (out / "report.html").write_text(page)
     if readme is not None:
-        _update_readme(readme, summary_table(results))
+        _update_readme(readme, summary_table(results), heldout_line(results.get("heldout")))
     return results

@@ -14,6 +14,7 @@ __all__ = [
     "agents_table",
     "front_point",
     "front_table",
+    "heldout_line",
     "heldout_table",
     "path_following_table",
     "quantitative_table",
@@ -253,3 +254,13 @@ def summary_table(r: dict) -> str:
             f"{pp[0]:.2f} / {pp[1]:.2f} | escaped |"
         )  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def heldout_line(h: dict | None) -> str:
+    """One line for the README: how many held-out scenarios each controller succeeded in."""
+    if not h:
+        return "No held-out scenarios were flown.\n"
+    n = len(h["files"])
+    counts = [f"{c} {round(sum(h['results'][f][c]['success_rate'] for f in h['files']))}"
+              for c in h["controllers"]]  # fmt: skip
+    return f"Held-out scenarios succeeded in, of {n}: " + "; ".join(counts) + ".\n"
