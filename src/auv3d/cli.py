@@ -246,6 +246,17 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    from auv3d.analysis.rollout import Rollout
+    from auv3d.analysis.viewer import write_viewer
+
+    rollouts = [Rollout.load(p) for p in args.rollout]
+    out = write_viewer(rollouts, args.out, title=args.title or "", max_frames=args.frames,
+                       ray_stride=args.ray_stride)  # fmt: skip
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, self-contained: open it in a browser)")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from auv3d.analysis.evaluate import MAX_EPISODES
     from auv3d.studies.reproduce import reproduce
@@ -259,7 +270,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise ValueError(f"--train-steps must be positive, got {args.train_steps}")
     reproduce(args.agents, args.out, args.episodes, args.seed, progress=_progress(args),
               heldout=args.heldout, train=args.train, train_steps=args.train_steps,
-              readme=args.readme)  # fmt: skip
+              readme=args.readme, viewers=not args.no_viewers)  # fmt: skip
     return 0
 
 
@@ -431,6 +442,22 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", default="figures", help="output folder (default: %(default)s)")
     pl.set_defaults(func=_plot, out_kind="folder")
 
+    vw = sub.add_parser(
+        "view",
+        help="an interactive 3D viewer of saved rollouts (.npz) as one HTML page",
+        description="Path, obstacles, every rollout's trajectory and, under a time slider, "
+        "each vehicle's pose and sonar rays; rotatable; plotly's JavaScript inlined, so the "
+        "page works offline. The rollouts must share one scene (path and obstacles).",
+    )
+    vw.add_argument("rollout", nargs="+", help="rollout .npz files of one scene")
+    vw.add_argument("--out", default="episode.html", help="output .html (default: %(default)s)")
+    vw.add_argument("--title", default=None, help="page title (default: the scenario)")
+    vw.add_argument("--frames", type=int, default=150,
+                    help="slider positions, evenly spaced in time (default: 150)")  # fmt: skip
+    vw.add_argument("--ray-stride", type=int, default=1,
+                    help="draw every N-th sonar row and column (default: 1, all)")  # fmt: skip
+    vw.set_defaults(func=_view, out_kind="file")
+
     rp = sub.add_parser(
         "reproduce",
         help="the paper's whole evaluation into a Markdown report",
@@ -457,6 +484,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--readme", default=None, metavar="FILE",
                     help="also rewrite the results section of FILE (between its results "
                     "markers) from this report, e.g. README.md")  # fmt: skip
+    rp.add_argument("--no-viewers", action="store_true",
+                    help="leave the interactive 3D viewers out of report.html (and viewers/): "
+                    "a page of about 3 MB instead of 15 MB")  # fmt: skip
     _add_threads(rp)
     _add_no_progress(rp)
     rp.set_defaults(func=_reproduce, out_kind="folder")
