@@ -317,17 +317,21 @@ def test_reproduce_end_to_end(tmp_path, templates):
     lines = report.split("## Held-out scenarios")[1].splitlines()
     assert next(r for r in lines if r.startswith("| **success rate** |")).endswith("| 50 % (1/2) |")
     assert next(r for r in lines if r.startswith("| open |")).endswith("| success, clearance – |")
-    # Robustness: the autopilot and every fixed-lambda agent at 0.5, expert, four noise levels
+    # Robustness: the autopilot and every fixed-lambda agent at 0.5, expert, four settings
     rb = metrics["robustness"]
-    assert rb["noise"] == [0.0, 0.5, 1.0, 2.0] and rb["scenario"] == "expert"
+    assert rb["settings"] == ["0", "1", "2", "stress30"] and rb["scenario"] == "expert"
     assert list(rb["results"]) == ["v0 λ_r=0.5", "v1 λ_r=0.5", "autopilot"]
     assert all(len(ms) == 4 and ms[0]["episodes"] == 2 for ms in rb["results"].values())
-    # noise 0 is the exact env: the same numbers as the quantitative table's expert column
+    # setting 0 is the exact env: the same numbers as the quantitative table's expert column
     exact = rb["results"]["v0 λ_r=0.5"][0]
     assert exact["success_rate"] == q["v0 λ_r=0.5"]["expert"]["success_rate"]
-    assert rb["results"]["autopilot"][2]["noise"] == 1.0
+    assert exact["navigation_bound"] == 1.0 and exact["estimate_success_rate"] == exact[
+        "success_rate"]  # exact sensing: the estimate is the truth
+    assert rb["results"]["autopilot"][1]["noise"] == 1.0
+    for ms in rb["results"].values():
+        assert all(0.0 <= m["navigation_bound"] <= 1.0 for m in ms)
     section = report.split("## Robustness to sensing and navigation errors")[1]
-    assert "| controller | noise 0 | noise 0.5 | noise 1 | noise 2 |" in section
+    assert "| controller | setting 0 | setting 1 | setting 2 | setting stress30 |" in section
     assert (out / "figures" / "robustness.png").stat().st_size > 10_000
     page = (out / "report.html").read_text()
     # headline, agents, 3 metrics, front, path following, qualitative, robustness, held-out

@@ -374,27 +374,36 @@ def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Pat
 
 
 def plot_robustness(
-    noise: Sequence[float], rows: dict, out: str | Path, scenario: str = "expert"
+    settings: Sequence[str], rows: dict, out: str | Path, scenario: str = "expert"
 ) -> Path:
-    """Success and collision rate [%] and true tracking error [m] against the sensor noise
-    level (0 exact, 1 realistic, 2 twice as bad), one line per controller.
+    """Success (left) and collision rate (right) [%] against the sensor setting (0 exact, 1
+    realistic, 2 twice as bad, stress30 one 1 m fix every 30 s), one colour per controller.
 
-    `rows`: label -> one metrics dict (as `evaluate` returns) per entry of `noise`; the rates'
-    95 % Wilson intervals are drawn as error bars."""
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    xs = np.asarray(noise, dtype=float)
-    for label, ms in rows.items():
-        for ax, key in zip(axes[:2], ("success", "collision"), strict=True):
+    `rows`: label -> one metrics dict per setting (as `auv3d.analysis.navigation.
+    evaluate_setting` returns). Left: success on the truth (solid, 95 % Wilson intervals), on
+    the vehicle's estimate (dotted) and the navigation bound of the same episodes (dashed;
+    drawn where sensing is not exact)."""
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
+    xs = np.arange(len(settings), dtype=float)
+    noisy = np.array([s != "0" for s in settings])
+    for i, (label, ms) in enumerate(rows.items()):
+        color = f"C{i % 10}"
+        for ax, key in zip(axes, ("success", "collision"), strict=True):
             ys = np.array([100 * m[f"{key}_rate"] for m in ms])
             ci = np.array([[100 * m[f"{key}_ci95"][0], 100 * m[f"{key}_ci95"][1]] for m in ms])
             ax.errorbar(xs, ys, yerr=np.abs(np.stack([ys - ci[:, 0], ci[:, 1] - ys])),
-                        marker="o", capsize=3, label=label)  # fmt: skip
-        axes[2].plot(xs, [m["mean_tracking_error_m"] for m in ms], marker="o", label=label)
-    for ax, ylabel in zip(axes, ("success rate [%]", "collision rate [%]",
-                                 "mean tracking error (true) [m]"), strict=True):  # fmt: skip
-        ax.set_xlabel("sensor noise level (0 exact, 1 realistic, 2 twice as bad)")
+                        marker="o", capsize=3, color=color, label=label)  # fmt: skip
+        est = np.array([100 * m["estimate_success_rate"] for m in ms])
+        axes[0].plot(xs, est, ":", marker=".", color=color)
+        bound = np.array([100 * m["navigation_bound"] for m in ms])
+        axes[0].plot(xs[noisy], bound[noisy], "--", marker="_", markersize=12, color=color)
+    axes[0].plot([], [], "k:", label="success on the estimate")
+    axes[0].plot([], [], "k--", label="navigation bound")
+    for ax, ylabel in zip(axes, ("success rate [%]", "collision rate [%]"), strict=True):
+        ax.set_xlabel("sensor setting")
         ax.set_ylabel(ylabel)
-        ax.set_xticks(xs)
+        ax.set_xticks(xs, [{"0": "0 exact", "1": "1 realistic", "2": "2",
+                            "stress30": "stress30"}.get(s, s) for s in settings])  # fmt: skip
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"Robustness to sensing and navigation errors ({scenario})", fontsize=12,

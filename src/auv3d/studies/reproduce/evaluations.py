@@ -16,11 +16,11 @@ from auv3d.studies.reproduce.agents import Agent
 from auv3d.studies.reproduce.paper import (
     FRONT_LAMBDAS,
     LEVEL_SCENARIOS,
-    NOISE_LEVELS,
     PATH_TESTS,
     QUALITATIVE,
     ROBUST_LAMBDA,
     ROBUST_SCENARIO,
+    ROBUST_SETTINGS,
 )
 
 __all__ = ["Evaluations", "evaluate_all", "level_average"]
@@ -93,6 +93,21 @@ class Evaluations:
         return self.done[self.key(policy, lam, scenario, 1)][1]
 
 
+def robustness(controllers: list[Agent], episodes: int, seed: int, progress: bool) -> dict:
+    """The robustness study: each controller on ROBUST_SCENARIO at every ROBUST_SETTINGS
+    setting, with the navigation bound and success on the estimate of its own episodes
+    (`auv3d.analysis.navigation.evaluate_setting`; every episode recorded for that)."""
+    from tqdm import tqdm
+
+    from auv3d.analysis.navigation import evaluate_setting
+
+    jobs = [(c, s) for c in controllers for s in ROBUST_SETTINGS]
+    out: dict = {c.label: [] for c in controllers}
+    for c, setting in tqdm(jobs, desc="robustness", unit="eval", disable=not progress):
+        out[c.label].append(evaluate_setting(c.policy, setting, ROBUST_SCENARIO, episodes, seed))
+    return {"scenario": ROBUST_SCENARIO, "settings": list(ROBUST_SETTINGS), "results": out}
+
+
 def _slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", label.replace("λ_r=", "lambda")).strip("_")
 
@@ -154,9 +169,6 @@ def evaluate_all(agents: list[Agent], episodes: int, seed: int, heldout_files: l
             ev.add(c.label, c.policy, op(c), f, 1)
     robust = [c for c in controllers if c.name == "autopilot"
               or (not c.conditioned and c.lambda_r == ROBUST_LAMBDA)]  # fmt: skip
-    for c in robust:
-        for k in NOISE_LEVELS:
-            ev.add(c.label, c.policy, op(c), ROBUST_SCENARIO, episodes, noise=k)
     ev.run(seed, progress)
 
     results: dict = {"agents": [_agent_info(a) for a in agents], "retrain": None,
@@ -200,10 +212,5 @@ def evaluate_all(agents: list[Agent], episodes: int, seed: int, heldout_files: l
             "results": {f.name: {c.label: ev.metrics(c.policy, op(c), f, 1) for c in controllers}
                         for f in heldout_files},
         }  # fmt: skip
-    results["robustness"] = {
-        "scenario": ROBUST_SCENARIO,
-        "noise": list(NOISE_LEVELS),
-        "results": {c.label: [ev.metrics(c.policy, op(c), ROBUST_SCENARIO, episodes, k)
-                              for k in NOISE_LEVELS] for c in robust},
-    }  # fmt: skip
+    results["robustness"] = robustness(robust, episodes, seed, progress)
     return results, rollouts

@@ -145,7 +145,7 @@ def draw_figures(results: dict, rollouts: dict, figs: Path) -> dict:
         plotting.plot_lambda_fits(lams, succ, coll, err, trends, figs / "lambda_fits.png",
                                   paper=PAPER["quantitative"])  # fmt: skip
     rb = results["robustness"]
-    plotting.plot_robustness(rb["noise"], rb["results"], figs / "robustness.png", rb["scenario"])
+    plotting.plot_robustness(rb["settings"], rb["results"], figs / "robustness.png", rb["scenario"])
     curves, points = front_series(results)
     plotting.plot_front(curves, figs / "front.png", points=points)
     return {"trends": trends, "timeseries": shown.meta.get("label") if shown else None}

@@ -3,16 +3,17 @@ published numbers, which every table and figure stands beside."""
 
 from __future__ import annotations
 
-__all__ = ["FRONT_LAMBDAS", "LEVEL_SCENARIOS", "METRICS", "NOISE_LEVELS", "PAPER", "PATH_TESTS",
+__all__ = ["FRONT_LAMBDAS", "LEVEL_SCENARIOS", "METRICS", "PAPER", "PATH_TESTS", "ROBUST_SETTINGS",
            "QUALITATIVE", "ROBUST_LAMBDA", "ROBUST_SCENARIO"]  # fmt: skip
 
 LEVEL_SCENARIOS = ("intermediate", "proficient", "advanced", "expert")
 PATH_TESTS = ("test_path", "test_path_current")
 QUALITATIVE = ("horizontal", "vertical", "deadend")
 FRONT_LAMBDAS = (0.1, 0.3, 0.5, 0.7, 0.9)
-# The robustness study: these sensor noise levels (SensorConfig.noise) on this level, for the
-# autopilot and every fixed-lambda agent at ROBUST_LAMBDA (the shipped policy of each)
-NOISE_LEVELS = (0.0, 0.5, 1.0, 2.0)
+# The robustness study: these named sensor settings (sensors.navigation.SETTINGS: 0 exact, 1
+# realistic, 2 twice as bad, stress30 one 1 m fix every 30 s) on this level, for the autopilot
+# and every fixed-lambda agent at ROBUST_LAMBDA (the shipped policy of each)
+ROBUST_SETTINGS = ("0", "1", "2", "stress30")
 ROBUST_SCENARIO = "expert"
 ROBUST_LAMBDA = 0.5
 METRICS = (("success_rate", "success"), ("collision_rate", "collision"),

@@ -151,16 +151,21 @@ def _clearance(v: float) -> str:
 
 
 def robustness_table(rb: dict) -> list[str]:
-    """Success / collision [%] and true tracking error [m] per controller and noise level."""
-    noise = rb["noise"]
-    lines = ["| controller | " + " | ".join(f"noise {k:g}" for k in noise) + " |",
-             "|---|" + "---|" * len(noise)]  # fmt: skip
+    """Per controller and sensor setting: success % on the truth and on the estimate,
+    collision %, and the navigation bound % of the same episodes (– under exact sensing)."""
+    settings = rb["settings"]
+    lines = ["| controller | " + " | ".join(f"setting {s}" for s in settings) + " |",
+             "|---|" + "---|" * len(settings)]  # fmt: skip
     for label, ms in rb["results"].items():
-        cells = [f"{_pct(m['success_rate'])} / {_pct(m['collision_rate'])} / "
-                 f"{m['mean_tracking_error_m']:.2f}" for m in ms]  # fmt: skip
+        cells = []
+        for s, m in zip(settings, ms, strict=True):
+            bound = "–" if s == "0" else _pct(m["navigation_bound"])
+            cells.append(f"{_pct(m['success_rate'])} ({_pct(m['estimate_success_rate'])}) / "
+                         f"{_pct(m['collision_rate'])} / {bound}")  # fmt: skip
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines.append("")
-    lines.append("Cells: success % / collision % / tracking error [m].")
+    lines.append("Cells: success % (success on the vehicle's estimate %) / collision % / "
+                 "navigation bound %.")  # fmt: skip
     return lines
 
 
