@@ -10,9 +10,12 @@ vehicle stops). It bounds the success rate of any controller that steers on the 
 (not exactly: an offset just under the radius can still end by the end-of-path rule first);
 it says nothing about exact sensing, where it is 1.
 
-*Success on the estimate* asks the same question the vehicle does: did the estimated
-position come within the success radius of the goal, without a collision. The gap between
-the two rates is the navigation's share of the misses.
+*Success on the estimate* asks the question the vehicle asks: did the estimated position
+come within the success radius of the goal, without a collision. It is measured on the
+episodes as flown, and an episode ends when the *truth* arrives, often before the estimate
+does; so it is a lower bound, and can sit below the success on the truth. Where it is low
+and the navigation bound high, the controller misses its own goal; where both are high and
+the truth's success is low, the navigation misses it.
 
 Both read recorded episodes (`auv3d.analysis.rollout.Rollout`) with sensor noise on, whose
 `meas` holds the estimate; under exact sensing the estimate is the truth.
