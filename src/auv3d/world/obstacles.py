@@ -24,7 +24,14 @@ Kinds today:
 * capped cylinders (pillars, pipes): mid-point of the axis [m], unit axis direction, radius [m]
   and half-length [m] (the caps are the discs at centre +- half_length * axis). Users give
   the full length (`Cylinders`, TOML ``length``); the batch keeps the half, which the geometry
-  uses.
+  uses;
+* the seabed: a height map (`auv3d.world.terrain`, which holds its geometry). Maps sit in a
+  bank, ``ter_*`` (T maps), and environment n uses map ``ter_id[n]`` (-1: no seabed), so
+  that the N environments of a fixed scenario share one map.
+
+Spheres and cylinders may move (traffic, `auv3d.world.traffic`): with ``moving[n]``,
+`advance_obstacles` moves environment n's centres by velocity x h each step, so that the
+sonar and the collision rule see them where they are.
 """
 
 from __future__ import annotations
@@ -38,12 +45,14 @@ from numba import njit
 
 from auv3d.vehicle.rotations import rzyx_entries
 from auv3d.world.path import MAX_COORDINATE
+from auv3d.world.terrain import Terrain, cast_terrain_ray, terrain_clearance, terrain_height
 
 __all__ = [
     "MAX_OBSTACLE_SIZE",
     "all_finite",
     "Cylinders",
     "ObstacleBatch",
+    "advance_obstacles",
     "cast_rays",
     "check_cylinders",
     "check_spheres",
@@ -114,16 +123,33 @@ class ObstacleBatch(NamedTuple):
     """(N, C) half-lengths [m]: the caps sit at centre +- half_length * axis."""
     n_cylinders: np.ndarray
     """(N,) int64: cylinders used by environment n."""
+    ter_h: np.ndarray
+    """(T, GX, GY) seabed depths [m] of T height maps, each padded to the largest."""
+    ter_geom: np.ndarray
+    """(T, 5) per map [x0, y0, dx, dy, h_min] [m] (h_min: its shallowest node)."""
+    ter_size: np.ndarray
+    """(T, 2) int64 nodes (nx, ny) each map uses."""
+    ter_id: np.ndarray
+    """(N,) int64: the map environment n uses, -1 for none (open water)."""
+    sphere_velocity: np.ndarray
+    """(N, S, 3) NED velocities of the spheres [m/s] (used where moving[n])."""
+    cyl_velocity: np.ndarray
+    """(N, C, 3) NED velocities of the cylinders [m/s] (used where moving[n])."""
+    moving: np.ndarray
+    """(N,) bool: environment n has moving obstacles."""
 
     @staticmethod
     def empty(num_envs: int, spheres: int = 1, cylinders: int = 1) -> ObstacleBatch:
         """Room for `spheres` spheres and `cylinders` cylinders per environment (at least 1 of
-        each, so arrays are never empty)."""
+        each, so arrays are never empty), one 2 x 2 map slot and no seabed."""
         s, k = max(int(spheres), 1), max(int(cylinders), 1)
         n = num_envs
         return ObstacleBatch(np.zeros((n, s, 3)), np.zeros((n, s)), np.zeros(n, dtype=np.int64),
                              np.zeros((n, k, 3)), np.zeros((n, k, 3)), np.zeros((n, k)),
-                             np.zeros((n, k)), np.zeros(n, dtype=np.int64))  # fmt: skip
+                             np.zeros((n, k)), np.zeros(n, dtype=np.int64),
+                             np.zeros((1, 2, 2)), np.ones((1, 5)), np.full((1, 2), 2, np.int64),
+                             np.full(n, -1, dtype=np.int64), np.zeros((n, s, 3)),
+                             np.zeros((n, k, 3)), np.zeros(n, dtype=np.bool_))  # fmt: skip
 
     @property
     def capacity(self) -> int:
@@ -142,15 +168,20 @@ def _grow(a: np.ndarray, rows: int) -> np.ndarray:
 
 
 def set_obstacles(batch: ObstacleBatch, i: int, centers, radii,
-                  cylinders: Cylinders | None = None) -> ObstacleBatch:  # fmt: skip
-    """Environment i gets spheres (centers (M, 3), radii (M,)) and `cylinders` (a checked
-    `Cylinders`; None: none); returns the batch, grown if it lacks room (a new `ObstacleBatch`:
-    the tuple is immutable, its arrays are not)."""
+                  cylinders: Cylinders | None = None, terrain: Terrain | None = None,
+                  terrain_slot: int | None = None, velocities=None,
+                  cylinder_velocities=None) -> ObstacleBatch:  # fmt: skip
+    """Environment i gets spheres (centers (M, 3), radii (M,)), `cylinders` (a checked
+    `Cylinders`; None: none), the seabed `terrain` (a checked `Terrain`, written into map
+    slot `terrain_slot`, default i; None: open water) and the obstacles' NED velocities
+    (M, 3) / (K, 3) [m/s] (None: still); returns the batch, grown if it lacks room (a new
+    `ObstacleBatch`: the tuple is immutable, its arrays are not)."""
     m = len(radii)
     if m > batch.capacity:
         grow = m - batch.capacity
         batch = batch._replace(sphere_center=_grow(batch.sphere_center, grow),
-                               sphere_radius=_grow(batch.sphere_radius, grow))  # fmt: skip
+                               sphere_radius=_grow(batch.sphere_radius, grow),
+                               sphere_velocity=_grow(batch.sphere_velocity, grow))  # fmt: skip
     batch.sphere_center[i, :m] = centers
     batch.sphere_radius[i, :m] = radii
     batch.n_spheres[i] = m
@@ -162,6 +193,7 @@ def set_obstacles(batch: ObstacleBatch, i: int, centers, radii,
             cyl_axis=_grow(batch.cyl_axis, grow),
             cyl_radius=_grow(batch.cyl_radius, grow),
             cyl_half_length=_grow(batch.cyl_half_length, grow),
+            cyl_velocity=_grow(batch.cyl_velocity, grow),
         )
     if k:
         batch.cyl_center[i, :k] = cylinders.center
@@ -169,6 +201,37 @@ def set_obstacles(batch: ObstacleBatch, i: int, centers, radii,
         batch.cyl_radius[i, :k] = cylinders.radius
         batch.cyl_half_length[i, :k] = 0.5 * cylinders.length
     batch.n_cylinders[i] = k
+    moving = False
+    for vel, rows, out in ((velocities, m, batch.sphere_velocity),
+                           (cylinder_velocities, k, batch.cyl_velocity)):  # fmt: skip
+        out[i] = 0.0
+        if vel is not None and rows:
+            out[i, :rows] = vel
+            moving |= bool(np.any(out[i, :rows] != 0.0))
+    batch.moving[i] = moving
+    if terrain is None:
+        batch.ter_id[i] = -1
+        return batch
+    return _set_terrain(batch, i, terrain, i if terrain_slot is None else int(terrain_slot))
+
+
+def _set_terrain(batch: ObstacleBatch, i: int, terrain: Terrain, slot: int) -> ObstacleBatch:
+    """Map `terrain` into bank slot `slot` (grown as needed) for environment i."""
+    nx, ny = terrain.heights.shape
+    t, gx, gy = batch.ter_h.shape
+    if slot >= t or nx > gx or ny > gy:
+        T, GX, GY = max(t, slot + 1), max(gx, nx), max(gy, ny)
+        h = np.zeros((T, GX, GY))
+        h[:t, :gx, :gy] = batch.ter_h
+        geom, size = np.ones((T, 5)), np.full((T, 2), 2, np.int64)
+        geom[:t], size[:t] = batch.ter_geom, batch.ter_size
+        batch = batch._replace(ter_h=h, ter_geom=geom, ter_size=size)
+    batch.ter_h[slot, :nx, :ny] = terrain.heights
+    batch.ter_geom[slot, :2] = terrain.origin
+    batch.ter_geom[slot, 2:4] = terrain.spacing
+    batch.ter_geom[slot, 4] = terrain.heights.min()
+    batch.ter_size[slot] = nx, ny
+    batch.ter_id[i] = slot
     return batch
 
 
@@ -211,7 +274,27 @@ def clearance(ob, n, px, py, pz):
         d = _cylinder_distance(px, py, pz, cc[m, 0], cc[m, 1], cc[m, 2], ca[m, 0], ca[m, 1],
                                ca[m, 2], cr[m], ch[m])  # fmt: skip
         best = min(best, d)
+    slot = ob.ter_id[n]
+    if slot >= 0:
+        d = terrain_clearance(ob.ter_h[slot], ob.ter_geom[slot], ob.ter_size[slot], px, py, pz)
+        best = min(best, d)
     return best
+
+
+@njit(cache=True)
+def advance_obstacles(ob, n, h):
+    """Move environment n's spheres and cylinders by their velocities over a step of h [s]
+    (nothing without moving obstacles)."""
+    if not ob.moving[n]:
+        return
+    c, v = ob.sphere_center[n], ob.sphere_velocity[n]
+    for m in range(ob.n_spheres[n]):
+        for k in range(3):
+            c[m, k] += v[m, k] * h
+    c, v = ob.cyl_center[n], ob.cyl_velocity[n]
+    for m in range(ob.n_cylinders[n]):
+        for k in range(3):
+            c[m, k] += v[m, k] * h
 
 
 # Rows whose elevation band lies this far (in sine of elevation) outside an obstacle's
@@ -375,6 +458,24 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
                     if t < best and qa * t * t + 2.0 * qb * t + c2 <= 0.0:
                         best = t
                 out[j, i] = best
+    slot = ob.ter_id[n]
+    if slot >= 0:
+        # Seabed: each ray in NED (d_n = R d_b) through the height map, up to the nearest hit
+        # so far (auv3d.world.terrain.cast_terrain_ray); from below the seabed all zeros.
+        th, tg, ts = ob.ter_h[slot], ob.ter_geom[slot], ob.ter_size[slot]
+        inside, z, _, _ = terrain_height(th, tg, ts, p_n[0], p_n[1])
+        if inside and p_n[2] >= z:
+            for j in range(n_rows):
+                for i in range(n_cols):
+                    out[j, i] = 0.0
+            return
+        for j in range(n_rows):
+            for i in range(n_cols):
+                bx, by, bz = ray_dirs_b[j, i, 0], ray_dirs_b[j, i, 1], ray_dirs_b[j, i, 2]
+                out[j, i] = cast_terrain_ray(th, tg, ts, p_n[0], p_n[1], p_n[2],
+                                             R00 * bx + R01 * by + R02 * bz,
+                                             R10 * bx + R11 * by + R12 * bz,
+                                             R20 * bx + R21 * by + R22 * bz, out[j, i])  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -452,24 +553,26 @@ def check_cylinders(center, axis, radius, length) -> Cylinders:
 def pad_obstacles(obstacles: Sequence[tuple], m_max: int | None = None) -> ObstacleBatch:
     """Pack per-environment obstacle sets into an `ObstacleBatch`: each entry is
     ``(centers (M_n, 3), radii (M_n,))`` for spheres only, or ``(centers, radii, cylinders)``
-    with a `Cylinders` (checked again here); room for max M_n (or ``m_max``, at least 1)
+    with a `Cylinders` (checked again here), or ``(centers, radii, cylinders, terrain)`` with
+    a `Terrain` or None (each environment its own map slot); room for max M_n (or ``m_max``, at least 1)
     spheres and the most cylinders of any entry."""
-    spheres, cylinders = [], []
+    spheres, cylinders, terrains = [], [], []
     for entry in obstacles:
-        if len(entry) not in (2, 3):
+        if len(entry) not in (2, 3, 4):
             raise ValueError(
-                f"an obstacle set is (centers, radii) or (centers, radii, cylinders), "
-                f"got a tuple of {len(entry)}"
+                f"an obstacle set is (centers, radii), (centers, radii, cylinders) or "
+                f"(centers, radii, cylinders, terrain), got a tuple of {len(entry)}"
             )
         spheres.append(check_spheres(entry[0], entry[1]))
-        cyl = entry[2] if len(entry) == 3 else None
+        cyl = entry[2] if len(entry) >= 3 else None
         cylinders.append(None if cyl is None else check_cylinders(*cyl))
+        terrains.append(entry[3] if len(entry) == 4 else None)
     m_need = max((c.shape[0] for c, _ in spheres), default=0)
     m = max(m_need, 1) if m_max is None else m_max
     if m < m_need:
         raise ValueError(f"m_max = {m_max} is smaller than the largest obstacle set ({m_need})")
     k = max((0 if c is None else c.count for c in cylinders), default=0)
     batch = ObstacleBatch.empty(len(spheres), m, k)
-    for n, ((c, r), cyl) in enumerate(zip(spheres, cylinders, strict=True)):
-        set_obstacles(batch, n, c, r, cyl)
+    for n, ((c, r), cyl, ter) in enumerate(zip(spheres, cylinders, terrains, strict=True)):
+        batch = set_obstacles(batch, n, c, r, cyl, ter)
     return batch
