@@ -26,6 +26,7 @@ from auv3d.analysis.rollout import Rollout
 from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.envs.config import EnvConfig
 from auv3d.envs.observation import ObservationConfig, ObservationLayout, observation_layout
+from auv3d.world.terrain import height_at
 
 __all__ = [
     "EVAL_BATCH",
@@ -264,6 +265,7 @@ def _evaluate_batch(policy, core, first: int, total: int, seed: int, n_rec: int,
             rec.meas.append(core.arrays.meas[K].astype(np.float32))
             rec.track_est.append(core.nav.track[K].astype(np.float32))
 
+    alt = _AltitudeStats(core)
     record = n_rec > 0
     obs = core.obs.copy()
     if record:
@@ -286,9 +288,10 @@ def _evaluate_batch(policy, core, first: int, total: int, seed: int, n_rec: int,
             if (step * core.repeat) // period > ((step - 1) * core.repeat) // period:
                 rec.sonar.append(core.dist[K].astype(np.float32))
                 rec.sonar_step.append(step)
+        alt.update(running)
         done = running & (terminated | truncated)
         for i in np.flatnonzero(done):
-            summaries[i] = core.info(i, done=True)["episode_summary"]
+            summaries[i] = {**core.info(i, done=True)["episode_summary"], **alt.summary(i)}
             end_step[i] = step
         running &= ~done
         bar.update(1)
@@ -334,11 +337,51 @@ def _evaluate_batch(policy, core, first: int, total: int, seed: int, n_rec: int,
                         "sonar_range_m": float(core.config.sonar.range_m),
                         "sonar_apex_deg": float(core.config.sonar.apex_deg),
                         "noise": core.config.sensors.noise,
+                        **({} if sc.altitude is None else {"altitude": sc.altitude}),
                         **who,
                     },
                 )
             )
     return summaries, rollouts
+
+
+class _AltitudeStats:
+    """Per-episode altitude error |a - a_cmd| [m] over the seabed straight below the vehicle,
+    for scenarios that command an altitude (`Scenario.altitude`: terrain following)."""
+
+    def __init__(self, core) -> None:
+        self.core = core
+        N = core.num_envs
+        self.on = np.array([sc.altitude is not None and sc.terrain is not None
+                            for sc in core.scenarios])  # fmt: skip
+        self.sum, self.max = np.zeros(N), np.zeros(N)
+        self.low, self.n = np.full(N, np.inf), np.zeros(N, dtype=np.int64)
+
+    def update(self, running: np.ndarray) -> None:
+        idx = np.flatnonzero(self.on & running)
+        if not idx.size:
+            return
+        x = self.core.sim.x
+        groups: dict[int, list[int]] = {}  # envs sharing one map (a fixed scenario: all)
+        for i in idx:
+            groups.setdefault(id(self.core.scenarios[i].terrain), []).append(i)
+        for members in groups.values():
+            sc = self.core.scenarios[members[0]]
+            a = height_at(sc.terrain, x[members, 0], x[members, 1]) - x[members, 2]
+            ok = np.isfinite(a)
+            m = np.asarray(members)[ok]
+            err = np.abs(a[ok] - sc.altitude)
+            self.sum[m] += err
+            self.max[m] = np.maximum(self.max[m], err)
+            self.low[m] = np.minimum(self.low[m], a[ok])
+            self.n[m] += 1
+
+    def summary(self, i: int) -> dict:
+        if not self.on[i] or self.n[i] == 0:
+            return {}
+        return {"mean_altitude_error_m": float(self.sum[i] / self.n[i]),
+                "max_altitude_error_m": float(self.max[i]),
+                "min_altitude_m": float(self.low[i])}  # fmt: skip
 
 
 def summarise(summaries: list[dict], scenario: str) -> dict:
@@ -352,6 +395,12 @@ def summarise(summaries: list[dict], scenario: str) -> dict:
         return float(np.mean(vals)) if vals else math.nan
 
     clear = [s["min_clearance_m"] for s in summaries if math.isfinite(s["min_clearance_m"])]
+    altitude = {}
+    if summaries and "mean_altitude_error_m" in summaries[0]:  # terrain following
+        altitude = {"mean_altitude_error_m": mean("mean_altitude_error_m"),
+                    "max_altitude_error_m": float(max(s["max_altitude_error_m"]
+                                                      for s in summaries)),
+                    "min_altitude_m": float(min(s["min_altitude_m"] for s in summaries))}  # fmt: skip
     return {
         "scenario": scenario,
         "episodes": n,
@@ -369,6 +418,7 @@ def summarise(summaries: list[dict], scenario: str) -> dict:
         "progress_fraction": mean("progress_fraction"),
         "median_final_distance_m": float(np.median([s["final_distance_m"] for s in summaries])),
         "end_reasons": dict(Counter(s["end_reason"] for s in summaries)),
+        **altitude,
     }
 
 

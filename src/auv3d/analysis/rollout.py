@@ -19,8 +19,15 @@ from auv3d.control.autopilot import AutopilotGains, LOSAutopilot
 from auv3d.sim import guidance as gd
 from auv3d.sim.episode import DIVERGED, END_REASONS, RUNNING, EpisodeConfig, diverged, episode_end
 from auv3d.sim.simulator import Simulator
-from auv3d.world.obstacles import Cylinders, clearance, pad_obstacles
+from auv3d.world.obstacles import (
+    Cylinders,
+    advance_obstacles,
+    clearance,
+    pad_obstacles,
+    set_obstacles,
+)
 from auv3d.world.scenarios import Scenario
+from auv3d.world.terrain import Terrain, check_terrain, height_at
 
 __all__ = ["Rollout", "run_autopilot"]
 
@@ -44,6 +51,14 @@ class Rollout:
     cylinder_axis: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) unit
     cylinder_radius: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
     cylinder_length: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
+    # Moving obstacles: the centres above are at t = 0, each moves at its velocity [m/s]
+    obstacle_velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (M, 3)
+    cylinder_velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3)
+    # The seabed (auv3d.world.terrain): heights (nx, ny) [m], origin (2,), spacing (2,); empty
+    # in open water
+    terrain_heights: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    terrain_origin: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    terrain_spacing: np.ndarray = field(default_factory=lambda: np.zeros(0))
     reward: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T+1,) (row 0: zero)
     reward_terms: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # (T+1, 7)
     sonar: np.ndarray = field(default_factory=lambda: np.zeros((0, 15, 15)))  # (K, R, C) [m]
@@ -57,8 +72,9 @@ class Rollout:
     @staticmethod
     def obstacle_arrays(scenario: Scenario) -> dict:
         """The obstacle fields of a rollout of `scenario` (copies), as keyword arguments."""
-        cyl = scenario.cylinders
-        return {
+        cyl, ter = scenario.cylinders, scenario.terrain
+        v_s, v_c = scenario.obstacle_velocities, scenario.cylinder_velocities
+        out = {
             "obstacle_centers": scenario.obstacle_centers.copy(),
             "obstacle_radii": scenario.obstacle_radii.copy(),
             "cylinder_center": cyl.center.copy(),
@@ -66,6 +82,16 @@ class Rollout:
             "cylinder_radius": cyl.radius.copy(),
             "cylinder_length": cyl.length.copy(),
         }
+        if v_s is not None or v_c is not None:
+            out["obstacle_velocities"] = (np.zeros((len(scenario.obstacle_radii), 3))
+                                          if v_s is None else np.array(v_s, dtype=float))  # fmt: skip
+            out["cylinder_velocities"] = (np.zeros((cyl.count, 3)) if v_c is None
+                                          else np.array(v_c, dtype=float))  # fmt: skip
+        if ter is not None:
+            out["terrain_heights"] = ter.heights.copy()
+            out["terrain_origin"] = ter.origin.copy()
+            out["terrain_spacing"] = ter.spacing.copy()
+        return out
 
     @property
     def cylinders(self) -> Cylinders:
@@ -74,12 +100,49 @@ class Rollout:
                          self.cylinder_radius, self.cylinder_length)  # fmt: skip
 
     @property
+    def terrain(self) -> Terrain | None:
+        """The seabed, or None in open water."""
+        if self.terrain_heights.size == 0:
+            return None
+        return check_terrain(self.terrain_heights, self.terrain_origin, self.terrain_spacing,
+                             "rollout terrain")  # fmt: skip
+
+    @property
+    def moving(self) -> bool:
+        """Whether any obstacle moves."""
+        return bool(self.obstacle_velocities.any() or self.cylinder_velocities.any())
+
+    def obstacles_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(sphere centres (M, 3), cylinder centres (K, 3)) [m] at time t [s]."""
+        c, k = self.obstacle_centers.reshape(-1, 3), self.cylinder_center.reshape(-1, 3)
+        if self.obstacle_velocities.size:
+            c = c + t * self.obstacle_velocities
+        if self.cylinder_velocities.size:
+            k = k + t * self.cylinder_velocities
+        return c, k
+
+    def altitude(self) -> np.ndarray:
+        """Height [m] of the vehicle above the seabed straight below it, per sample (NaN
+        outside the map); empty in open water."""
+        ter = self.terrain
+        if ter is None:
+            return np.zeros(0)
+        return height_at(ter, self.x[:, 0], self.x[:, 1]) - self.x[:, 2]
+
+    @property
     def tracking_error(self) -> np.ndarray:
         """3D tracking error sqrt(e^2 + h^2) [m] per sample."""
         return np.hypot(self.track[:, gd.E], self.track[:, gd.H])
 
     def summary(self) -> dict:
         err = self.tracking_error[1:]
+        extra = {}
+        alt, a_cmd = self.altitude()[1:], self.meta.get("altitude")
+        if alt.size and a_cmd is not None:  # terrain following: the altitude error
+            ae = np.abs(alt - a_cmd)
+            extra = {"mean_altitude_error_m": float(np.nanmean(ae)),
+                     "max_altitude_error_m": float(np.nanmax(ae)),
+                     "min_altitude_m": float(np.nanmin(alt))}  # fmt: skip
         return {
             "success": bool(self.meta.get("success", False)),
             "end_reason": self.meta.get("end_reason", "unknown"),
@@ -87,6 +150,7 @@ class Rollout:
             "max_tracking_error_m": float(err.max()) if err.size else math.nan,
             "time_s": float(self.t[-1]),
             "final_distance_m": float(self.track[-1, gd.DIST_END]),
+            **extra,
         }
 
     def save(self, path: str | Path) -> Path:
@@ -125,6 +189,15 @@ class Rollout:
             raise ValueError(f"{path}: not a rollout file (missing or bad field: {exc})") from None
 
 
+def set_moving(batch, scenario: Scenario):
+    """Environment 0 of `batch` gets `scenario`'s obstacle velocities (if any)."""
+    if scenario.obstacle_velocities is None and scenario.cylinder_velocities is None:
+        return batch
+    return set_obstacles(batch, 0, scenario.obstacle_centers, scenario.obstacle_radii,
+                         scenario.cylinders, scenario.terrain, 0, scenario.obstacle_velocities,
+                         scenario.cylinder_velocities)  # fmt: skip
+
+
 def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
                   episode: EpisodeConfig | None = None) -> Rollout:  # fmt: skip
     """Fly `scenario` with the LOS+PID autopilot until the episode rules (`sim.episode`, the
@@ -138,7 +211,8 @@ def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
     rng = np.random.default_rng(0)  # only used by a Gauss-Markov current
     fin_max = sim.model.params.fin_max
     obstacles = pad_obstacles([(scenario.obstacle_centers, scenario.obstacle_radii,
-                               scenario.cylinders)])  # fmt: skip
+                               scenario.cylinders, scenario.terrain)])  # fmt: skip
+    obstacles = set_moving(obstacles, scenario)
     cols = {k: [] for k in ("x", "fins", "action", "thrust", "v_c_n", "track")}
 
     def record(action):
@@ -165,6 +239,7 @@ def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
             break
         record(action[0])
         tr = sim.track[0]
+        advance_obstacles(obstacles, 0, sim.h)
         collided |= clearance(obstacles, 0, *sim.x[0, :3]) < ep.safety_radius
         # The autopilot's return is not the agent's: the reward floor does not apply (0).
         reason = episode_end(False, collided, tr[gd.DIST_END], tr[gd.U], length, steps, 0.0,
@@ -183,6 +258,7 @@ def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,
             "end_reason": reason_name,
             "h": sim.h,
             "wall_time_s": time.perf_counter() - wall,
+            **({} if scenario.altitude is None else {"altitude": scenario.altitude}),
         },
         **{k: np.asarray(v, dtype=np.float64) for k, v in cols.items()},
     )

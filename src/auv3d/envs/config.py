@@ -2,7 +2,7 @@
 
 Each concept owns its dataclass (`VehicleParams`, `SpeedController`, `CurrentParams`,
 `SonarConfig`, `RewardConfig`, `ObservationConfig`, `ScenarioConfig`, `EpisodeConfig`,
-`SensorConfig`, `RandomizationConfig`) and
+`SensorConfig`, `RandomizationConfig`, `AltimeterConfig`) and
 validates its own ranges in ``__post_init__``. `EnvConfig` groups them; `from_dict` fills any
 such tree and turns every problem into one `ConfigError` line naming the file and the key.
 """
@@ -26,6 +26,7 @@ from auv3d.common.config import (
 from auv3d.envs.action import ActionConfig
 from auv3d.envs.observation import ObservationConfig
 from auv3d.envs.reward import RewardConfig
+from auv3d.sensors.altimeter import AltimeterConfig
 from auv3d.sensors.navigation import SensorConfig
 from auv3d.sensors.sonar import SonarConfig
 from auv3d.sim.episode import EpisodeConfig
@@ -112,6 +113,8 @@ class EnvConfig:
     """Sensor models and navigation; `sensors.noise = 0` (default): exact sensing."""
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     """Per-episode vehicle-model scales and current at every level (default: off)."""
+    altimeter: AltimeterConfig = field(default_factory=AltimeterConfig)
+    """The downward altimeter (runs only for the v1 observation's ``altitude``)."""
 
     def __post_init__(self) -> None:
         if self.version not in VERSIONS:

@@ -4,7 +4,8 @@ Per vehicle and step (model §1-§7), composed from the per-concept kernels:
 
 1. `simulator.vehicle_step`: fins, PI thrust, RK4, current;
 2. `guidance.track_one`: warm-started closest point, e, h, chi_err, upsilon_err;
-3. clearance to the nearest obstacle surface;
+3. moving obstacles advance (`obstacles.advance_obstacles`), then the clearance to the nearest
+   obstacle surface (the seabed included);
 4. every `sonar.update_period_steps` steps `sonar.scan_kernel`, the pooled closeness image and
    the obstacle-avoidance reward r_oa (held between scans);
 5. `reward.reward_terms_one` and `observation.observe_one`, the observation from the measured
@@ -47,6 +48,7 @@ from auv3d.envs.reward import (
     obstacle_reward,
     reward_terms_one,
 )
+from auv3d.sensors.altimeter import ALT_CHUNK, AltimeterArrays, altimeter_one
 from auv3d.sensors.navigation import (
     MEASURED_DIM,
     NavArrays,
@@ -73,7 +75,7 @@ from auv3d.sim.guidance import track_one
 from auv3d.sim.simulator import Simulator, vehicle_step
 from auv3d.vehicle.current import CurrentParams, GaussMarkovCurrent
 from auv3d.vehicle.rotations import ssa
-from auv3d.world.obstacles import ObstacleBatch, set_obstacles
+from auv3d.world.obstacles import ObstacleBatch, advance_obstacles, set_obstacles
 from auv3d.world.obstacles import clearance as obstacle_clearance
 from auv3d.world.path import QPMIPath, path_eval
 from auv3d.world.scenarios import Scenario, ScenarioSource
@@ -110,6 +112,12 @@ class EnvConsts(NamedTuple):
     path_on_estimate: bool  # path-following reward terms on the estimate (RewardConfig)
     n_sonar: int  # pooled sonar values in the observation (they follow the 14 states)
     n_extra: int  # v1 observation values after the sonar
+    alt_on: bool  # the altimeter runs (v1 observation "altitude")
+    alt_range: float  # its range [m] and noise (already scaled by sensors.noise)
+    alt_s0: float
+    alt_frac: float
+    alt_drop: float
+    alt_noisy: bool
 
 
 class SonarArrays(NamedTuple):
@@ -142,8 +150,8 @@ class EnvArrays(NamedTuple):
     ap_gains: np.ndarray  # (6,) autopilot gains
     ahead_d: np.ndarray  # (A,) path-ahead offsets [m] (v1)
     ahead: np.ndarray  # (N, A, 2) path turn ahead [rad] (v1)
-    obs_flags: np.ndarray  # (4,) int64 v1 observation switches
-    obs_scales: np.ndarray  # (2,) v1 observation scales
+    obs_flags: np.ndarray  # (5,) int64 v1 observation switches
+    obs_scales: np.ndarray  # (3,) v1 observation scales
     active: np.ndarray  # (N,) bool: still running within a repeated action (v1)
 
 
@@ -219,7 +227,7 @@ def _track_estimate(n, knots, qc, qb, qa, m, end, p, v_n, g, track):
 
 @njit(cache=True)
 def _observe_extras(n, seen, pa, fins, fin_max, lam_n, ahead_d, ahead, flags, scales, obs,
-                    c):  # fmt: skip
+                    c, altitude):  # fmt: skip
     """v1's observation values after the sonar (`observation.observe_extras_one`), with the
     path's turn ahead of vehicle n's closest point; seen: the guidance errors it observes."""
     for a in range(ahead_d.shape[0]):
@@ -229,7 +237,7 @@ def _observe_extras(n, seen, pa, fins, fin_max, lam_n, ahead_d, ahead, flags, sc
         ahead[n, a, 1] = ssa(math.atan2(-D[2], math.hypot(D[0], D[1])) - seen[n, gd.UPS_P])
     observe_extras_one(n, len(STATE_NAMES) + c.n_sonar, seen[n, gd.E], seen[n, gd.H],
                        seen[n, gd.DIST_END], fins, fin_max, ahead[n], lam_n, flags, scales,
-                       obs)  # fmt: skip
+                       obs, altitude)  # fmt: skip
 
 
 @njit(cache=True)
@@ -239,11 +247,11 @@ def _store(a, n, value):
     a[n] = value
 
 
-def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
+def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
     """One step of every active vehicle: s `VehicleState`, vc `VehicleConsts`, k / M_inv the
     vehicle model, pa `PathArrays`, g `GuidanceConsts`, ob `ObstacleBatch`, sn `SonarArrays`,
     e `EnvArrays`, ep `EpisodeConsts`, c `EnvConsts`, nv / nc the sensor models'
-    `NavArrays` / `NavConsts` (sensors.navigation).
+    `NavArrays` / `NavConsts` (sensors.navigation), al `AltimeterArrays`.
 
     Every array the loop reads or writes is taken out of its struct once, here, before the
     loop: two reasons, both measured with numba 0.68.
@@ -300,9 +308,13 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
             flags[n, TRUNCATED] = False
             continue
         track_one(n, pa, x, v_n, g, track)
+        advance_obstacles(ob, n, vc.h)
         clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
         if steps[n] % c.period == 0:
             _sense(n, s, ob, sn, c, nv, nc, steps[n])
+        if c.alt_on:
+            altimeter_one(n, ob, x[n, :3], x[n, 3:6], al, c.alt_range, c.alt_s0, c.alt_frac,
+                          c.alt_drop, c.alt_noisy, steps[n])  # fmt: skip
         # The observation (model §4) from the measured state and the sonar image
         if nc.nav_on:  # sensors and estimator; guidance errors of the estimated position
             navigate_arrays(n, steps[n], x, v_n, wn, un, bias, walk, white, dvl, dvl_ok,
@@ -314,7 +326,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc):
         observe_one(n, meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], pooled, scales, obs)
         if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
             _observe_extras(n, seen, pa, fins, vc.fin_max, lam[n], ahead_d, ahead, obs_flags,
-                            obs_scales, obs, c)  # fmt: skip
+                            obs_scales, obs, c, al.altitude[n])  # fmt: skip
         # The reward terms (model §5): the truth's, the path-following ones from pf
         reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          pf[n, gd.CHI_ERR], pf[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
@@ -387,10 +399,13 @@ def _clip_finite(a, out):
 
 
 @njit(cache=True)
-def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
+def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc, al):
     """Sensing and observation of vehicle n right after a reset (the first scan, model §4)."""
     x = s.x
     e.clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+    if c.alt_on:
+        altimeter_one(n, ob, x[n, :3], x[n, 3:6], al, c.alt_range, c.alt_s0, c.alt_frac,
+                      c.alt_drop, c.alt_noisy, 0)  # fmt: skip
     if nc.nav_on:  # the estimator starts from a fix; its closest point from the truth's
         nav_reset(n, x, nv, nc)
         for j in range(s.track.shape[1]):
@@ -407,7 +422,7 @@ def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc):
     observe_one(n, e.meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
     if c.n_extra > 0:
         _observe_extras(n, seen, pa, s.fins, vc.fin_max, e.lam[n], e.ahead_d, e.ahead,
-                        e.obs_flags, e.obs_scales, e.obs, c)  # fmt: skip
+                        e.obs_flags, e.obs_scales, e.obs, c, al.altitude[n])  # fmt: skip
 
 
 def _entry_point(kernel, args):
@@ -483,9 +498,19 @@ class AUVBatch:
             path_on_estimate=r.path_on_estimate,
             n_sonar=pr * pc,
             n_extra=len(ob.extra_names()),
+            alt_on=ob.altitude,
+            alt_range=cfg.altimeter.range_m,
+            alt_s0=cfg.sensors.noise * cfg.altimeter.sigma_m,
+            alt_frac=cfg.sensors.noise * cfg.altimeter.sigma_frac,
+            alt_drop=cfg.sensors.noise * cfg.altimeter.dropout,
+            alt_noisy=ob.altitude and cfg.sensors.noise > 0,
         )
         self.episode_consts = ep.consts()
-        self.obstacles = ObstacleBatch.empty(N, self.source.max_obstacles)
+        self.obstacles = ObstacleBatch.empty(N, self.source.max_obstacles,
+                                             self.source.max_cylinders,
+                                             self.source.terrain_bank(N))  # fmt: skip
+        self.altimeter = AltimeterArrays.empty(N, self.consts.alt_noisy, cfg.altimeter.range_m)
+        self._alt_rngs: list[np.random.Generator | None] = [None] * N
         self.sonar = SonarArrays(self.rays, self.beta, np.full((N, s.n_rows, s.n_cols), s.range_m),
                                  np.zeros((N, pr, pc)), np.zeros(N))  # fmt: skip
         self.obs_dim = len(self.obs_names)
@@ -507,9 +532,9 @@ class AUVBatch:
             ap_int=np.zeros((N, 2)), ap_gains=act.gain_array(),
             ahead_d=np.asarray(ob.path_ahead, dtype=np.float64),
             ahead=np.zeros((N, len(ob.path_ahead), 2)),
-            obs_flags=np.array([ob.track_errors, ob.distance_to_end, ob.fins, ob.lambda_r],
-                               dtype=np.int64),
-            obs_scales=np.array([ob.track_error_scale, ob.distance_scale]),
+            obs_flags=np.array([ob.track_errors, ob.distance_to_end, ob.fins, ob.lambda_r,
+                                ob.altitude], dtype=np.int64),
+            obs_scales=np.array([ob.track_error_scale, ob.distance_scale, ob.altitude_scale]),
             active=np.ones(N, dtype=np.bool_),
         )  # fmt: skip
         # Sensor models and navigation (sensors.navigation); exact sensing: nothing drawn
@@ -556,7 +581,10 @@ class AUVBatch:
         sim, e = self.sim, self.arrays
         sim.reset(i, sc.x0, sc.path, sc.current, sc.current_params)
         self.obstacles = set_obstacles(self.obstacles, i, sc.obstacle_centers, sc.obstacle_radii,
-                                       sc.cylinders)  # fmt: skip
+                                       sc.cylinders, sc.terrain,
+                                       0 if not self.source.is_random else i,
+                                       sc.obstacle_velocities,
+                                       sc.cylinder_velocities)  # fmt: skip
         noisy = self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0
         if noisy:
             e.xi[i] = rng.standard_normal(self._xi_chunk)
@@ -580,6 +608,9 @@ class AUVBatch:
             self._nav_rngs[i] = np.random.default_rng(rng.integers(2**63))
             self._draw_sensor_noise(i, first=True)
             self.nav.usbl[i] = self.config.sensors.transducer(sc.path.waypoints[0])
+        if self.consts.alt_noisy:  # the altimeter's own stream, after everything above
+            self._alt_rngs[i] = np.random.default_rng(rng.integers(2**63))
+            self._draw_altimeter_noise(i)
         e.ap_int[i] = 0.0
         e.steps[i] = 0
         e.terms[i] = 0.0
@@ -588,7 +619,8 @@ class AUVBatch:
         e.reason[i] = 0
         self.t_start[i] = time.perf_counter()
         _refresh(i, sim.state, sim.consts, sim.paths.arrays, sim.guidance, self.obstacles,
-                 self.sonar, e, self.consts, self.nav, self.nav_consts)  # fmt: skip
+                 self.sonar, e, self.consts, self.nav, self.nav_consts,
+                 self.altimeter)  # fmt: skip
         e.stats[i, MIN_CLEARANCE] = e.clearance[i]
         if not self._start_checked and not self.source.is_random:
             # A fixed scenario is checked once; random levels are built to pass (tested).
@@ -609,6 +641,12 @@ class AUVBatch:
         if nc.sonar_on:
             k = nc.scans + 1 if first else nc.scans
             g.random(out=nv.su[i, :k])
+
+    def _draw_altimeter_noise(self, i: int) -> None:
+        """Env i's next chunk of altimeter draws from its altimeter generator."""
+        al, g = self.altimeter, self._alt_rngs[i]
+        g.standard_normal(out=al.wn[i])
+        g.random(out=al.un[i])
 
     def _check_start(self, i: int) -> None:
         sim = self.sim
@@ -642,9 +680,12 @@ class AUVBatch:
             k = self.nav_consts.chunk
             for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
                 self._draw_sensor_noise(i, first=False)
+        if self.consts.alt_noisy:
+            for i in np.flatnonzero((e.steps % ALT_CHUNK == ALT_CHUNK - 1)):
+                self._draw_altimeter_noise(i)
         args = (a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
                 sim.guidance, self.obstacles, self.sonar, e, self.episode_consts, self.consts,
-                self.nav, self.nav_consts)  # fmt: skip
+                self.nav, self.nav_consts, self.altimeter)  # fmt: skip
         parallel = self._parallel and get_num_threads() > 1
         kernel = _step_parallel if parallel else _step_serial
         entry = self._entries.get(kernel)

@@ -15,7 +15,8 @@ optional values after it (`ObservationConfig` flags, all off in v0): the cross- 
 vertical-track errors e, h; the distance to the last waypoint; the actual fin angles (the
 servo's state, which makes the observation Markov); the path's turn ahead (change of path
 azimuth and elevation from the closest point to points further along); and lambda_r for a
-lambda-conditioned policy. `obs_names(config)` gives the layout for any configuration.
+lambda-conditioned policy; the altitude above what lies below (`auv3d.sensors.altimeter`).
+`obs_names(config)` gives the layout for any configuration.
 """
 
 from __future__ import annotations
@@ -76,6 +77,10 @@ class ObservationConfig:
     the closest point is observed (/ pi), e.g. [10, 20]."""
     lambda_r: bool = False
     """v1: observe lambda_r (a lambda-conditioned policy)."""
+    altitude: bool = False
+    """v1: observe the altimeter's altitude / altitude_scale, clipped to [0, 1]."""
+    altitude_scale: float = 20.0
+    """[m]"""
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -98,6 +103,8 @@ class ObservationConfig:
             names += [f"path_dchi_{d:g}m", f"path_dupsilon_{d:g}m"]
         if self.lambda_r:
             names.append("lambda_r")
+        if self.altitude:
+            names.append("altitude")
         return tuple(names)
 
     @property
@@ -181,10 +188,12 @@ def observation_layout(config=None) -> ObservationLayout:
 
 
 @njit(cache=True)
-def observe_extras_one(n, k, e, h, dist_end, fins, fin_max, ahead, lam, flags, scales, out):
+def observe_extras_one(n, k, e, h, dist_end, fins, fin_max, ahead, lam, flags, scales, out,
+                       altitude=0.0):  # fmt: skip
     """v1's values after the sonar, from column k of out[n]: flags = (track_errors,
-    distance_to_end, fins, lambda_r) as 0/1, scales = (track_error_scale, distance_scale),
-    ahead (A, 2) the path's azimuth and elevation changes [rad] at the path_ahead offsets."""
+    distance_to_end, fins, lambda_r, altitude) as 0/1, scales = (track_error_scale,
+    distance_scale, altitude_scale), ahead (A, 2) the path's azimuth and elevation changes
+    [rad] at the path_ahead offsets, altitude [m] the altimeter's."""
     if flags[0]:
         out[n, k] = min(max(e / scales[0], -1.0), 1.0)
         out[n, k + 1] = min(max(h / scales[0], -1.0), 1.0)
@@ -202,3 +211,6 @@ def observe_extras_one(n, k, e, h, dist_end, fins, fin_max, ahead, lam, flags, s
         k += 2
     if flags[3]:
         out[n, k] = lam
+        k += 1
+    if flags[4]:
+        out[n, k] = min(max(altitude / scales[2], 0.0), 1.0)

@@ -139,15 +139,18 @@ class ObstacleBatch(NamedTuple):
     """(N,) bool: environment n has moving obstacles."""
 
     @staticmethod
-    def empty(num_envs: int, spheres: int = 1, cylinders: int = 1) -> ObstacleBatch:
+    def empty(num_envs: int, spheres: int = 1, cylinders: int = 1,
+              terrain_bank: tuple[int, int, int] = (0, 0, 0)) -> ObstacleBatch:  # fmt: skip
         """Room for `spheres` spheres and `cylinders` cylinders per environment (at least 1 of
-        each, so arrays are never empty), one 2 x 2 map slot and no seabed."""
+        each, so arrays are never empty) and `terrain_bank` = (maps, nx, ny) height maps (at
+        least one of 2 x 2 nodes); no seabed yet."""
         s, k = max(int(spheres), 1), max(int(cylinders), 1)
+        t, gx, gy = max(terrain_bank[0], 1), max(terrain_bank[1], 2), max(terrain_bank[2], 2)
         n = num_envs
         return ObstacleBatch(np.zeros((n, s, 3)), np.zeros((n, s)), np.zeros(n, dtype=np.int64),
                              np.zeros((n, k, 3)), np.zeros((n, k, 3)), np.zeros((n, k)),
                              np.zeros((n, k)), np.zeros(n, dtype=np.int64),
-                             np.zeros((1, 2, 2)), np.ones((1, 5)), np.full((1, 2), 2, np.int64),
+                             np.zeros((t, gx, gy)), np.ones((t, 5)), np.full((t, 2), 2, np.int64),
                              np.full(n, -1, dtype=np.int64), np.zeros((n, s, 3)),
                              np.zeros((n, k, 3)), np.zeros(n, dtype=np.bool_))  # fmt: skip
 

@@ -14,6 +14,8 @@ most `ScenarioConfig.max_tries` candidates per obstacle and drops the obstacle i
 (the original generator could loop forever); the number dropped is recorded.
 
 Tests: ``test_path``, ``test_path_current``, ``horizontal``, ``vertical``, ``deadend``.
+The seabed and traffic levels and tests live in `auv3d.world.terrain_scenarios` and
+`auv3d.world.traffic` (`EXTRA_LEVELS`, `EXTRA_TESTS` here only name them).
 Anywhere a scenario name is accepted, a path to a TOML file is accepted too (`load_scenario_file`;
 format in the README).
 """
@@ -30,6 +32,7 @@ from numba import njit
 from auv3d.common.config import ConfigError, from_dict, read_toml
 from auv3d.vehicle.current import MAX_CURRENT_SPEED, MAX_MU, MAX_SIGMA, CurrentParams
 from auv3d.world.obstacles import MAX_OBSTACLE_SIZE, Cylinders, check_cylinders
+from auv3d.world.terrain import Terrain, generate_terrain, load_terrain
 from auv3d.world.path import (
     MAX_COORDINATE,
     QPMIPath,
@@ -152,6 +155,14 @@ class Scenario:
     cylinders: Cylinders = field(default_factory=Cylinders.empty)
     """Capped cylinders (checked: unit axes); spheres are `obstacle_centers` / `obstacle_radii`.
     Random levels draw spheres only."""
+    terrain: Terrain | None = None
+    """The seabed (`auv3d.world.terrain`); None: open water (the paper's worlds)."""
+    obstacle_velocities: np.ndarray | None = None
+    """(M, 3) NED sphere velocities [m/s] (traffic); None: still."""
+    cylinder_velocities: np.ndarray | None = None
+    """(K, 3) NED cylinder velocities [m/s]; None: still."""
+    altitude: float | None = None
+    """Commanded altitude above the seabed [m] of a terrain-following path (its metric)."""
 
 
 def start_state(path: QPMIPath, position=None) -> np.ndarray:
@@ -401,9 +412,12 @@ class SphereTable:
     """NED centre [m]."""
     radius: float
     """[m], > 0."""
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    """NED velocity [m/s] (traffic): the centre moves in a straight line."""
 
     def __post_init__(self) -> None:
-        _check_finite(self, ("center", "radius"))
+        _check_finite(self, ("center", "radius", "velocity"))
+        _check_at_most(self, ("velocity",), MAX_OBSTACLE_SPEED, "m/s")
         _check_positive(self, ("radius",))
         _check_at_most(self, ("center",), MAX_COORDINATE, "m")
         _check_at_most(self, ("radius",), MAX_OBSTACLE_SIZE, "m")
@@ -422,15 +436,21 @@ class CylinderTable:
     """Cap to cap [m], > 0."""
     axis: Vec3 = (0.0, 0.0, 1.0)
     """Direction of the axis (any length but zero); default vertical."""
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    """NED velocity [m/s] (traffic): the cylinder moves in a straight line."""
 
     def __post_init__(self) -> None:
-        _check_finite(self, ("center", "radius", "length", "axis"))
+        _check_finite(self, ("center", "radius", "length", "axis", "velocity"))
+        _check_at_most(self, ("velocity",), MAX_OBSTACLE_SPEED, "m/s")
         _check_positive(self, ("radius", "length"))
         _check_at_most(self, ("center",), MAX_COORDINATE, "m")
         _check_at_most(self, ("radius", "length"), MAX_OBSTACLE_SIZE, "m")
         if not any(self.axis):
             raise ValueError(f"axis must be non-zero, got {list(self.axis)}")
 
+
+MAX_OBSTACLE_SPEED = 10.0
+"""[m/s] Largest speed of a moving obstacle per axis (a fast vessel)."""
 
 OBSTACLE_TABLES = {"sphere": SphereTable, "cylinder": CylinderTable}
 """The ``kind`` of an ``[[obstacles]]`` table -> the table it is read as."""
@@ -485,6 +505,55 @@ class CurrentTable:
 
 
 @dataclass(frozen=True, kw_only=True)
+class TerrainTable:
+    """``[terrain]``: the seabed, from a height-map file (``file``: .npy / .csv with
+    ``spacing``, or a GeoTIFF) or from the seeded generator (``seed``, ``x_range``,
+    ``y_range``, ``depth``)."""
+
+    file: str | None = None
+    """Height map, relative to the scenario file."""
+    spacing: tuple[float, float] | None = None
+    """Node spacing (dx, dy) [m]; a GeoTIFF's resolution by default."""
+    origin: tuple[float, float] = (0.0, 0.0)
+    """NED (x, y) of node (0, 0) [m] (a GeoTIFF's south-west node)."""
+    elevation: bool = False
+    """The file holds heights positive up (z = -value); default: depths positive down."""
+    offset: float = 0.0
+    """Added to the depths [m]."""
+    seed: int | None = None
+    """Generate the seabed with this seed (`auv3d.world.terrain.generate_terrain`)."""
+    x_range: tuple[float, float] = (-50.0, 350.0)
+    y_range: tuple[float, float] = (-100.0, 100.0)
+    depth: float = 30.0
+    """Mean depth of a generated seabed [m]."""
+    grid_spacing: float = 5.0
+    """Node spacing of a generated seabed [m]."""
+
+    def __post_init__(self) -> None:
+        if (self.file is None) == (self.seed is None):
+            raise ValueError("give either file (a height map) or seed (a generated seabed)")
+        _check_finite(self, ("spacing", "origin", "offset", "x_range", "y_range", "depth"))
+        _check_at_most(self, ("origin", "x_range", "y_range", "depth", "offset"),
+                       MAX_COORDINATE, "m")  # fmt: skip
+        if not self.grid_spacing > 0:
+            raise ValueError(f"grid_spacing must be > 0, got {self.grid_spacing}")
+        for name in ("x_range", "y_range"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ValueError(f"{name} must be [lo, hi] with lo < hi, got {[lo, hi]}")
+
+    def terrain(self, folder: Path) -> Terrain:
+        if self.file is not None:
+            f = Path(self.file)
+            return load_terrain(f if f.is_absolute() else folder / f, self.spacing, self.origin,
+                                self.elevation, self.offset)  # fmt: skip
+        from auv3d.world.terrain import TerrainConfig
+
+        return generate_terrain(np.random.default_rng(self.seed), self.x_range, self.y_range,
+                                self.depth + self.offset, TerrainConfig(spacing=self.grid_spacing))  # fmt: skip
+
+
+@dataclass(frozen=True, kw_only=True)
 class ScenarioFile:
     """The tables of a scenario TOML file (format in the README)."""
 
@@ -496,6 +565,9 @@ class ScenarioFile:
     obstacles: tuple[dict, ...] = ()
     """``[[obstacles]]`` tables, read by kind (`OBSTACLE_TABLES`) in `_obstacles`."""
     current: CurrentTable | None = None
+    terrain: TerrainTable | None = None
+    altitude: float | None = None
+    """Commanded altitude above the seabed [m] (terrain following: reported, not enforced)."""
 
     def __post_init__(self) -> None:
         if self.name is not None and not self.name:
@@ -505,8 +577,9 @@ class ScenarioFile:
                              f"{len(self.obstacles)}")  # fmt: skip
 
 
-def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders]:
-    """Sphere centres, radii and the cylinders of ``[[obstacles]]`` tables."""
+def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders, tuple]:
+    """Sphere centres, radii, the cylinders of ``[[obstacles]]`` tables and the (sphere,
+    cylinder) velocities (None where all are still)."""
     spheres, cylinders = [], []
     for i, table in enumerate(tables):
         where = f"obstacles[{i}]"
@@ -522,7 +595,9 @@ def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders]:
     radii = np.array([s.radius for s in spheres], dtype=float)
     cyl = check_cylinders([c.center for c in cylinders], [c.axis for c in cylinders],
                           [c.radius for c in cylinders], [c.length for c in cylinders])  # fmt: skip
-    return centers, radii, cyl
+    vs = np.array([s.velocity for s in spheres], dtype=float).reshape(-1, 3)
+    vc = np.array([c.velocity for c in cylinders], dtype=float).reshape(-1, 3)
+    return centers, radii, cyl, (vs if vs.any() else None, vc if vc.any() else None)
 
 
 def _current(c: CurrentTable | None) -> tuple[tuple[float, float, float], CurrentParams | None]:
@@ -541,7 +616,7 @@ def _current(c: CurrentTable | None) -> tuple[tuple[float, float, float], Curren
     return (V0, alpha, beta), cp
 
 
-def _scenario_from_dict(data: dict, default_name: str) -> Scenario:
+def _scenario_from_dict(data: dict, default_name: str, folder: Path = Path(".")) -> Scenario:
     f = from_dict(ScenarioFile, data)
     try:
         path = QPMIPath(f.waypoints)
@@ -554,10 +629,12 @@ def _scenario_from_dict(data: dict, default_name: str) -> Scenario:
         x0[3:6] = np.radians(f.start.attitude_deg)
     if f.start.velocity is not None:
         x0[6:12] = f.start.velocity
-    centers, radii, cylinders = _obstacles(f.obstacles)
+    centers, radii, cylinders, (v_s, v_c) = _obstacles(f.obstacles)
     current, cp = _current(f.current)
+    terrain = None if f.terrain is None else f.terrain.terrain(folder)
     return Scenario(f.name or default_name, path, x0, centers, radii, current, cp,
-                    cylinders=cylinders)  # fmt: skip
+                    cylinders=cylinders, terrain=terrain, obstacle_velocities=v_s,
+                    cylinder_velocities=v_c, altitude=f.altitude)  # fmt: skip
 
 
 def scenario_to_dict(sc: Scenario) -> dict:
@@ -602,7 +679,7 @@ def load_scenario_file(path: str | Path) -> Scenario:
         raise FileNotFoundError(f"scenario file not found: {path}")
     data = read_toml(path)
     try:
-        return _scenario_from_dict(data, path.stem)
+        return _scenario_from_dict(data, path.stem, path.parent)
     except ValueError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
@@ -616,17 +693,20 @@ class ScenarioSource:
         self.current_params = current_params
         self._fixed: Scenario | None = None
         spec_str = str(spec)
-        if spec_str in LEVELS:
+        extra_levels, extra_tests = _extra()
+        self._extra = extra_levels.get(spec_str)
+        if spec_str in LEVELS or self._extra is not None:
             self.name = spec_str
-        elif spec_str in _TESTS:
+        elif spec_str in _TESTS or spec_str in extra_tests:
             self.name = spec_str
-            self._fixed = _TESTS[spec_str]()
+            self._fixed = (_TESTS.get(spec_str) or extra_tests[spec_str])()
         elif spec_str.endswith(".toml") or Path(spec_str).exists():
             self._fixed = load_scenario_file(spec_str)
             self.name = self._fixed.name
         else:
             raise ValueError(
-                f"unknown scenario {spec_str!r}: use one of {', '.join(LEVELS + TESTS)} "
+                f"unknown scenario {spec_str!r}: use one of "
+                f"{', '.join(LEVELS + tuple(extra_levels) + TESTS + tuple(extra_tests))} "
                 "or a path to a .toml scenario file"
             )
 
@@ -639,6 +719,8 @@ class ScenarioSource:
         """Upper bound on the spheres of any episode."""
         if self._fixed is not None:
             return len(self._fixed.obstacle_radii)
+        if self._extra is not None:
+            return self._extra.max_spheres(self.config)
         k = LEVELS.index(self.name)
         c = self.config
         return int(k >= 1) + c.n_on_path_extra * (k >= 2) + c.n_off_path * (k >= 3)
@@ -646,7 +728,19 @@ class ScenarioSource:
     @property
     def max_cylinders(self) -> int:
         """Upper bound on the cylinders of any episode (random levels have none)."""
+        if self._extra is not None:
+            return self._extra.max_cylinders(self.config)
         return 0 if self._fixed is None else self._fixed.cylinders.count
+
+    def terrain_bank(self, num_envs: int) -> tuple[int, int, int]:
+        """(maps, nx, ny) a batch of `num_envs` allocates for the seabed: one shared map for a
+        fixed scenario, one per environment for a level; (0, 0, 0) without a seabed."""
+        if self._fixed is not None:
+            t = self._fixed.terrain
+            return (0, 0, 0) if t is None else (1, *t.shape)
+        if self._extra is not None and self._extra.terrain:
+            return (num_envs, *self._extra.terrain_shape())
+        return 0, 0, 0
 
     @property
     def has_noisy_current(self) -> bool:
@@ -654,13 +748,39 @@ class ScenarioSource:
         if self._fixed is not None:
             cp = self._fixed.current_params
             return cp is not None and cp.sigma > 0
+        if self._extra is not None:
+            return False
         return self.name == "expert" and (self.current_params or CurrentParams()).sigma > 0
 
     @property
     def max_waypoints(self) -> int:
-        return self._fixed.path.n if self._fixed is not None else self.config.n_waypoints
+        if self._fixed is not None:
+            return self._fixed.path.n
+        if self._extra is not None:
+            return self._extra.max_waypoints(self.config)
+        return self.config.n_waypoints
+
+    @property
+    def has_terrain(self) -> bool:
+        """Whether episodes may have a seabed."""
+        if self._fixed is not None:
+            return self._fixed.terrain is not None
+        return self._extra is not None and self._extra.terrain
 
     def sample(self, rng: np.random.Generator) -> Scenario:
         if self._fixed is not None:
             return self._fixed
+        if self._extra is not None:
+            return self._extra.sample(rng, self.config)
         return random_scenario(self.name, rng, self.config, self.current_params)
+
+
+def _extra() -> tuple[dict, dict]:
+    """The seabed and traffic levels (name -> an object with ``sample(rng, config)``,
+    ``max_spheres(config)``, ``max_waypoints(config)``, ``terrain``) and tests (name -> a
+    function giving the `Scenario`); imported here, on use, since those modules build on
+    this one."""
+    from auv3d.world import terrain_scenarios, traffic
+
+    return ({**terrain_scenarios.LEVELS, **traffic.LEVELS},
+            {**terrain_scenarios.TESTS, **traffic.TESTS})  # fmt: skip

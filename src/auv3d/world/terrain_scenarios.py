@@ -1,0 +1,180 @@
+"""Scenarios over the seabed (`auv3d.world.terrain`): a training level and three tests.
+
+Training level ``terrain`` (seeded, one draw per episode):
+
+* a near-horizontal path of 13 waypoints 25 m apart (absolute azimuth ~ U(-30, 30) deg);
+* a generated seabed around it (`generate_terrain`: fractal noise, two seamounts, a ridge, a
+  trench), and in half the episodes one more ridge across the path's midpoint, 10-20 m
+  high (the path has to climb over it);
+* each waypoint at the commanded altitude a ~ U(4, 8) m above the shallowest seabed within
+  half a segment of it (`follow_waypoints`), the path's climbs and dives limited to 20 deg
+  and raised wherever the smooth path between waypoints comes within 0.75 a of the floor;
+* the start 0-10 m behind the first waypoint along x and 0-2 m above it.
+
+Tests (fixed): ``terrain_following`` (a generated seabed, the path at 6 m altitude; its
+metric is the altitude error), ``canyon`` (a winding canyon, walls 28 m above the path) and
+``seamount`` (a seamount whose summit rises 10 m above a straight path).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv3d.world.path import QPMIPath, random_waypoints
+from auv3d.world.scenarios import Scenario, ScenarioConfig, start_state
+from auv3d.world.terrain import Terrain, TerrainConfig, check_terrain, generate_terrain, height_at
+
+__all__ = ["LEVELS", "TESTS", "TerrainLevel", "follow_waypoints"]
+
+MAX_CLIMB_DEG = 20.0  # steepest climb or dive between waypoints of a terrain-following path
+
+
+def follow_waypoints(terrain: Terrain, xy: np.ndarray, altitude: float,
+                     max_climb_deg: float = MAX_CLIMB_DEG) -> np.ndarray:  # fmt: skip
+    """Waypoints (n, 3) at `altitude` [m] above the shallowest seabed within half a segment
+    of each of the horizontal points `xy` (n, 2), then only ever raised: climbs limited to
+    `max_climb_deg`, and the QPMI path through them kept at least 0.75 `altitude` above the
+    floor (sampled every metre)."""
+    xy = np.asarray(xy, dtype=float)
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    half = 0.5 * float(seg.max())
+    x, y = terrain.node_xy()
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    z = np.empty(len(xy))
+    for k, (px, py) in enumerate(xy):
+        near = (X - px) ** 2 + (Y - py) ** 2 <= half * half
+        shallow = terrain.heights[near].min() if near.any() else float(height_at(terrain, px, py))
+        z[k] = min(shallow, float(height_at(terrain, px, py))) - altitude
+    for _ in range(8):
+        rise = np.tan(math.radians(max_climb_deg)) * seg
+        for k in range(1, len(z)):  # forward, then backward: only raise (smaller z)
+            z[k] = min(z[k], z[k - 1] + rise[k - 1])
+        for k in range(len(z) - 2, -1, -1):
+            z[k] = min(z[k], z[k + 1] + rise[k])
+        wp = np.column_stack([xy, z])
+        path = QPMIPath(wp)
+        u = np.linspace(0.0, path.length, int(path.length) + 1)
+        pts = np.array([path.position(v) for v in u])
+        alt = height_at(terrain, pts[:, 0], pts[:, 1]) - pts[:, 2]
+        low = np.nan_to_num(alt, nan=np.inf) < 0.75 * altitude
+        if not low.any():
+            return wp
+        # Raise the waypoints next to each low sample by its deficit
+        for i in np.flatnonzero(low):
+            k = int(np.argmin(np.linalg.norm(xy - pts[i, :2], axis=1)))
+            z[k] -= altitude - alt[i]
+    return np.column_stack([xy, z])
+
+
+@dataclass(frozen=True)
+class TerrainLevel:
+    """The ``terrain`` training level (module docstring)."""
+
+    n_waypoints: int = 13
+    segment_length: float = 25.0
+    max_azimuth_deg: float = 30.0
+    altitude: tuple[float, float] = (4.0, 8.0)
+    margin: float = 60.0
+    """Seabed beyond the path's horizontal extent [m] (> the sonar's 25 m range)."""
+    ridge_height: tuple[float, float] = (10.0, 20.0)
+    terrain: bool = True
+    generator: TerrainConfig = TerrainConfig()
+
+    def max_spheres(self, config: ScenarioConfig) -> int:
+        return 0
+
+    def max_cylinders(self, config: ScenarioConfig) -> int:
+        return 0
+
+    def max_waypoints(self, config: ScenarioConfig) -> int:
+        return self.n_waypoints
+
+    def terrain_shape(self) -> tuple[int, int]:
+        """Nodes of every map of this level: fixed, so that a batch allocates its maps once."""
+        length = (self.n_waypoints - 1) * self.segment_length
+        spread = length * math.sin(math.radians(self.max_azimuth_deg))
+        s = self.generator.spacing
+        return (int(math.ceil((length + 2 * self.margin + 10) / s)) + 1,
+                int(math.ceil((spread + 2 * self.margin) / s)) + 1)  # fmt: skip
+
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig) -> Scenario:
+        wp = random_waypoints(rng, self.n_waypoints, self.segment_length, self.max_azimuth_deg,
+                              0.0)  # fmt: skip
+        nx, ny = self.terrain_shape()
+        s = self.generator.spacing
+        x0 = -self.margin - 10.0
+        y0 = 0.5 * (wp[:, 1].min() + wp[:, 1].max()) - 0.5 * (ny - 1) * s
+        ter = generate_terrain(rng, (x0, x0 + (nx - 1) * s), (y0, y0 + (ny - 1) * s), 0.0,
+                               self.generator)  # fmt: skip
+        if rng.random() < 0.5:  # a ridge across the middle of the path
+            mid = wp[len(wp) // 2, :2]
+            t = wp[len(wp) // 2 + 1, :2] - wp[len(wp) // 2 - 1, :2]
+            t /= np.linalg.norm(t)
+            X, Y = np.meshgrid(*ter.node_xy(), indexing="ij")
+            d = (X - mid[0]) * t[0] + (Y - mid[1]) * t[1]
+            hgt, w = rng.uniform(*self.ridge_height), rng.uniform(6.0, 12.0)
+            ter = check_terrain(ter.heights - hgt * np.exp(-d * d / (2 * w * w)), ter.origin,
+                                ter.spacing, "generated terrain")  # fmt: skip
+        a = rng.uniform(*self.altitude)
+        wp = follow_waypoints(ter, wp[:, :2], a)
+        path = QPMIPath(wp)
+        start = wp[0] + np.array([-rng.uniform(0.0, 10.0), 0.0, -rng.uniform(0.0, 2.0)])
+        floor = float(height_at(ter, start[0], start[1]))
+        start[2] = min(start[2], floor - 0.75 * a)
+        return Scenario("terrain", path, start_state(path, start), terrain=ter, altitude=a)
+
+
+LEVELS = {"terrain": TerrainLevel()}
+"""The seabed training levels (`auv3d.world.scenarios.ScenarioSource` names them)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Fixed tests
+# --------------------------------------------------------------------------------------------
+
+
+def terrain_following() -> Scenario:
+    """A generated seabed (seed 25) and a gently winding 320 m path at 6 m altitude."""
+    rng = np.random.default_rng(25)
+    ter = generate_terrain(rng, (-70.0, 390.0), (-90.0, 90.0), 40.0, TerrainConfig(trenches=0))
+    x = np.arange(17) * 20.0
+    xy = np.column_stack([x, 20.0 * np.sin(2 * math.pi * x / 320.0)])
+    wp = follow_waypoints(ter, xy, 6.0)
+    path = QPMIPath(wp)
+    return Scenario("terrain_following", path, start_state(path), terrain=ter, altitude=6.0)
+
+
+def canyon() -> Scenario:
+    """A canyon winding along x (centre y = 15 sin(2 pi x / 200) m), floor 35 m below the
+    plateau and 20 m wide, walls sloping over 15 m; the path 7 m above its floor, the walls'
+    tops 28 m above the path."""
+    x = np.arange(-60.0, 321.0, 2.0)
+    y = np.arange(-80.0, 81.0, 2.0)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    off = np.abs(Y - 15.0 * np.sin(2 * math.pi * X / 200.0))
+    wall = np.clip((off - 10.0) / 15.0, 0.0, 1.0)
+    z = 35.0 - 35.0 * wall * wall * (3 - 2 * wall)  # smoothstep from floor to plateau
+    ter = check_terrain(z, (x[0], y[0]), (2.0, 2.0), "canyon")
+    px = np.arange(11) * 25.0
+    wp = np.column_stack([px, 15.0 * np.sin(2 * math.pi * px / 200.0), np.full(11, 28.0)])
+    path = QPMIPath(wp)
+    return Scenario("canyon", path, start_state(path), terrain=ter, altitude=7.0)
+
+
+def seamount() -> Scenario:
+    """A flat floor 40 m deep with a seamount (35 m high, sigma 25 m) at x = 100 m: its
+    summit rises 10 m above the straight path at 15 m depth."""
+    x = np.arange(-60.0, 261.0, 4.0)
+    y = np.arange(-100.0, 101.0, 4.0)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    z = 40.0 - 35.0 * np.exp(-((X - 100.0) ** 2 + Y**2) / (2 * 25.0**2))
+    ter = check_terrain(z, (x[0], y[0]), (4.0, 4.0), "seamount")
+    path = QPMIPath([(0.0, 0.0, 15.0), (100.0, 0.0, 15.0), (200.0, 0.0, 15.0)])
+    return Scenario("seamount", path, start_state(path), terrain=ter)
+
+
+TESTS = {f.__name__: f for f in (terrain_following, canyon, seamount)}
+"""The seabed test scenarios."""
