@@ -16,7 +16,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from auv3d.analysis.rollout import Rollout  # noqa: E402
-from auv3d.envs.render import VIEWS, draw_obstacles, obstacle_extent, set_equal_3d  # noqa: E402
+from auv3d.envs.render import (  # noqa: E402
+    VIEWS,
+    draw_obstacles,
+    draw_terrain,
+    obstacle_extent,
+    set_equal_3d,
+)
 from auv3d.sim import guidance as gd  # noqa: E402
 from auv3d.world.path import QPMIPath  # noqa: E402
 
@@ -133,13 +139,13 @@ def plot_trajectory_3d(rollouts: Sequence[Rollout], out: str | Path, title: str 
     curve = path.position(np.linspace(0, path.length, 500))
     ax.plot(*curve.T, "k--", lw=1.2, label="path")
     ax.scatter(*first.waypoints.T, c="k", marker="o", s=18, label="waypoints")
-    draw_obstacles(ax, first, "3d")
+    draw_obstacles(ax, first, "3d", tracks=True, terrain=False)  # the seabed: below
     pts = [curve, obstacle_extent(first)]
     for view, vax in views.items():
         i, j = VIEWS[view]
         vax.plot(curve[:, i], curve[:, j], "k--", lw=1.0)
         vax.plot(first.waypoints[:, i], first.waypoints[:, j], "ko", ms=3)
-        draw_obstacles(vax, first, view)
+        draw_obstacles(vax, first, view, tracks=True)
     for ro, label in zip(rollouts, labels, strict=True):
         (line,) = ax.plot(*ro.x[:, :3].T, lw=1.8, label=label)
         colour = line.get_color()
@@ -149,6 +155,8 @@ def plot_trajectory_3d(rollouts: Sequence[Rollout], out: str | Path, title: str 
         ax_err.plot(ro.track[:, gd.U], ro.tracking_error, color=colour, lw=1.2)
         pts.append(ro.x[:, :3])
     set_equal_3d(ax, np.vstack(pts))
+    if first.terrain is not None:  # cropped to the cube (3D axes do not clip)
+        draw_terrain(ax, first.terrain, "3d", box=(ax.get_xlim(), ax.get_ylim(), ax.get_zlim()))
     for view, vax in views.items():
         _view_axes(vax, view)
     ax_err.set_xlabel("path parameter u [m]")
@@ -289,9 +297,11 @@ def plot_sonar(ro: Rollout, out: str | Path, scan: int | None = None,
     near = (p, range_m + 5)  # obstacles the sonar can reach (and a margin)
     ax3 = fig.add_subplot(grid[0, 1], projection="3d")
     views = {"xy": fig.add_subplot(grid[1, 0]), "xz": fig.add_subplot(grid[1, 1])}
-    draw_obstacles(ax3, ro, "3d", color="tab:blue", alpha=0.15, near=near, resolution=(12, 7))
+    t_scan = float(ro.sonar_t[scan])  # moving obstacles where the scan saw them
+    draw_obstacles(ax3, ro, "3d", color="tab:blue", alpha=0.15, near=near, resolution=(12, 7),
+                   t=t_scan)  # fmt: skip
     for view, vax in views.items():
-        draw_obstacles(vax, ro, view, color="tab:blue", alpha=0.15, near=near)
+        draw_obstacles(vax, ro, view, color="tab:blue", alpha=0.15, near=near, t=t_scan)
     from matplotlib.collections import LineCollection
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 

@@ -4,7 +4,10 @@
 the top (x-y) and side (x-z) views; the live `render_frame` of `PathColav3dEnv`, the GIFs of
 `render_rollout` and every figure of `auv3d.analysis.plotting` draw them through it (it lives
 here, in the lowest layer that draws, because the environment's own render needs it; plotting
-re-exports it). A new obstacle kind adds its drawing here.
+re-exports it). A new obstacle kind adds its drawing here: the seabed is a surface in 3D,
+depth contours in the top view and its silhouette (shallowest and deepest depth per x) in the
+side view (`draw_terrain`); moving obstacles are drawn where they are at time `t` and, in
+figures of a whole episode, with their tracks (dotted).
 
 NED data are shown depth down: the z axis is inverted so that up on the page is up in the water,
 and every 3D view has equal axes (a sphere looks round).
@@ -29,6 +32,7 @@ __all__ = [
     "FrameRenderer",
     "draw_cylinder",
     "draw_obstacles",
+    "draw_terrain",
     "render_frame",
     "render_rollout",
     "set_equal_3d",
@@ -42,9 +46,56 @@ def _unit_sphere(n_u: int, n_v: int) -> np.ndarray:
     return np.stack([np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv)])
 
 
+def _velocities(source) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(sphere, cylinder) velocities of a `Scenario` or `Rollout`, None where still."""
+    v_s = getattr(source, "obstacle_velocities", None)
+    v_c = getattr(source, "cylinder_velocities", None)
+    v_s = None if v_s is None or not np.size(v_s) else np.asarray(v_s, dtype=float)
+    v_c = None if v_c is None or not np.size(v_c) else np.asarray(v_c, dtype=float)
+    return v_s, v_c
+
+
+def draw_terrain(ax, terrain, view: str = "3d", near=None, max_nodes: int = 60,
+                 alpha: float = 0.35, box=None) -> list:  # fmt: skip
+    """Draw a `Terrain` (auv3d.world.terrain): a surface (3D, at most `max_nodes` per side),
+    depth contours (top view, ``"xy"``) or its silhouette, the band between the shallowest
+    and the deepest seabed at each x (side view, ``"xz"``). `near` = (point (3,), distance
+    [m]) crops it to that square around the point; `box` = (x limits, y limits, z limits)
+    crops a 3D surface to the axes' cube (matplotlib's 3D axes do not clip)."""
+    x, y = terrain.node_xy()
+    h = terrain.heights
+    if box is not None:
+        (x0, x1), (y0, y1) = sorted(box[0]), sorted(box[1])
+        kx, ky = (x >= x0) & (x <= x1), (y >= y0) & (y <= y1)
+        if kx.sum() < 2 or ky.sum() < 2:
+            return []
+        x, y = x[kx], y[ky]
+        h = np.clip(h[np.ix_(kx, ky)], *sorted(box[2]))
+    if near is not None:
+        p, d = np.asarray(near[0], dtype=float), float(near[1])
+        kx, ky = np.abs(x - p[0]) <= d, np.abs(y - p[1]) <= d
+        if kx.sum() < 2 or ky.sum() < 2:
+            return []
+        x, y, h = x[kx], y[ky], h[np.ix_(kx, ky)]
+    if view == "xz":
+        return [ax.fill_between(x, h.min(axis=1), h.max(axis=1), color="sienna", alpha=alpha,
+                                lw=0)]  # fmt: skip
+    if view == "xy":
+        X, Y = np.meshgrid(x, y, indexing="ij")
+        cs = ax.contour(X, Y, h, levels=8, cmap="copper_r", linewidths=0.7)
+        ax.clabel(cs, fontsize=6, fmt="%.0f m")
+        return [cs]
+    sx = max(1, -(-len(x) // max_nodes))
+    sy = max(1, -(-len(y) // max_nodes))
+    X, Y = np.meshgrid(x[::sx], y[::sy], indexing="ij")
+    return [ax.plot_surface(X, Y, h[::sx, ::sy], cmap="copper_r", alpha=alpha, linewidth=0,
+                            antialiased=False)]  # fmt: skip
+
+
 def draw_obstacles(ax, source, view: str = "3d", color: str = "tab:red", alpha: float = 0.25,
                    mask=None, resolution: tuple[int, int] = (24, 12),
-                   near=None) -> list:  # fmt: skip
+                   near=None, t: float = 0.0, terrain: bool = True,
+                   tracks: bool = False) -> list:  # fmt: skip
     """Draw the obstacles of `source` (a `Scenario` or a `Rollout`: spheres in
     ``obstacle_centers`` (M, 3) / ``obstacle_radii`` (M,), capped cylinders in ``cylinders``)
     on `ax`; returns the artists.
@@ -55,12 +106,32 @@ def draw_obstacles(ax, source, view: str = "3d", color: str = "tab:red", alpha: 
     silhouette, a circle of its radius, and a cylinder as the outline of its projection.
     `mask` (M,) bool selects spheres; `near` = (point (3,), distance [m]) keeps only obstacles
     whose bounding sphere comes that close to the point; `resolution` is the 3D mesh
-    (azimuth, polar)."""
+    (azimuth, polar). Moving obstacles are drawn where they are at time `t` [s], with
+    `tracks` also their tracks over the rollout (dotted); with `terrain`, the seabed too."""
     if view not in VIEWS:
         raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     centers = np.asarray(source.obstacle_centers, dtype=float).reshape(-1, 3)
     radii = np.asarray(source.obstacle_radii, dtype=float).reshape(-1)
     cyl = getattr(source, "cylinders", None) or Cylinders.empty()
+    v_s, v_c = _velocities(source)
+    artists = []
+    if tracks and (v_s is not None or v_c is not None) and hasattr(source, "t"):
+        t_end = float(source.t[-1])
+        ends = [(c, v) for c, v in zip(centers, v_s if v_s is not None else [], strict=False)]
+        ends += [(c, v) for c, v in zip(cyl.center, v_c if v_c is not None else [], strict=False)]
+        for c, v in ends:
+            if np.any(v != 0):
+                seg = np.stack([c, c + t_end * v])
+                cols = list(seg.T) if view == "3d" else [seg[:, VIEWS[view][0]],
+                                                         seg[:, VIEWS[view][1]]]  # fmt: skip
+                artists += ax.plot(*cols, ":", color=color, lw=0.8)
+    if t and v_s is not None:
+        centers = centers + t * v_s
+    if t and v_c is not None:
+        cyl = cyl._replace(center=cyl.center + t * v_c)
+    ter = getattr(source, "terrain", None) if terrain else None
+    if ter is not None:
+        artists += draw_terrain(ax, ter, view, near)
     keep_cyl = np.ones(cyl.count, dtype=bool)
     if mask is not None:
         centers, radii = centers[mask], radii[mask]
@@ -70,15 +141,16 @@ def draw_obstacles(ax, source, view: str = "3d", color: str = "tab:red", alpha: 
         centers, radii = centers[close], radii[close]
         reach = np.hypot(cyl.radius, 0.5 * cyl.length)  # bounding-sphere radius
         keep_cyl = np.linalg.norm(cyl.center - p, axis=1) < d + reach
-    artists = []
     if view == "3d":
         sphere = _unit_sphere(*resolution)
         for c, r in zip(centers, radii, strict=True):
             s = c[:, None, None] + r * sphere
             artists.append(ax.plot_surface(*s, color=color, alpha=alpha, linewidth=0))
         for k in np.flatnonzero(keep_cyl):
+            before = len(ax.collections)  # its three surfaces, for a caller that redraws
             draw_cylinder(ax, cyl.center[k], cyl.axis[k], cyl.radius[k], cyl.length[k],
                           n=resolution[0], color=color, alpha=alpha)  # fmt: skip
+            artists += ax.collections[before:]
         return artists
     i, j = VIEWS[view]
     for c, r in zip(centers, radii, strict=True):
@@ -91,6 +163,12 @@ def draw_obstacles(ax, source, view: str = "3d", color: str = "tab:red", alpha: 
                         lw=0.8)  # fmt: skip
         artists.append(ax.add_patch(patch))
     return artists
+
+
+def draw_terrain_of(ax, source, box=None) -> list:
+    """The seabed of `source` (a `Scenario` or `Rollout`) in 3D within `box`, if it has one."""
+    ter = getattr(source, "terrain", None)
+    return [] if ter is None else draw_terrain(ax, ter, "3d", box=box)
 
 
 def _cylinder_frame(axis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -184,7 +262,16 @@ class FrameRenderer:
         path = scenario.path
         self.curve = path.position(np.linspace(0, path.length, 300))
         ax.plot(*self.curve.T, "k--", lw=1)
-        draw_obstacles(ax, scenario, "3d", alpha=0.3, resolution=(12, 7))
+        v_s, v_c = _velocities(scenario)
+        self.scenario = scenario
+        self.moving = any(v is not None and np.any(v != 0) for v in (v_s, v_c))
+        self._movers: list = []
+        # Still scenes are drawn once; moving obstacles are redrawn each frame (`render`); the
+        # seabed within the cube the frames show
+        if not self.moving:
+            draw_obstacles(ax, scenario, "3d", alpha=0.3, resolution=(12, 7), terrain=False)
+        set_equal_3d(ax, self.curve, min_half=10.0)
+        draw_terrain_of(ax, scenario, (ax.get_xlim(), ax.get_ylim(), ax.get_zlim()))
         (self.trail,) = ax.plot([], [], [], color="tab:blue", lw=1.5)
         self.cone = [ax.plot([], [], [], color="tab:green", lw=0.6)[0] for _ in range(4)]
         (self.vehicle,) = ax.plot([], [], [], "o", color="tab:blue", ms=5)
@@ -194,9 +281,15 @@ class FrameRenderer:
         self.title = fig.suptitle("", fontsize=11)
 
     def render(self, trail: np.ndarray, x: np.ndarray, title: str | None = None,
-               sonar: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+               sonar: np.ndarray | None = None, t: float = 0.0) -> np.ndarray:  # fmt: skip
         """(H, W, 3) uint8: the vehicle at state `x` (12,) after `trail` (K, 3); `sonar` a
-        scan's distances (rows, cols) [m] for the panel (kept from the last call if None)."""
+        scan's distances (rows, cols) [m] for the panel (kept from the last call if None);
+        moving obstacles where they are at time `t` [s]."""
+        if self.moving:
+            for a in self._movers:
+                a.remove()
+            self._movers = draw_obstacles(self.ax, self.scenario, "3d", alpha=0.3,
+                                          resolution=(12, 7), t=t, terrain=False)  # fmt: skip
         trail = np.asarray(trail, dtype=float).reshape(-1, 3)
         self.trail.set_data_3d(trail[:, 0], trail[:, 1], trail[:, 2])
         p = np.asarray(x[:3], dtype=float)
@@ -264,8 +357,10 @@ def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(1080, 720)):
         raise ValueError("every and fps must be positive")
     if min(size) < 100:
         raise ValueError(f"size must be at least 100 x 100 px, got {size}")
+    v_s, v_c = _velocities(ro)
     scenario = Scenario(ro.scenario, QPMIPath(ro.waypoints), ro.x[0], ro.obstacle_centers,
-                        ro.obstacle_radii, cylinders=ro.cylinders)  # fmt: skip
+                        ro.obstacle_radii, cylinders=ro.cylinders, terrain=ro.terrain,
+                        obstacle_velocities=v_s, cylinder_velocities=v_c)  # fmt: skip
     idx = list(range(0, len(ro.x), every))
     if idx[-1] != len(ro.x) - 1:
         idx.append(len(ro.x) - 1)
@@ -285,7 +380,7 @@ def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(1080, 720)):
             status = f"ended: {end}" if k == len(ro.x) - 1 else "running"
             title = f"{head}   t = {t:5.1f} s   {status}"
             frames.append(Image.fromarray(renderer.render(ro.x[: k + 1, :3], ro.x[k], title,
-                                                          scan)))  # fmt: skip
+                                                          scan, t)))  # fmt: skip
     finally:
         renderer.close()
     out.parent.mkdir(parents=True, exist_ok=True)
