@@ -1,0 +1,201 @@
+"""The env over the seabed and among moving obstacles: collisions, sonar and altimeter see the
+world as it is at each step; the paper's worlds are unchanged."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auv3d.common.config import dump_toml
+from auv3d.envs.config import EnvConfig, default_env_config
+from auv3d.envs.core import COLLIDED, PARALLEL_MIN_ENVS, AUVBatch
+from auv3d.sensors.sonar import ray_directions
+from auv3d.world.obstacles import cast_rays, pad_obstacles
+from auv3d.world.scenarios import ConfigError, load_scenario_file
+from auv3d.world.terrain import height_at, save_terrain
+from auv3d.world.terrain_scenarios import terrain_following
+
+
+def _file(tmp_path, name, data) -> str:
+    f = tmp_path / f"{name}.toml"
+    f.write_text(dump_toml(data))
+    return str(f)
+
+
+def _batch(scenario, n=1, config=None):
+    b = AUVBatch(n, scenario, config=config)
+    for i in range(n):
+        b.seed_env(i, i)
+        b.reset_env(i)
+    return b
+
+
+def test_collision_and_sonar_see_a_moving_sphere_where_it_is_each_step(tmp_path):
+    # A sphere 40 m ahead coming at 2 m/s; the vehicle held straight (v0, fins at zero)
+    f = _file(tmp_path, "oncoming", {
+        "waypoints": [[0, 0, 0], [100, 0, 0], [200, 0, 0]],
+        "obstacles": [{"center": [40.0, 0.0, 0.0], "radius": 3.0, "velocity": [-2.0, 0, 0]}],
+    })  # fmt: skip
+    b = _batch(f)
+    h = b.config.h
+    rays = ray_directions(b.config.sonar)
+    for k in range(1, 200):
+        b.step(np.zeros((1, 2)))
+        c = np.array([40.0 - 2.0 * k * h, 0.0, 0.0])
+        p = b.sim.x[0, :3]
+        assert b.clearance[0] == pytest.approx(np.linalg.norm(p - c) - 3.0, abs=1e-9)
+        if k % b.config.sonar.update_period_steps == 0:  # a scan: of the sphere at c
+            want = np.empty(rays.shape[:2])
+            cast_rays(pad_obstacles([(c[None], np.array([3.0]))]), 0, p.copy(),
+                      b.sim.x[0, 3:6].copy(), rays, b.config.sonar.range_m, want)  # fmt: skip
+            np.testing.assert_allclose(b.dist[0], want, atol=1e-9)
+        if b.flags[0, COLLIDED]:
+            break
+    # They meet where 1.5 m/s + 2 m/s closes 40 - 3 - 1 m: a collision, near x = 15 m
+    assert b.flags[0, COLLIDED]
+    assert 10.0 < b.sim.x[0, 0] < 20.0
+    # A reset puts the sphere back at its start
+    b.reset_env(0)
+    assert b.obstacles.sphere_center[0, 0, 0] == 40.0
+
+
+def test_a_still_world_has_no_moving_obstacles_and_v0_steps_as_before():
+    b = _batch("advanced", 2)
+    assert not b.obstacles.moving.any() and (b.obstacles.ter_id == -1).all()
+    # the still obstacles stay where they are, bit for bit
+    c0 = b.obstacles.sphere_center.copy()
+    for _ in range(20):
+        b.step(np.zeros((2, 2)))
+    np.testing.assert_array_equal(b.obstacles.sphere_center, c0)
+
+
+def test_seabed_collision_and_sonar_in_the_env(tmp_path):
+    # A flat floor at 10 m; the vehicle dives (full elevator down) until it touches it.
+    np.save(tmp_path / "floor.npy", np.full((50, 20), 10.0))
+    f = _file(tmp_path, "floor", {
+        "waypoints": [[0, 0, 0], [100, 0, 0], [200, 0, 0]],
+        "terrain": {"file": "floor.npy", "spacing": [5.0, 5.0], "origin": [-20.0, -50.0]},
+    })  # fmt: skip
+    b = _batch(f)
+    assert b.clearance[0] == pytest.approx(10.0)
+    # the sonar's lowest rows see the floor: a level vehicle at depth 0, a ray at -70 deg
+    assert b.dist[0, -1, 7] == pytest.approx(10.0 / math.sin(math.radians(70.0)), rel=1e-9)
+    assert b.dist[0, 0, 7] == b.config.sonar.range_m  # looking up: open water
+    for _ in range(600):
+        b.step(np.array([[0.0, 1.0]]))
+        if b.flags[0, COLLIDED]:
+            break
+    assert b.flags[0, COLLIDED]
+    assert 8.5 < b.sim.x[0, 2] < 9.5  # within the 1 m safety radius of the floor
+
+
+def test_scenario_files_name_terrain_files_and_bad_ones_are_one_line_errors(tmp_path):
+    sc = terrain_following()
+    save_terrain(sc.terrain, tmp_path / "floor.csv")
+    data = {"waypoints": sc.path.waypoints.tolist(), "altitude": 6.0,
+            "terrain": {"file": "floor.csv", "spacing": sc.terrain.spacing.tolist(),
+                        "origin": sc.terrain.origin.tolist()}}  # fmt: skip
+    back = load_scenario_file(_file(tmp_path, "tf", data))
+    np.testing.assert_array_equal(back.terrain.heights, sc.terrain.heights)
+    assert back.altitude == 6.0
+    gen = load_scenario_file(_file(tmp_path, "gen", {**data, "terrain": {"seed": 3}}))
+    assert gen.terrain.shape == (81, 41)
+    np.save(tmp_path / "bad.npy", np.array([[1.0, np.nan], [1.0, 1.0]]))
+    for terrain, message in (
+        ({"file": "bad.npy", "spacing": [1, 1]}, r"bad.npy: height at node \(0, 1\)"),
+        ({"file": "none.npy", "spacing": [1, 1]}, "terrain file not found"),
+        ({"file": "floor.csv"}, "needs its grid spacing"),
+        ({"offset": 1.0}, "give either file"),
+        ({"seed": 1, "file": "floor.csv"}, "give either file"),
+    ):
+        with pytest.raises((ConfigError, FileNotFoundError), match=message):
+            load_scenario_file(_file(tmp_path, "bad", {**data, "terrain": terrain}))
+
+
+def _alt_config(noise):
+    return default_env_config("v1").replace(observation={"altitude": True},
+                                            sensors={"noise": noise})  # fmt: skip
+
+
+def test_altimeter_is_exact_at_noise_0_and_noisy_at_noise_1():
+    exact = _batch("terrain_following", 1, _alt_config(0.0))
+    noisy = _batch("terrain_following", 1, _alt_config(1.0))
+    again = _batch("terrain_following", 1, _alt_config(1.0))
+    assert exact.obs_names[-1] == "altitude"
+    ter = exact.scenarios[0].terrain
+    errs = []
+    for _ in range(100):
+        exact.step(np.zeros((1, 2)))
+        noisy.step(np.zeros((1, 2)))
+        again.step(np.zeros((1, 2)))
+        x = exact.sim.x[0]
+        # Level-ish flight over gentle terrain: the beam's altitude is close to the height
+        # above the point straight below; on a flat patch it is exact.
+        below = float(height_at(ter, x[0], x[1])) - x[2]
+        assert exact.altimeter.altitude[0] == pytest.approx(below, abs=0.3)
+        assert exact.obs[0, -1] == pytest.approx(min(exact.altimeter.altitude[0] / 20.0, 1.0),
+                                                 abs=1e-6)  # fmt: skip
+        errs.append(noisy.altimeter.altitude[0] - exact.altimeter.altitude[0])
+        assert noisy.altimeter.altitude[0] == again.altimeter.altitude[0]  # seeded
+    errs = np.array(errs)
+    assert 0.005 < errs.std() < 0.1  # ~1 cm + 0.25 % of ~7 m at noise 1
+    assert np.any(errs != 0.0)
+
+
+def test_altimeter_reads_an_exact_flat_floor(tmp_path):
+    np.save(tmp_path / "floor.npy", np.full((50, 20), 12.0))
+    f = _file(tmp_path, "floor", {
+        "waypoints": [[0, 0, 2], [100, 0, 2], [200, 0, 2]],
+        "terrain": {"file": "floor.npy", "spacing": [5.0, 5.0], "origin": [-20.0, -50.0]},
+    })  # fmt: skip
+    b = _batch(f, 1, _alt_config(0.0))
+    assert b.altimeter.altitude[0] == pytest.approx(10.0, abs=1e-12)
+    assert b.obs[0, -1] == pytest.approx(0.5, abs=1e-6)
+
+
+def test_terrain_level_starts_clear_and_keeps_its_path_above_the_floor():
+    b = _batch("terrain", 8)
+    for i in range(8):
+        sc = b.scenarios[i]
+        assert b.clearance[i] > 2.0
+        p = sc.path
+        u = np.linspace(0, p.length, 400)
+        pts = np.array([p.position(v) for v in u])
+        alt = height_at(sc.terrain, pts[:, 0], pts[:, 1]) - pts[:, 2]
+        assert np.isfinite(alt).all()  # the map covers the path
+        assert alt.min() >= 0.75 * sc.altitude - 0.3
+    assert len({b.scenarios[i].altitude for i in range(8)}) == 8  # a new world per episode
+
+
+def test_traffic_level_moves_and_is_seeded():
+    a, b = _batch("traffic", 4), _batch("traffic", 4)
+    assert a.obstacles.moving.all()
+    np.testing.assert_array_equal(a.obstacles.sphere_velocity, b.obstacles.sphere_velocity)
+    for i in range(4):
+        sc = a.scenarios[i]
+        moving = np.any(sc.obstacle_velocities != 0, axis=1)
+        d = np.linalg.norm(sc.obstacle_centers[moving] - sc.x0[:3], axis=1)
+        assert (d - sc.obstacle_radii[moving] >= 20.0).all()
+
+
+@pytest.mark.parametrize("scenario", ["terrain", "traffic"])
+def test_parallel_and_serial_kernels_agree_over_seabed_and_traffic(scenario, monkeypatch):
+    import auv3d.envs.core as core
+
+    cfg = EnvConfig()
+    acts = np.random.default_rng(3).uniform(-1, 1, (30, 2, 2))
+    out = {}
+    for name, kernel in (("serial", core._step_serial), ("parallel", core._step_parallel)):
+        monkeypatch.setattr(core, "_step_serial", kernel)
+        b = _batch(scenario, 2, cfg)
+        rows = []
+        for t in range(30):
+            b.step(acts[t])
+            rows.append((b.obs.copy(), b.clearance.copy(), b.obstacles.sphere_center.copy()))
+        out[name] = rows
+    for s, p in zip(out["serial"], out["parallel"], strict=True):
+        for x, y in zip(s, p, strict=True):
+            np.testing.assert_array_equal(x, y)
+    assert PARALLEL_MIN_ENVS > 2
