@@ -45,7 +45,13 @@ from numba import njit
 
 from auv3d.vehicle.rotations import rzyx_entries
 from auv3d.world.path import MAX_COORDINATE
-from auv3d.world.terrain import Terrain, cast_terrain_ray, terrain_clearance, terrain_height
+from auv3d.world.terrain import (
+    Terrain,
+    cast_terrain_ray,
+    shallowest_near,
+    terrain_clearance,
+    terrain_height,
+)
 
 __all__ = [
     "MAX_OBSTACLE_SIZE",
@@ -472,13 +478,19 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
                 for i in range(n_cols):
                     out[j, i] = 0.0
             return
+        # The shallowest seabed any ray can reach: rays that never get that deep (most that
+        # look up or level) skip the grid walk.
+        h_min = max(tg[4], shallowest_near(th, tg, ts, p_n[0], p_n[1], range_m))
         for j in range(n_rows):
             for i in range(n_cols):
                 bx, by, bz = ray_dirs_b[j, i, 0], ray_dirs_b[j, i, 1], ray_dirs_b[j, i, 2]
+                dz = R20 * bx + R21 * by + R22 * bz
+                if p_n[2] + max(dz, 0.0) * out[j, i] < h_min:
+                    continue
                 out[j, i] = cast_terrain_ray(th, tg, ts, p_n[0], p_n[1], p_n[2],
                                              R00 * bx + R01 * by + R02 * bz,
-                                             R10 * bx + R11 * by + R12 * bz,
-                                             R20 * bx + R21 * by + R22 * bz, out[j, i])  # fmt: skip
+                                             R10 * bx + R11 * by + R12 * bz, dz, out[j, i],
+                                             h_min)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------

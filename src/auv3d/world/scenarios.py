@@ -449,8 +449,10 @@ class CylinderTable:
             raise ValueError(f"axis must be non-zero, got {list(self.axis)}")
 
 
-MAX_OBSTACLE_SPEED = 10.0
-"""[m/s] Largest speed of a moving obstacle per axis (a fast vessel)."""
+MAX_OBSTACLE_SPEED = 3.0
+"""[m/s] Largest speed of a moving obstacle per axis (fish, AUVs, a slow vessel). The sampled
+collision check then sees the vehicle close in at most h (6 + 3 sqrt 3) m/s = 1.1 m a step,
+under twice the default 1 m safety radius (docs/scenarios.md, Bounds)."""
 
 OBSTACLE_TABLES = {"sphere": SphereTable, "cylinder": CylinderTable}
 """The ``kind`` of an ``[[obstacles]]`` table -> the table it is read as."""

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import NamedTuple
 
@@ -43,6 +44,7 @@ __all__ = [
     "load_terrain",
     "save_terrain",
     "terrain_clearance",
+    "shallowest_near",
     "terrain_height",
 ]
 
@@ -235,13 +237,18 @@ class TerrainConfig:
             raise ValueError(f"terrain.octaves must be an integer in [1, 12], got {self.octaves!r}")
 
 
-def _interp_matrix(fine: np.ndarray, coarse: np.ndarray) -> np.ndarray:
-    """(len(fine), len(coarse)) weights of linear interpolation from `coarse` nodes."""
+@lru_cache(maxsize=64)
+def _octave_matrix(n: int, spacing: float, cell: float) -> np.ndarray:
+    """(n, m) weights of linear interpolation onto n nodes `spacing` apart from m nodes `cell`
+    apart covering them (the same for every map of a level's fixed shape: cached, read-only)."""
+    fine = spacing * np.arange(n)
+    coarse = cell * np.arange(int(math.ceil(fine[-1] / cell)) + 2)
     k = np.clip(np.searchsorted(coarse, fine, side="right") - 1, 0, len(coarse) - 2)
     w = (fine - coarse[k]) / (coarse[k + 1] - coarse[k])
     m = np.zeros((len(fine), len(coarse)))
     m[np.arange(len(fine)), k] = 1 - w
     m[np.arange(len(fine)), k + 1] = w
+    m.setflags(write=False)
     return m
 
 
@@ -267,10 +274,9 @@ def generate_terrain(rng: np.random.Generator, x_range, y_range, base_depth: flo
     z = np.full((nx, ny), float(base_depth))
     for k in range(cfg.octaves):
         cell = cfg.feature_size / 2**k
-        cx = x[0] + cell * np.arange(int(math.ceil((x[-1] - x[0]) / cell)) + 2)
-        cy = y[0] + cell * np.arange(int(math.ceil((y[-1] - y[0]) / cell)) + 2)
-        nodes = rng.standard_normal((len(cx), len(cy))) * cfg.roughness / 2**k
-        z += _interp_matrix(x, cx) @ nodes @ _interp_matrix(y, cy).T
+        mx, my = _octave_matrix(nx, s, cell), _octave_matrix(ny, s, cell)
+        nodes = rng.standard_normal((mx.shape[1], my.shape[1])) * cfg.roughness / 2**k
+        z += mx @ nodes @ my.T
     X, Y = np.meshgrid(x, y, indexing="ij")
     for _ in range(cfg.seamounts):
         cx, cy = rng.uniform(x[0], x[-1]), rng.uniform(y[0], y[-1])
@@ -347,16 +353,35 @@ def _first_root(a, b, c, s_end):
 
 
 @njit(cache=True)
-def cast_terrain_ray(h, geom, size, px, py, pz, dx, dy, dz, t_max):
+def shallowest_near(h, geom, size, px, py, reach):
+    """The shallowest node depth [m] of the cells that hold points within `reach` [m] of
+    (px, py) horizontally (inf if none): a bound on the seabed every ray of that length
+    from there can meet, so that a scan skips the rays that never get that deep."""
+    nx, ny = size[0], size[1]
+    i0 = max(int(math.floor((px - reach - geom[0]) / geom[2])), 0)
+    i1 = min(int(math.ceil((px + reach - geom[0]) / geom[2])), nx - 1)
+    j0 = max(int(math.floor((py - reach - geom[1]) / geom[3])), 0)
+    j1 = min(int(math.ceil((py + reach - geom[1]) / geom[3])), ny - 1)
+    best = math.inf
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            best = min(best, h[i, j])
+    return best
+
+
+@njit(cache=True)
+def cast_terrain_ray(h, geom, size, px, py, pz, dx, dy, dz, t_max, h_min):
     """Distance t [m] along the unit NED ray (dx, dy, dz) from (px, py, pz) to the seabed, or
-    t_max if it is not met within t_max; 0 from below the seabed.
+    t_max if it is not met within t_max; 0 from below the seabed. h_min: a depth [m] no
+    seabed within t_max of the start is shallower than (`shallowest_near`, or the map's
+    shallowest node).
 
     The ray's footprint crosses grid cells in order (Amanatides & Woo 1987); in a cell,
     with (u, v) the cell coordinates, H - z along the ray is the quadratic
     f(s) = H(u0 + du s, v0 + dv s) - (z0 + dz s) (bilinear H of linear u, v), whose first
     root is closed-form. A cell whose four nodes all lie deeper than the ray gets there is
     skipped without the root."""
-    if pz + max(dz, 0.0) * t_max < geom[4]:  # never as deep as the shallowest node
+    if pz + max(dz, 0.0) * t_max < h_min:  # never as deep as the shallowest seabed it can reach
         return t_max
     nx, ny = size[0], size[1]
     x0, y0, sx, sy = geom[0], geom[1], geom[2], geom[3]

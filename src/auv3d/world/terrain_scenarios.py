@@ -4,8 +4,10 @@ Training level ``terrain`` (seeded, one draw per episode):
 
 * a near-horizontal path of 13 waypoints 25 m apart (absolute azimuth ~ U(-30, 30) deg);
 * a generated seabed around it (`generate_terrain`: fractal noise, two seamounts, a ridge, a
-  trench), and in half the episodes one more ridge across the path's midpoint, 10-20 m
-  high (the path has to climb over it);
+  trench): one of `TerrainLevel.pool` (256) maps generated once each from their own seeds
+  0 ... 255, picked per episode, so that a reset does not spend milliseconds generating one
+  (the bench's random actions end an episode every few hundred steps); in half the episodes
+  one more ridge across the path's midpoint, 10-20 m high (the path has to climb over it);
 * each waypoint at the commanded altitude a ~ U(4, 8) m above the shallowest seabed within
   half a segment of it (`follow_waypoints`), the path's climbs and dives limited to 20 deg
   and raised wherever the smooth path between waypoints comes within 0.75 a of the floor;
@@ -20,12 +22,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from auv3d.world.path import QPMIPath, random_waypoints
 from auv3d.world.scenarios import Scenario, ScenarioConfig, start_state
-from auv3d.world.terrain import Terrain, TerrainConfig, check_terrain, generate_terrain, height_at
+from auv3d.world.terrain import (
+    Terrain,
+    TerrainConfig,
+    check_terrain,
+    generate_terrain,
+    height_at,
+    shallowest_near,
+)
 
 __all__ = ["LEVELS", "TESTS", "TerrainLevel", "follow_waypoints"]
 
@@ -34,20 +44,22 @@ MAX_CLIMB_DEG = 20.0  # steepest climb or dive between waypoints of a terrain-fo
 
 def follow_waypoints(terrain: Terrain, xy: np.ndarray, altitude: float,
                      max_climb_deg: float = MAX_CLIMB_DEG) -> np.ndarray:  # fmt: skip
-    """Waypoints (n, 3) at `altitude` [m] above the shallowest seabed within half a segment
-    of each of the horizontal points `xy` (n, 2), then only ever raised: climbs limited to
+    """Waypoints (n, 3) at `altitude` [m] above the shallowest seabed node within half a
+    segment (a square around it) of each of the horizontal points `xy` (n, 2), then only ever
+    raised: climbs limited to
     `max_climb_deg`, and the QPMI path through them kept at least 0.75 `altitude` above the
-    floor (sampled every metre)."""
+    floor (sampled every 2 m)."""
     xy = np.asarray(xy, dtype=float)
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     half = 0.5 * float(seg.max())
-    x, y = terrain.node_xy()
-    X, Y = np.meshgrid(x, y, indexing="ij")
+    below = height_at(terrain, xy[:, 0], xy[:, 1])
+    geom = np.array([*terrain.origin, *terrain.spacing, 0.0])
+    size = np.array(terrain.heights.shape, dtype=np.int64)
     z = np.empty(len(xy))
     for k, (px, py) in enumerate(xy):
-        near = (X - px) ** 2 + (Y - py) ** 2 <= half * half
-        shallow = terrain.heights[near].min() if near.any() else float(height_at(terrain, px, py))
-        z[k] = min(shallow, float(height_at(terrain, px, py))) - altitude
+        # the shallowest node of the cells within `half` of the point (a square: conservative)
+        near = shallowest_near(terrain.heights, geom, size, px, py, half)
+        z[k] = min(below[k], near) - altitude
     for _ in range(8):
         rise = np.tan(math.radians(max_climb_deg)) * seg
         for k in range(1, len(z)):  # forward, then backward: only raise (smaller z)
@@ -56,8 +68,7 @@ def follow_waypoints(terrain: Terrain, xy: np.ndarray, altitude: float,
             z[k] = min(z[k], z[k + 1] + rise[k])
         wp = np.column_stack([xy, z])
         path = QPMIPath(wp)
-        u = np.linspace(0.0, path.length, int(path.length) + 1)
-        pts = np.array([path.position(v) for v in u])
+        pts = path.position(np.linspace(0.0, path.length, int(path.length / 2) + 2))
         alt = height_at(terrain, pts[:, 0], pts[:, 1]) - pts[:, 2]
         low = np.nan_to_num(alt, nan=np.inf) < 0.75 * altitude
         if not low.any():
@@ -82,6 +93,8 @@ class TerrainLevel:
     ridge_height: tuple[float, float] = (10.0, 20.0)
     terrain: bool = True
     generator: TerrainConfig = TerrainConfig()
+    pool: int = 256
+    """Base maps the episodes pick from (each generated once, from seed k, on first use)."""
 
     def max_spheres(self, config: ScenarioConfig) -> int:
         return 0
@@ -107,8 +120,8 @@ class TerrainLevel:
         s = self.generator.spacing
         x0 = -self.margin - 10.0
         y0 = 0.5 * (wp[:, 1].min() + wp[:, 1].max()) - 0.5 * (ny - 1) * s
-        ter = generate_terrain(rng, (x0, x0 + (nx - 1) * s), (y0, y0 + (ny - 1) * s), 0.0,
-                               self.generator)  # fmt: skip
+        base = _base_map(self, int(rng.integers(self.pool)))  # placed under this path
+        ter = Terrain(base, np.array([x0, y0]), np.array([s, s]))
         if rng.random() < 0.5:  # a ridge across the middle of the path
             mid = wp[len(wp) // 2, :2]
             t = wp[len(wp) // 2 + 1, :2] - wp[len(wp) // 2 - 1, :2]
@@ -125,6 +138,18 @@ class TerrainLevel:
         floor = float(height_at(ter, start[0], start[1]))
         start[2] = min(start[2], floor - 0.75 * a)
         return Scenario("terrain", path, start_state(path, start), terrain=ter, altitude=a)
+
+
+@lru_cache(maxsize=1024)
+def _base_map(level: TerrainLevel, k: int) -> np.ndarray:
+    """Base map k of `level` (its fixed shape, mean depth 0), from seed k; read-only."""
+    nx, ny = level.terrain_shape()
+    s = level.generator.spacing
+    ter = generate_terrain(np.random.default_rng(k), (0.0, (nx - 1) * s), (0.0, (ny - 1) * s),
+                           0.0, level.generator)  # fmt: skip
+    h = ter.heights
+    h.setflags(write=False)
+    return h
 
 
 LEVELS = {"terrain": TerrainLevel()}
