@@ -53,6 +53,8 @@ def main(argv=None) -> int:
     ap.add_argument("--total-steps", type=int, default=None)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--episodes", type=int, default=100, help="validation episodes per level")
+    ap.add_argument("--levels", nargs="+", default=list(LEVELS),
+                    help="validation levels and scenarios (default: %(default)s)")  # fmt: skip
     ap.add_argument("--log", default=str(ROOT / "experiments" / "log.jsonl"))
     ap.add_argument("--runs", default=str(ROOT / "runs" / "exp"))
     args = ap.parse_args(argv)
@@ -77,7 +79,8 @@ def main(argv=None) -> int:
 
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     t1 = time.perf_counter()
-    val = validate(run_dir / "policy", args.episodes, lambda_r=args.lambda_r)
+    val = validate(run_dir / "policy", args.episodes, lambda_r=args.lambda_r,
+                   scenarios=args.levels)  # fmt: skip
     state = json.loads((run_dir / "state.json").read_text())
     row = {
         "name": args.name,

@@ -175,5 +175,5 @@ def test_generator_is_seeded_and_has_its_features():
     flat = generate_terrain(np.random.default_rng(0), (0, 100), (0, 100), 30.0,
                             TerrainConfig(roughness=0.0, seamounts=1, ridges=0, trenches=0,
                                           seamount_height=(15.0, 15.0)))  # fmt: skip
-    assert flat.heights.min() == pytest.approx(15.0, abs=0.05)  # the summit, 15 m up (between nodes)
+    assert flat.heights.min() == pytest.approx(15.0, abs=0.05)  # the summit, 15 m up
     assert flat.heights.max() <= 30.0

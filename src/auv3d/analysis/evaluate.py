@@ -397,10 +397,13 @@ def summarise(summaries: list[dict], scenario: str) -> dict:
     clear = [s["min_clearance_m"] for s in summaries if math.isfinite(s["min_clearance_m"])]
     altitude = {}
     if summaries and "mean_altitude_error_m" in summaries[0]:  # terrain following
-        altitude = {"mean_altitude_error_m": mean("mean_altitude_error_m"),
-                    "max_altitude_error_m": float(max(s["max_altitude_error_m"]
-                                                      for s in summaries)),
-                    "min_altitude_m": float(min(s["min_altitude_m"] for s in summaries))}  # fmt: skip
+        worst = max(s["max_altitude_error_m"] for s in summaries)
+        lowest = min(s["min_altitude_m"] for s in summaries)
+        altitude = {
+            "mean_altitude_error_m": mean("mean_altitude_error_m"),
+            "max_altitude_error_m": float(worst),
+            "min_altitude_m": float(lowest),
+        }
     return {
         "scenario": scenario,
         "episodes": n,

@@ -83,10 +83,9 @@ class Rollout:
             "cylinder_length": cyl.length.copy(),
         }
         if v_s is not None or v_c is not None:
-            out["obstacle_velocities"] = (np.zeros((len(scenario.obstacle_radii), 3))
-                                          if v_s is None else np.array(v_s, dtype=float))  # fmt: skip
-            out["cylinder_velocities"] = (np.zeros((cyl.count, 3)) if v_c is None
-                                          else np.array(v_c, dtype=float))  # fmt: skip
+            m, k = len(scenario.obstacle_radii), cyl.count
+            out["obstacle_velocities"] = np.zeros((m, 3)) if v_s is None else np.array(v_s, float)
+            out["cylinder_velocities"] = np.zeros((k, 3)) if v_c is None else np.array(v_c, float)
         if ter is not None:
             out["terrain_heights"] = ter.heights.copy()
             out["terrain_origin"] = ter.origin.copy()

@@ -681,7 +681,7 @@ class AUVBatch:
             for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
                 self._draw_sensor_noise(i, first=False)
         if self.consts.alt_noisy:
-            for i in np.flatnonzero((e.steps % ALT_CHUNK == ALT_CHUNK - 1)):
+            for i in np.flatnonzero(e.steps % ALT_CHUNK == ALT_CHUNK - 1):
                 self._draw_altimeter_noise(i)
         args = (a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
                 sim.guidance, self.obstacles, self.sonar, e, self.episode_consts, self.consts,

@@ -569,8 +569,8 @@ def pad_obstacles(obstacles: Sequence[tuple], m_max: int | None = None) -> Obsta
     """Pack per-environment obstacle sets into an `ObstacleBatch`: each entry is
     ``(centers (M_n, 3), radii (M_n,))`` for spheres only, or ``(centers, radii, cylinders)``
     with a `Cylinders` (checked again here), or ``(centers, radii, cylinders, terrain)`` with
-    a `Terrain` or None (each environment its own map slot); room for max M_n (or ``m_max``, at least 1)
-    spheres and the most cylinders of any entry."""
+    a `Terrain` or None (each environment its own map slot); room for max M_n (or ``m_max``,
+    at least 1) spheres and the most cylinders of any entry."""
     spheres, cylinders, terrains = [], [], []
     for entry in obstacles:
         if len(entry) not in (2, 3, 4):

@@ -32,7 +32,6 @@ from numba import njit
 from auv3d.common.config import ConfigError, from_dict, read_toml
 from auv3d.vehicle.current import MAX_CURRENT_SPEED, MAX_MU, MAX_SIGMA, CurrentParams
 from auv3d.world.obstacles import MAX_OBSTACLE_SIZE, Cylinders, check_cylinders
-from auv3d.world.terrain import Terrain, generate_terrain, load_terrain
 from auv3d.world.path import (
     MAX_COORDINATE,
     QPMIPath,
@@ -40,6 +39,7 @@ from auv3d.world.path import (
     path_eval,
     random_waypoints,
 )
+from auv3d.world.terrain import Terrain, TerrainConfig, generate_terrain, load_terrain
 
 __all__ = [
     "LEVELS",
@@ -549,10 +549,9 @@ class TerrainTable:
             f = Path(self.file)
             return load_terrain(f if f.is_absolute() else folder / f, self.spacing, self.origin,
                                 self.elevation, self.offset)  # fmt: skip
-        from auv3d.world.terrain import TerrainConfig
-
-        return generate_terrain(np.random.default_rng(self.seed), self.x_range, self.y_range,
-                                self.depth + self.offset, TerrainConfig(spacing=self.grid_spacing))  # fmt: skip
+        rng = np.random.default_rng(self.seed)
+        return generate_terrain(rng, self.x_range, self.y_range, self.depth + self.offset,
+                                TerrainConfig(spacing=self.grid_spacing))  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)

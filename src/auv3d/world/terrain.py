@@ -41,6 +41,7 @@ __all__ = [
     "check_terrain",
     "generate_terrain",
     "height_at",
+    "heights_along",
     "load_terrain",
     "save_terrain",
     "terrain_clearance",
@@ -105,6 +106,23 @@ def check_terrain(heights, origin=(0.0, 0.0), spacing=(1.0, 1.0), where: str = "
     if far.max() > MAX_COORDINATE or np.abs(h).max() > MAX_COORDINATE:
         raise ValueError(f"{where}: the grid reaches beyond +-{MAX_COORDINATE:g} m")
     return Terrain(np.ascontiguousarray(h), o, s)
+
+
+@njit(cache=True)
+def _heights_at(h, geom, size, xs, ys, out):
+    for k in range(xs.shape[0]):
+        inside, z, _, _ = terrain_height(h, geom, size, xs[k], ys[k])
+        out[k] = z if inside else math.nan
+
+
+def heights_along(terrain: Terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """`height_at` for 1-D float arrays x, y (compiled: the generators call it per episode)."""
+    geom = np.array([*terrain.origin, *terrain.spacing, 0.0])
+    size = np.array(terrain.heights.shape, dtype=np.int64)
+    out = np.empty(len(x))
+    _heights_at(terrain.heights, geom, size, np.ascontiguousarray(x, dtype=np.float64),
+                np.ascontiguousarray(y, dtype=np.float64), out)  # fmt: skip
+    return out
 
 
 def height_at(terrain: Terrain, x, y) -> np.ndarray:
@@ -398,6 +416,8 @@ def cast_terrain_ray(h, geom, size, px, py, pz, dx, dy, dz, t_max, h_min):
             if ta > tb:
                 ta, tb = tb, ta
             t0, t1 = max(t0, ta), min(t1, tb)
+    if dz > 0.0 and pz < h_min:  # no seabed above h_min: skip to where the ray gets there
+        t0 = max(t0, (h_min - pz) / dz)
     if t0 > t1:
         return t_max
     # Start cell: at the midpoint of the first step into the grid, robust at cell edges

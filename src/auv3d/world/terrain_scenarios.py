@@ -33,7 +33,7 @@ from auv3d.world.terrain import (
     TerrainConfig,
     check_terrain,
     generate_terrain,
-    height_at,
+    heights_along,
     shallowest_near,
 )
 
@@ -44,15 +44,21 @@ MAX_CLIMB_DEG = 20.0  # steepest climb or dive between waypoints of a terrain-fo
 
 def follow_waypoints(terrain: Terrain, xy: np.ndarray, altitude: float,
                      max_climb_deg: float = MAX_CLIMB_DEG) -> np.ndarray:  # fmt: skip
+    """`follow_path`'s waypoints."""
+    return follow_path(terrain, xy, altitude, max_climb_deg)[0]
+
+
+def follow_path(terrain: Terrain, xy: np.ndarray, altitude: float,
+                max_climb_deg: float = MAX_CLIMB_DEG) -> tuple[np.ndarray, QPMIPath]:  # fmt: skip
     """Waypoints (n, 3) at `altitude` [m] above the shallowest seabed node within half a
     segment (a square around it) of each of the horizontal points `xy` (n, 2), then only ever
     raised: climbs limited to
     `max_climb_deg`, and the QPMI path through them kept at least 0.75 `altitude` above the
-    floor (sampled every 2 m)."""
+    floor (sampled every 2 m). Returns the waypoints and the path through them."""
     xy = np.asarray(xy, dtype=float)
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     half = 0.5 * float(seg.max())
-    below = height_at(terrain, xy[:, 0], xy[:, 1])
+    below = heights_along(terrain, xy[:, 0], xy[:, 1])
     geom = np.array([*terrain.origin, *terrain.spacing, 0.0])
     size = np.array(terrain.heights.shape, dtype=np.int64)
     z = np.empty(len(xy))
@@ -69,15 +75,16 @@ def follow_waypoints(terrain: Terrain, xy: np.ndarray, altitude: float,
         wp = np.column_stack([xy, z])
         path = QPMIPath(wp)
         pts = path.position(np.linspace(0.0, path.length, int(path.length / 2) + 2))
-        alt = height_at(terrain, pts[:, 0], pts[:, 1]) - pts[:, 2]
+        alt = heights_along(terrain, pts[:, 0], pts[:, 1]) - pts[:, 2]
         low = np.nan_to_num(alt, nan=np.inf) < 0.75 * altitude
         if not low.any():
-            return wp
+            return wp, path
         # Raise the waypoints next to each low sample by its deficit
         for i in np.flatnonzero(low):
             k = int(np.argmin(np.linalg.norm(xy - pts[i, :2], axis=1)))
             z[k] -= altitude - alt[i]
-    return np.column_stack([xy, z])
+    wp = np.column_stack([xy, z])
+    return wp, QPMIPath(wp)
 
 
 @dataclass(frozen=True)
@@ -129,13 +136,13 @@ class TerrainLevel:
             X, Y = np.meshgrid(*ter.node_xy(), indexing="ij")
             d = (X - mid[0]) * t[0] + (Y - mid[1]) * t[1]
             hgt, w = rng.uniform(*self.ridge_height), rng.uniform(6.0, 12.0)
-            ter = check_terrain(ter.heights - hgt * np.exp(-d * d / (2 * w * w)), ter.origin,
-                                ter.spacing, "generated terrain")  # fmt: skip
+            # finite by construction: no check_terrain pass
+            ter = Terrain(ter.heights - hgt * np.exp(-d * d / (2 * w * w)), ter.origin,
+                          ter.spacing)  # fmt: skip
         a = rng.uniform(*self.altitude)
-        wp = follow_waypoints(ter, wp[:, :2], a)
-        path = QPMIPath(wp)
+        wp, path = follow_path(ter, wp[:, :2], a)
         start = wp[0] + np.array([-rng.uniform(0.0, 10.0), 0.0, -rng.uniform(0.0, 2.0)])
-        floor = float(height_at(ter, start[0], start[1]))
+        floor = float(heights_along(ter, start[:1], start[1:2])[0])
         start[2] = min(start[2], floor - 0.75 * a)
         return Scenario("terrain", path, start_state(path, start), terrain=ter, altitude=a)
 

@@ -131,7 +131,8 @@ def head_on() -> Scenario:
     a school of six 1 m fish from x = 80 m, 2 m to starboard, at 0.5 m/s."""
     path = QPMIPath(_STRAIGHT)
     fish = np.array([(80.0, 2.0, 0.0)]) + np.array(
-        [(0, 0, 0), (2, 1, 0), (-2, 1, 1), (1, -2, -1), (-1, 2, -1), (2, -1, 1)], dtype=float)
+        [(0, 0, 0), (2, 1, 0), (-2, 1, 1), (1, -2, -1), (-1, 2, -1), (2, -1, 1)], dtype=float
+    )
     centers = np.vstack([[(125.0, 0.0, 0.0)], fish])
     radii = np.array([5.0] + [1.0] * 6)
     vel = np.vstack([[(-0.8, 0.0, 0.0)], np.tile((-0.5, 0.0, 0.0), (6, 1))])
