@@ -199,3 +199,32 @@ def test_parallel_and_serial_kernels_agree_over_seabed_and_traffic(scenario, mon
         for x, y in zip(s, p, strict=True):
             np.testing.assert_array_equal(x, y)
     assert PARALLEL_MIN_ENVS > 2
+
+
+def test_moving_obstacles_survive_a_scenario_file_round_trip(tmp_path):
+    from auv3d.world.scenarios import scenario_to_dict
+    from auv3d.world.traffic import crossing_traffic
+
+    sc = crossing_traffic()
+    back = load_scenario_file(_file(tmp_path, "ct", scenario_to_dict(sc)))
+    np.testing.assert_array_equal(back.obstacle_velocities, sc.obstacle_velocities)
+    np.testing.assert_array_equal(back.cylinder_velocities, sc.cylinder_velocities)
+    np.testing.assert_array_equal(back.cylinders.center, sc.cylinders.center)
+
+
+def test_evaluation_reports_the_altitude_error_of_terrain_following():
+    from auv3d.analysis.evaluate import AutopilotPolicy, evaluate, markdown_table
+
+    m, rollouts = evaluate(AutopilotPolicy(), "terrain_following", 2, 1000, record=1,
+                           progress=False)  # fmt: skip
+    assert m["success_rate"] == 1.0 and m["collision_rate"] == 0.0
+    # the path sits at 6 m above the shallowest floor near each waypoint and the autopilot
+    # tracks it to centimetres: the altitude straight below is 6 m or more, by up to a few
+    # metres over the dips (2.4 m on average, 6.0 at most, measured)
+    assert 1.5 < m["mean_altitude_error_m"] < 3.5
+    assert m["min_altitude_m"] > 5.5
+    assert m["max_altitude_error_m"] >= m["mean_altitude_error_m"]
+    ro = rollouts[0]
+    s = ro.summary()
+    assert s["mean_altitude_error_m"] == pytest.approx(m["mean_altitude_error_m"], rel=0.05)
+    assert "altitude error mean / max [m]" in markdown_table({"terrain_following": m})

@@ -445,13 +445,24 @@ def _fmt(fmt: str, v) -> str:
     return fmt.format(*v) if isinstance(v, (list, tuple)) else fmt.format(v)
 
 
+def _altitude_cell(m: dict) -> str:
+    """Mean / max altitude error [m] of a terrain-following scenario, else a dash."""
+    if "mean_altitude_error_m" not in m:
+        return "–"
+    return f"{m['mean_altitude_error_m']:.2f} / {m['max_altitude_error_m']:.2f}"
+
+
 def markdown_table(results: dict[str, dict]) -> str:
-    head = "| " + " | ".join(c[1] for c in _COLUMNS) + " | end reasons |"
-    sep = "|" + "---|" * (len(_COLUMNS) + 1)
+    altitude = any("mean_altitude_error_m" in m for m in results.values())
+    head = "| " + " | ".join(c[1] for c in _COLUMNS)
+    head += " | altitude error mean / max [m]" if altitude else ""
+    head += " | end reasons |"
+    sep = "|" + "---|" * (len(_COLUMNS) + 1 + altitude)
     rows = []
     for m in results.values():
         ends = ", ".join(f"{k} {v}" for k, v in sorted(m["end_reasons"].items()))
-        rows.append("| " + " | ".join(_fmt(c[2], m[c[0]]) for c in _COLUMNS) + f" | {ends} |")
+        cells = [_fmt(c[2], m[c[0]]) for c in _COLUMNS] + ([_altitude_cell(m)] if altitude else [])
+        rows.append("| " + " | ".join(cells) + f" | {ends} |")
     return "\n".join([head, sep, *rows]) + "\n"
 
 

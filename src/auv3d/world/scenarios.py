@@ -641,7 +641,9 @@ def _scenario_from_dict(data: dict, default_name: str, folder: Path = Path("."))
 def scenario_to_dict(sc: Scenario) -> dict:
     """The tables of a scenario file for `sc` (write them with `common.config.dump_toml`):
     `load_scenario_file` of that file gives `sc` back, up to the rounding of radians -> degrees
-    -> radians in the start attitude and the current's direction."""
+    -> radians in the start attitude and the current's direction. A seabed is left out (it
+    needs its height map written beside the file: `auv3d.world.terrain.save_terrain` and a
+    ``[terrain]`` table naming it); `altitude` is kept."""
     x0 = sc.x0
     data = {
         "name": sc.name,
@@ -658,8 +660,18 @@ def scenario_to_dict(sc: Scenario) -> dict:
     obstacles += [{"kind": "cylinder", "center": cyl.center[k].tolist(),
                    "axis": cyl.axis[k].tolist(), "radius": float(cyl.radius[k]),
                    "length": float(cyl.length[k])} for k in range(cyl.count)]  # fmt: skip
+    # Moving obstacles keep their velocities (a seabed needs its height file: not written)
+    for vel, first in (
+        (sc.obstacle_velocities, 0),
+        (sc.cylinder_velocities, len(sc.obstacle_radii)),
+    ):
+        if vel is not None:
+            for k, v in enumerate(np.asarray(vel, dtype=float)):
+                obstacles[first + k]["velocity"] = v.tolist()
     if obstacles:
         data["obstacles"] = obstacles
+    if sc.altitude is not None:
+        data["altitude"] = float(sc.altitude)
     V, alpha, beta = sc.current
     direction = {"alpha_deg": math.degrees(alpha), "beta_deg": math.degrees(beta)}
     cp = sc.current_params

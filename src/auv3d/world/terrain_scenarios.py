@@ -9,7 +9,7 @@ Training level ``terrain`` (seeded, one draw per episode):
   (the bench's random actions end an episode every few hundred steps); in half the episodes
   one more ridge across the path's midpoint, 10-20 m high (the path has to climb over it);
 * each waypoint at the commanded altitude a ~ U(4, 8) m above the shallowest seabed within
-  half a segment of it (`follow_waypoints`), the path's climbs and dives limited to 20 deg
+  a quarter segment of it (`follow_waypoints`), the path's climbs and dives limited to 20 deg
   and raised wherever the smooth path between waypoints comes within 0.75 a of the floor;
 * the start 0-10 m behind the first waypoint along x and 0-2 m above it.
 
@@ -50,21 +50,21 @@ def follow_waypoints(terrain: Terrain, xy: np.ndarray, altitude: float,
 
 def follow_path(terrain: Terrain, xy: np.ndarray, altitude: float,
                 max_climb_deg: float = MAX_CLIMB_DEG) -> tuple[np.ndarray, QPMIPath]:  # fmt: skip
-    """Waypoints (n, 3) at `altitude` [m] above the shallowest seabed node within half a
-    segment (a square around it) of each of the horizontal points `xy` (n, 2), then only ever
-    raised: climbs limited to
-    `max_climb_deg`, and the QPMI path through them kept at least 0.75 `altitude` above the
-    floor (sampled every 2 m). Returns the waypoints and the path through them."""
+    """Waypoints (n, 3) at `altitude` [m] above the shallowest seabed node of the cells within
+    a quarter segment of each of the horizontal points `xy` (n, 2), then only ever raised:
+    climbs limited to `max_climb_deg`, and the QPMI path through them kept at least 0.75
+    `altitude` above the floor (sampled every 2 m, the nearest waypoint raised by the
+    deficit). Returns the waypoints and the path through them."""
     xy = np.asarray(xy, dtype=float)
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
-    half = 0.5 * float(seg.max())
+    reach = 0.25 * float(seg.max())
     below = heights_along(terrain, xy[:, 0], xy[:, 1])
     geom = np.array([*terrain.origin, *terrain.spacing, 0.0])
     size = np.array(terrain.heights.shape, dtype=np.int64)
     z = np.empty(len(xy))
     for k, (px, py) in enumerate(xy):
-        # the shallowest node of the cells within `half` of the point (a square: conservative)
-        near = shallowest_near(terrain.heights, geom, size, px, py, half)
+        # the shallowest node of the cells within `reach` of the point (a square: conservative)
+        near = shallowest_near(terrain.heights, geom, size, px, py, reach)
         z[k] = min(below[k], near) - altitude
     for _ in range(8):
         rise = np.tan(math.radians(max_climb_deg)) * seg
