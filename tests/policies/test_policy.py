@@ -566,7 +566,7 @@ def test_policy_carries_its_env_config(tmp_path):
     )
     export_policy(make_model(env), tmp_path, env_config=cfg)
     policy = load_policy(tmp_path)
-    assert policy.meta["env_id"] == "auv3d/PathColav3d-v1"
+    assert policy.meta["env_id"] == "auv3d/PathColav3dPlus-v1"
     assert policy.env_config == cfg
     assert policy.meta["obs_names"] == list(obs_names(cfg))
     # evaluate() rebuilds the policy's environment by default, and refuses another layout

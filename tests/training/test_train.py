@@ -82,7 +82,7 @@ def test_default_preset():
 
 def test_v1_preset_trains_the_v1_task():
     cfg = resolve_config("v1", lambda_r=0.3)
-    assert cfg.env.version == "v1" and cfg.env.env_id == "auv3d/PathColav3d-v1"
+    assert cfg.env.version == "v1" and cfg.env.env_id == "auv3d/PathColav3dPlus-v1"
     assert cfg.env.action.repeat == 5 and cfg.env.reward.c_track == -1.0
     assert cfg.env.reward.lambda_r == 0.3 and cfg.ppo.log_std_init == -1.0
     # an override changes one v1 default and keeps the others

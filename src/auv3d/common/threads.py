@@ -1,7 +1,9 @@
 """Threads for numba and torch: one place that decides how many, and how they wait.
 
 Every command that computes calls `set_threads(args.threads)` once, before its first
-compiled call (library use keeps numba's own default, all CPUs). The default
+compiled call; library use gets the same rule through `library_threads`, which `auv3d.make`,
+`auv3d.make_vec` and the Gymnasium vector env (`gymnasium.make_vec`) call with their
+``threads`` argument, else the ``AUV3D_THREADS`` variable, else 0. The default
 (``--threads 0``) is the number of CPUs this process may use
 (`os.sched_getaffinity`). The load average is not consulted: it counts this process's own
 recent past and the command before it, so the second of two identical commands got half the
@@ -42,6 +44,7 @@ __all__ = [
     "busy_cpus",
     "default_threads",
     "launch_lock",
+    "library_threads",
     "load_average",
     "machine_line",
     "prefer_layer",
@@ -51,6 +54,7 @@ __all__ = [
 
 DEFAULT_LAYER = "workqueue"
 TORCH_THREADS = 1
+THREADS_ENV = "AUV3D_THREADS"  # library use: the thread count when no `threads=` is given
 # Held around every parallel kernel launch: workqueue aborts on two concurrent launches.
 launch_lock = threading.Lock()
 
@@ -114,6 +118,26 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
 
         _torch.set_num_threads(TORCH_THREADS)  # module docstring: OpenMP under load
     return used
+
+
+def library_threads(threads: int | None = None) -> int:
+    """The CLI's thread rule for library calls: `set_threads(threads)`, where None reads the
+    ``AUV3D_THREADS`` variable (an integer, 0: from the machine) and, unset, uses 0. Returns
+    the numba thread count now in use. Like the CLI's, it sets the process's numba and BLAS
+    thread counts (numba's are per process; the parallel step reads them at each launch)."""
+    if threads is None:
+        raw = os.environ.get(THREADS_ENV, "").strip()
+        try:
+            threads = int(raw) if raw else 0
+        except ValueError:
+            raise ValueError(f"{THREADS_ENV} must be an integer >= 0 (0: from the machine), "
+                             f"got {raw!r}") from None  # fmt: skip
+        if threads < 0:
+            raise ValueError(f"{THREADS_ENV} must be >= 0 (0: from the machine), got {threads}")
+    elif isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise ValueError(f"threads must be None or an integer >= 0 (0: from the machine), "
+                         f"got {threads!r}")  # fmt: skip
+    return set_threads(threads)
 
 
 prefer_layer()  # at import: library use (auv3d.make, the batch) gets the layer the CLI gets

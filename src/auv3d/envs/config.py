@@ -168,7 +168,10 @@ class EnvConfig:
 
     @property
     def env_id(self) -> str:
-        return f"auv3d/PathColav3d-{self.version}"
+        """The Gymnasium id of this config's task (`auv3d.envs.ENV_IDS`)."""
+        from auv3d.envs import ENV_IDS
+
+        return ENV_IDS[self.version]
 
     @classmethod
     def from_toml(cls, path: str | Path) -> EnvConfig:

@@ -663,17 +663,31 @@ class AUVBatch:
         for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0) & self._noisy_current):
             e.xi[i] = self.rngs[i].standard_normal(k)
 
-    def step(self, actions):
+    def step(self, actions, active: np.ndarray | None = None):
         """One decision: the action held for `action.repeat` steps of h (v0: one step); the
-        reward and its terms are summed over them, and an env that finishes stops there."""
+        reward and its terms are summed over them, and an env that finishes stops there.
+
+        `active` (N,) bool, if given: only those envs step; the others keep their state and
+        observation and get reward 0 (the Gymnasium vector env's next-step autoreset, where
+        an env just reset does not step)."""
         if self.repeat == 1:
-            return self._step_once(actions)
+            if active is None:
+                return self._step_once(actions)
+            act = self.arrays.active
+            act[:] = active
+            try:
+                self._step_once(actions)
+            finally:
+                act[:] = True
+            self.reward[~active] = 0.0
+            self.terms[~active] = 0.0
+            return self.obs, self.reward, self.flags[:, TERMINATED], self.flags[:, TRUNCATED]
         a = self.check_actions(actions).copy()
         reward, terms = self._sum_reward, self._sum_terms
         reward[:] = 0.0
         terms[:] = 0.0
         act = self.arrays.active
-        act[:] = True
+        act[:] = True if active is None else active
         for _ in range(self.repeat):
             self._step_once(a)
             reward[act] += self.reward[act]

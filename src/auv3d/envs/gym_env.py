@@ -1,4 +1,5 @@
-"""Gymnasium environment `auv3d/PathColav3d-v0`: the batched core with N = 1."""
+"""Gymnasium environments `auv3d/PathColav3d-v0` and `auv3d/PathColav3dPlus-v1`: the batched
+core with N = 1."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from auv3d.envs.config import EnvConfig
 from auv3d.envs.core import AUVBatch
 from auv3d.envs.observation import observation_layout
 
-__all__ = ["PathColav3dEnv", "as_config"]
+__all__ = ["PathColav3dEnv", "as_config", "renamed_env"]
 
 
 class PathColav3dEnv(gym.Env):
@@ -86,9 +87,10 @@ class PathColav3dEnv(gym.Env):
     of changes to the version's defaults. `render_mode="rgb_array"` returns a
     3D view of path, obstacles and the vehicle's trail.
 
-    ## PathColav3d-v1
+    ## PathColav3dPlus-v1
 
-    `gymnasium.make("auv3d/PathColav3d-v1", ...)` (or `version="v1"`) is auv3d's own task
+    `gymnasium.make("auv3d/PathColav3dPlus-v1", ...)` (or `version="v1"`; first released as
+    `auv3d/PathColav3d-v1`, still accepted with a `DeprecationWarning`) is auv3d's own task
     formulation: the same vehicle, scenarios, sonar, success and collision definitions and
     metrics, so that every number compares one to one with v0. Its defaults are
     `presets/env_v1.toml`; every difference from v0, each a config field that is off in v0:
@@ -116,7 +118,8 @@ class PathColav3dEnv(gym.Env):
 
     * v0: first release (`docs/model.md` as of 2026-12; dead end closed as the spec's updated
       §8 describes).
-    * v1: auv3d's formulation (above), 2026-12.
+    * v1: auv3d's formulation (above), 2026-12; registered as `auv3d/PathColav3dPlus-v1`
+      since its first id `auv3d/PathColav3d-v1` made Gymnasium call v0 "out of date".
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -211,3 +214,16 @@ def as_config(config, version: str = "v0") -> EnvConfig:
     except ConfigError as exc:
         where = "" if isinstance(config, dict) else f"{config}: "
         raise ConfigError(f"{where}{exc}") from None
+
+
+def renamed_env(renamed_to: str, **kwargs) -> PathColav3dEnv:
+    """The entry point of an old id (`auv3d.envs.ENV_ALIASES`): the environment of its new
+    id `renamed_to`, with a `DeprecationWarning` that names it."""
+    import warnings
+
+    from auv3d.envs import ENV_ALIASES
+
+    old = next((o for o, n in ENV_ALIASES.items() if n == renamed_to), "this id")
+    warnings.warn(f"{old} is now {renamed_to} (the same task); the old id will be removed",
+                  DeprecationWarning, stacklevel=3)  # fmt: skip
+    return PathColav3dEnv(**kwargs)

@@ -363,7 +363,7 @@ def _check_fields(meta: dict, js: Path) -> None:
     """The fields of policy.json that the digest cannot vouch for (a resealed policy passes
     it), cross-checked against each other and against the environment the policy flies in:
     action layout and bounds, normalisation numbers, env_id against env_config."""
-    from auv3d.envs import ENV_IDS
+    from auv3d.envs import ENV_ALIASES, ENV_IDS
 
     if meta.get("act_dim") != len(ACTION_NAMES) or meta.get("action_names") != ACTION_NAMES:
         raise PolicyFormatError(f"{js}: act_dim {meta.get('act_dim')!r} / action_names "
@@ -391,7 +391,7 @@ def _check_fields(meta: dict, js: Path) -> None:
     env_id, env_config = meta.get("env_id"), meta.get("env_config")
     if env_config is not None:
         want = ENV_IDS.get(env_config.get("version", "v0"))
-        if env_id != want:
+        if ENV_ALIASES.get(env_id, env_id) != want:  # saved under an old id: the same task
             raise PolicyFormatError(
                 f"{js}: env_id {env_id!r} does not match its env_config "
                 f"(version {env_config.get('version', 'v0')!r}: {want})"
