@@ -93,8 +93,10 @@ class AUVVectorEnv(VectorEnv):
         from auv3d.envs import with_noise
 
         if render_mode is not None:
-            raise ValueError(f"AUVVectorEnv does not render (render_mode={render_mode!r}); "
-                             "render a single env: gymnasium.make(id, render_mode='rgb_array')")
+            raise ValueError(
+                f"AUVVectorEnv does not render (render_mode={render_mode!r}); "
+                "render a single env: gymnasium.make(id, render_mode='rgb_array')"
+            )
         mode = _autoreset_mode(autoreset_mode)
         if isinstance(config, EnvConfig):  # a resolved config names its own version
             version = config.version
@@ -216,4 +218,3 @@ def renamed_vector_env(renamed_to: str, **kwargs) -> AUVVectorEnv:
     warnings.warn(f"{old} is now {renamed_to} (the same task); the old id will be removed",
                   DeprecationWarning, stacklevel=3)  # fmt: skip
     return AUVVectorEnv(**kwargs)
-
