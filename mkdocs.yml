@@ -55,6 +55,7 @@ nav:
   - Scenarios: scenarios.md
   - Conventions: conventions.md
   - Environments: environments.md
+  - Vector environments: vector.md
   - Sensing and navigation: sensing.md
   - Decisions: decisions.md
   - Architecture: architecture.md
