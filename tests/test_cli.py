@@ -7,6 +7,7 @@ episodes finish. Each pays a few seconds of numba/torch start-up.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 
 import auv3d
+import auv3d.training.train
 from auv3d.cli import main
 from auv3d.envs.config import load_toml
 from auv3d.envs.observation import OBS_NAMES
@@ -111,7 +113,9 @@ def test_e2e_config_reloads_to_the_resolved_config(e2e):
     out, _ = e2e
     sets = [a for a in TWO_STAGES if a != "--set"]
     expected = resolve_config("default", None, sets, seed=7, lambda_r=0.3)
-    assert load_toml(TrainConfig, out / "config.toml") == expected
+    got = load_toml(TrainConfig, out / "config.toml")
+    assert expected.threads == 0 and got.threads >= 1  # the count that ran, not "0: machine"
+    assert got == dataclasses.replace(expected, threads=got.threads)
     assert expected.env.reward.lambda_r == 0.3 and expected.seed == 7
 
 
@@ -122,6 +126,19 @@ def test_e2e_meta(e2e):
     assert meta["auv3d_version"] == auv3d.__version__
     assert re.fullmatch(r"[0-9a-f]{40}|unknown", meta["git_revision"])
     assert "train" in meta["command"] and "--lambda-r" in meta["command"]
+    assert meta["threads_asked"] == 0
+    assert meta["threads"] == load_toml(auv3d.training.train.TrainConfig,
+                                        out / "config.toml").threads  # fmt: skip
+
+
+def test_e2e_prints_threads_and_env_steps_per_second_per_stage(e2e):
+    out, proc = e2e
+    assert re.search(r"^threads: numba \d+ \(\w+\), torch 1, BLAS 1", proc.stdout, re.M)
+    rates = re.findall(r"^stage \d/2 \w+: 2,048 steps in \d+ s, ([\d,]+) env-steps/s", proc.stdout,
+                       re.M)  # fmt: skip
+    assert len(rates) == 2 and all(int(r.replace(",", "")) > 0 for r in rates)
+    stages = state_of(out)["summary"]["stages"]
+    assert all(s["env_steps_per_s"] > 0 and s["threads"] >= 1 for s in stages)
 
 
 def test_e2e_state_and_stage_switches(e2e):

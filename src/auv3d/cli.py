@@ -41,8 +41,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _progress(args: argparse.Namespace) -> bool:
-    """Progress bars unless --no-progress or stderr is not a terminal (logs, pipes, CI)."""
-    return not getattr(args, "no_progress", False) and sys.stderr.isatty()
+    """Progress unless --no-progress: a bar on a terminal, else a line at least every 20 s
+    (`auv3d.common.progress`), so that a log shows the work going on."""
+    return not getattr(args, "no_progress", False)
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -358,7 +359,8 @@ def _add_threads(p: argparse.ArgumentParser, default: int | None = 0, text: str 
 
 def _add_no_progress(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true",
-                   help="no progress bars (also off when stderr is not a terminal)")  # fmt: skip
+                   help="no progress output (a bar on a terminal; elsewhere, as in a "
+                   "log, a line with steps, rate and ETA every 20 s)")  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -177,8 +177,7 @@ def evaluate(
     the time limit) with the episodes finished. `noise` sets the sensor noise level
     (`SensorConfig.noise`) on that environment; with noise on, rollouts also hold the
     estimate (`meas`, `track_est`)."""
-    from tqdm import tqdm
-
+    from auv3d.common.progress import progress_bar
     from auv3d.envs import with_noise
     from auv3d.envs.core import AUVBatch
 
@@ -220,8 +219,8 @@ def evaluate(
                     "env_config)"
                 )
             limit = -(-core.config.episode.max_steps // core.repeat)
-            bar = tqdm(total=limit * batches, desc=f"evaluate {core.scenario_name}", unit="step",
-                       disable=not progress, dynamic_ncols=True)  # fmt: skip
+            bar = progress_bar(total=limit * batches, desc=f"evaluate {core.scenario_name}",
+                               unit="step", enabled=progress)  # fmt: skip
         s, r = _evaluate_batch(policy, core, first, episodes, seed, max(n_rec - first, 0), bar)
         summaries += s
         rollouts += r

@@ -50,7 +50,7 @@ import numpy as np
 from auv3d import __version__
 from auv3d.common.config import parse_override, set_nested
 from auv3d.common.files import safe_filename
-from auv3d.common.threads import set_threads
+from auv3d.common.threads import TORCH_THREADS, available_cpus, set_threads, threading_layer
 from auv3d.envs.config import (
     MAX_NUM_ENVS,
     ConfigError,
@@ -199,8 +199,9 @@ class TrainConfig:
     num_envs: int = 64
     """Environments in the batched VecEnv."""
     threads: int = 0
-    """Threads for numba and torch; 0 = from the machine (its CPUs not already busy, see
-    `auv3d.common.threads`). 1 makes a run bit-reproducible."""
+    """numba threads; 0 = from the machine (the CPUs this process may use, see
+    `auv3d.common.threads`); torch and BLAS keep one. A run's config.toml records the count
+    it used (meta.json also what was asked). 1 makes a run bit-reproducible."""
     total_steps: int = 0
     """If > 0, scale every stage's budget so that they add up to this."""
     checkpoint_every: int = 200_000
@@ -545,11 +546,13 @@ class TrainRun:
             os.replace(tmp, path)
         return dropped
 
-    def init_folder(self, command: list[str]) -> None:
+    def init_folder(self, command: list[str], threads_asked: int | None = None) -> None:
         self.ckpt_dir.mkdir(parents=True, exist_ok=True)
         _write_atomic(self.out / "config.toml", dump_toml(dataclasses.asdict(self.cfg)))
         meta = {
             "seed": self.cfg.seed,
+            "threads": self.cfg.threads,  # numba's, as used (config.toml too)
+            "threads_asked": self.cfg.threads if threads_asked is None else threads_asked,
             "auv3d_version": __version__,
             "git_revision": _git_revision(),
             "python": sys.version.split()[0],
@@ -763,8 +766,8 @@ def _stage_notes(cfg: TrainConfig, budgets: list[int]) -> list[str]:
 
 def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_checkpoint) -> dict:
     from stable_baselines3 import PPO
-    from tqdm import tqdm
 
+    from auv3d.common.progress import progress_bar
     from auv3d.envs.vec_env import AUVVecEnv
     from auv3d.policies.policy import export_policy
 
@@ -773,14 +776,19 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
     run.on_checkpoint = on_checkpoint
     if not resume:
         run.check_new_folder()
-        run.init_folder(command or [])
+        # config.toml records the threads used, not 0 ("from the machine"): what ran
+        asked = cfg.threads
+        run.cfg = cfg = dataclasses.replace(cfg, threads=set_threads(cfg.threads, torch=True))
+        run.init_folder(command or [], threads_asked=asked)
     elif not (out / "config.toml").is_file():
         raise ValueError(f"{out}: not a run folder (no config.toml)")
     state = run.read_state()
     if state.get("finished"):
         echo(f"{out}: the run is already finished")
         return state
-    set_threads(cfg.threads, torch=True)
+    used = set_threads(cfg.threads, torch=True)
+    echo(f"threads: numba {used} ({threading_layer()}), torch {TORCH_THREADS}, BLAS 1; "
+         f"{available_cpus()} CPUs available")  # fmt: skip
     budgets = run.budgets
     cur = cfg.curriculum
     n_stages = len(cur.stages)
@@ -843,10 +851,9 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
                     cfg.ppo.learning_rate, cfg.ppo.learning_rate * cfg.ppo.lr_final_fraction,
                     model.num_timesteps + max(remaining, 0), sum(budgets),
                 )  # fmt: skip
-            run.bar = tqdm(total=budgets[k], initial=model.num_timesteps - stage_start,
-                           desc=f"stage {number}/{n_stages} {Path(name).stem}",
-                           unit="step", disable=not progress, dynamic_ncols=True,
-                           mininterval=1.0)  # fmt: skip
+            run.bar = progress_bar(total=budgets[k], initial=model.num_timesteps - stage_start,
+                                   desc=f"stage {number}/{n_stages} {Path(name).stem}",
+                                   unit="step", enabled=progress)  # fmt: skip
             t_stage = time.perf_counter()
             if remaining > 0:
                 model.learn(remaining, callback=callback, reset_num_timesteps=False,
@@ -865,8 +872,11 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
                 else f"no finished episode ({per_env:,} steps per environment; give the stage "
                 "more steps, e.g. --total-steps, or try --preset smoke)"
             )
+            wall = time.perf_counter() - t_stage
+            trained = model.num_timesteps - run.steps_at_start  # this call's (not a resume's)
+            rate = trained / wall if wall > 0 else 0.0  # PPO updates included
             echo(f"stage {number}/{n_stages} {Path(name).stem}: {steps:,} steps in "
-                 f"{time.perf_counter() - t_stage:.0f} s ({reason}); {result}")  # fmt: skip
+                 f"{wall:.0f} s, {rate:,.0f} env-steps/s ({reason}); {result}")  # fmt: skip
             state = run.read_state()
             state["stages"] = [s for s in state.get("stages", []) if s["stage"] != number] + [
                 {
@@ -874,7 +884,9 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
                     "scenario": name,
                     "steps": int(steps),
                     "end": reason,
-                    "wall_time_s": time.perf_counter() - t_stage,
+                    "wall_time_s": wall,
+                    "env_steps_per_s": rate,
+                    "threads": used,
                     **stats,
                 }  # fmt: skip
             ]

@@ -74,9 +74,9 @@ class Evaluations:
                         noise)  # fmt: skip
 
     def run(self, seed: int, progress: bool) -> None:
-        from tqdm import tqdm
+        from auv3d.common.progress import progress_bar
 
-        bar = tqdm(list(self.jobs.items()), desc="reproduce", unit="eval", disable=not progress)
+        bar = progress_bar(list(self.jobs.items()), desc="reproduce", unit="eval", enabled=progress)
         for k, (label, policy, lam, sc, n, record, noise) in bar:
             name = Path(str(sc)).stem
             bar.set_postfix_str(f"{label} {name}" + (f" λ_r={lam:g}" if lam is not None else "")
@@ -97,13 +97,12 @@ def robustness(controllers: list[Agent], episodes: int, seed: int, progress: boo
     """The robustness study: each controller on ROBUST_SCENARIO at every ROBUST_SETTINGS
     setting, with the navigation bound and success on the estimate of its own episodes
     (`auv3d.analysis.navigation.evaluate_setting`; every episode recorded for that)."""
-    from tqdm import tqdm
-
     from auv3d.analysis.navigation import evaluate_setting
+    from auv3d.common.progress import progress_bar
 
     jobs = [(c, s) for c in controllers for s in ROBUST_SETTINGS]
     out: dict = {c.label: [] for c in controllers}
-    for c, setting in tqdm(jobs, desc="robustness", unit="eval", disable=not progress):
+    for c, setting in progress_bar(jobs, desc="robustness", unit="eval", enabled=progress):
         out[c.label].append(evaluate_setting(c.policy, setting, ROBUST_SCENARIO, episodes, seed))
     return {"scenario": ROBUST_SCENARIO, "settings": list(ROBUST_SETTINGS), "results": out}
 
