@@ -125,3 +125,28 @@ def test_interrupted_sweep_resumes_unfinished_trials(tmp_path):
         rows = list(csv.DictReader(f))
     assert [r["status"] for r in rows] == ["finished", "finished"]
     assert all(p.stat().st_mtime == m for p, m in first.items())  # the finished trial was kept
+
+
+def test_sweep_progress_counts_reported_steps_and_finished_trials(monkeypatch):
+    """The sweep's progress line (a Ray Tune callback), fed as Ray feeds it; it pickles, as Ray
+    saves callbacks with the experiment."""
+    import io
+    import pickle
+    from types import SimpleNamespace
+
+    from auv3d.common import progress
+    from auv3d.training.sweep_progress import SweepProgress
+
+    monkeypatch.setattr(progress, "LOG_INTERVAL_S", 0.0)  # every refresh writes its line
+    log = io.StringIO()
+    cb = SweepProgress(trials=2, budget=1000, stream=log)
+    a, b = SimpleNamespace(trial_id="a"), SimpleNamespace(trial_id="b")
+    cb.on_step(0, [a, b])
+    cb.on_trial_result(1, [a, b], a, {"num_timesteps": 400, "done": False})
+    cb.on_trial_result(2, [a, b], b, {"num_timesteps": 1000, "done": True})
+    cb.on_trial_complete(3, [a, b], b)
+    pickle.loads(pickle.dumps(cb))
+    cb.on_experiment_end([a, b])
+    last = log.getvalue().splitlines()[-1]
+    assert last.startswith("sweep: 1400/2000 step (70%)") and "ETA" in last
+    assert last.endswith("1/2 trials finished")

@@ -54,7 +54,7 @@ class _LogProgress(tqdm):
         self._beat.start()
 
     def _heartbeat(self) -> None:
-        while not self._stop.wait(self.mininterval / 4):
+        while not self._stop.wait(max(self.mininterval / 4, 0.05)):
             if self._printed is None or time.monotonic() - self._printed >= self.mininterval:
                 self.refresh()
 

@@ -130,15 +130,19 @@ def run_sweep(lambdas, seeds, preset: str = "default", overrides=(), address: st
         threads = cpus_per_trial
     if threads < 1:
         raise ValueError(f"--threads must be positive, got {threads}")
+    budget = 0
     for lam in lambdas:  # every trial's config must resolve before anything starts
         for seed in seeds:
             try:
-                resolve_config(preset, None, list(overrides), lambda_r=lam, seed=seed,
-                               num_envs=num_envs, threads=threads,
-                               total_steps=total_steps or None)  # fmt: skip
+                cfg = resolve_config(preset, None, list(overrides), lambda_r=lam, seed=seed,
+                                     num_envs=num_envs, threads=threads,
+                                     total_steps=total_steps or None)  # fmt: skip
             except ValueError as exc:
                 raise type(exc)(f"trial lambda_r={lam:g}, seed={seed}: {exc}") from None
+            budget = max(budget, sum(cfg.stage_budgets()))
     ray, tune = _need_ray()
+    from auv3d.training.sweep_progress import SweepProgress
+
     storage = Path(storage).resolve()
     name = safe_filename(name or f"{preset}_sweep")
     exp_dir = storage / name
@@ -167,6 +171,7 @@ def run_sweep(lambdas, seeds, preset: str = "default", overrides=(), address: st
             trainable, param_space=space,
             run_config=tune.RunConfig(
                 name=name, storage_path=str(storage), verbose=0,
+                callbacks=[SweepProgress(len(lambdas) * len(seeds), budget)],
                 checkpoint_config=tune.CheckpointConfig(num_to_keep=2),
                 failure_config=tune.FailureConfig(max_failures=2),
             ),
