@@ -744,3 +744,14 @@ def test_unbounded_counts_and_levels_are_one_line_before_work(tmp_path, capsys, 
     assert main(args) == 2
     one_line_error(capsys.readouterr().err, pattern)
     assert not list(tmp_path.iterdir())
+
+
+def test_train_help_lists_every_preset(capsys):
+    from auv3d.training.train import PRESET_DIR, PRESETS
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert set(PRESETS) == {p.stem for p in PRESET_DIR.glob("*.toml")} - {"env_v1"}
+    for name in PRESETS:
+        assert f"{name} (" in text, name

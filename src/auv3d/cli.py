@@ -389,9 +389,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--lambda-r", type=float,
                     help="reward trade-off lambda_r in [0, 1] (default: the preset's)")  # fmt: skip
     tr.add_argument("--seed", type=int, default=None, help="random seed (default: preset's, 0)")
-    tr.add_argument("--preset", default=None,
-                    help="default | paper | v1 | smoke (a minute-long check) "
-                    "(default: default)")  # fmt: skip
+    from auv3d.training.train import PRESET_HELP
+
+    tr.add_argument("--preset", default=None, metavar="NAME",
+                    help=f"{PRESET_HELP} (default: default)")  # fmt: skip
     tr.add_argument("--config", help="TOML file overriding the preset (TrainConfig keys)")
     tr.add_argument(
         "--set",

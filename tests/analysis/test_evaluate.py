@@ -289,3 +289,20 @@ def test_a_corrupt_rollout_leaves_no_file_open(tmp_path):
             Rollout.load(junk)
         gc.collect()
     assert not [w for w in caught if issubclass(w.category, ResourceWarning)]
+
+
+def test_markdown_table_prints_rates_in_percent_and_names_both_clearances():
+    from auv3d.analysis.evaluate import markdown_table
+
+    m = {"scenario": "expert", "episodes": 100, "success_rate": 0.99, "success_ci95": [0.945, 1.0],
+         "collision_rate": 0.01, "collision_ci95": [0.0, 0.055], "mean_tracking_error_m": 1.234,
+         "iae_cross_track_m_s": 40.2, "iae_vertical_track_m_s": 12.0,
+         "mean_min_clearance_m": 4.5, "min_clearance_m": 1.25, "control_effort": 3.0,
+         "episode_time_s": 120.4, "end_reasons": {"success": 99, "collision": 1}}  # fmt: skip
+    head, _, row = markdown_table({"expert": m}).splitlines()
+    cells = dict(zip(head.strip("|").split(" | "), row.strip("|").split(" | "), strict=True))
+    cells = {k.strip(): v.strip() for k, v in cells.items()}
+    assert cells["success [%]"] == "99" and cells["success 95% CI [%]"] == "[94, 100]"
+    assert cells["collision [%]"] == "1" and cells["collision 95% CI [%]"] == "[0, 6]"
+    assert cells["min clearance, mean of the episodes' [m]"] == "4.50"
+    assert cells["min clearance, least episode's [m]"] == "1.25"

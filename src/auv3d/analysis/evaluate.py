@@ -371,27 +371,36 @@ def summarise(summaries: list[dict], scenario: str) -> dict:
     }
 
 
+# (metrics key, table header, format); rates are printed in % as README and report print
+# them (the JSON and CSV keep the fractions their keys name)
 _COLUMNS = (
     ("scenario", "scenario", "{}"),
     ("episodes", "episodes", "{}"),
-    ("success_rate", "success", "{:.2f}"),
-    ("success_ci95", "success 95% CI", "[{:.2f}, {:.2f}]"),
-    ("collision_rate", "collision", "{:.2f}"),
-    ("collision_ci95", "collision 95% CI", "[{:.2f}, {:.2f}]"),
+    ("success_rate", "success [%]", "{:.0f}%"),
+    ("success_ci95", "success 95% CI [%]", "[{:.0f}, {:.0f}]%"),
+    ("collision_rate", "collision [%]", "{:.0f}%"),
+    ("collision_ci95", "collision 95% CI [%]", "[{:.0f}, {:.0f}]%"),
     ("mean_tracking_error_m", "tracking error [m]", "{:.2f}"),
     ("iae_cross_track_m_s", "IAE e [m s]", "{:.0f}"),
     ("iae_vertical_track_m_s", "IAE h [m s]", "{:.0f}"),
-    ("min_clearance_m", "min clearance [m]", "{:.2f}"),
+    ("mean_min_clearance_m", "min clearance, mean of the episodes' [m]", "{:.2f}"),
+    ("min_clearance_m", "min clearance, least episode's [m]", "{:.2f}"),
     ("control_effort", "effort", "{:.2f}"),
     ("episode_time_s", "time [s]", "{:.0f}"),
 )
 
 
 def _fmt(fmt: str, v) -> str:
+    if fmt.endswith("%"):  # a rate (or its interval) as a percentage
+        fmt = fmt[:-1]
+        v = [100 * x for x in v] if isinstance(v, (list, tuple)) else 100 * v
     return fmt.format(*v) if isinstance(v, (list, tuple)) else fmt.format(v)
 
 
 def markdown_table(results: dict[str, dict]) -> str:
+    """The metrics of `evaluate` per scenario as a Markdown table (rates in %; "min
+    clearance" is each episode's smallest distance to an obstacle surface, as the mean over
+    the episodes and as the least of them; inf: no obstacle)."""
     head = "| " + " | ".join(c[1] for c in _COLUMNS) + " | end reasons |"
     sep = "|" + "---|" * (len(_COLUMNS) + 1)
     rows = []
