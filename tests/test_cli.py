@@ -755,3 +755,18 @@ def test_train_help_lists_every_preset(capsys):
     assert set(PRESETS) == {p.stem for p in PRESET_DIR.glob("*.toml")} - {"env_v1"}
     for name in PRESETS:
         assert f"{name} (" in text, name
+
+
+def test_plot_keeps_the_figures_of_rollouts_with_the_same_file_name(tmp_path, capsys):
+    from auv3d.analysis.evaluate import AutopilotPolicy, evaluate
+
+    _, ros = evaluate(AutopilotPolicy(), "beginner", 2, 5, record=True,
+                      config=auv3d.EnvConfig().replace(episode={"max_steps": 30}))  # fmt: skip
+    paths = [ros[i].save(tmp_path / f"eval{i}" / "rollouts" / "beginner_000.npz") for i in (0, 1)]
+    out = tmp_path / "figs"
+    assert main(["plot", *map(str, paths), "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert "eval0_rollouts_beginner_000_timeseries.png" in names
+    assert "eval1_rollouts_beginner_000_timeseries.png" in names
+    assert main(["plot", str(paths[0]), str(paths[0]), "--out", str(out)]) == 2
+    assert "given more than once" in capsys.readouterr().err

@@ -225,7 +225,11 @@ def _plot(args: argparse.Namespace) -> int:
 
     from auv3d.analysis import plotting as pl
     from auv3d.analysis.rollout import Rollout
+    from auv3d.common.files import unique_stems
 
+    # Figures are named after their rollout files; rollouts of the same name from different
+    # folders (two evaluations' ep_000.npz) get their folders in the name, not one figure
+    stems = unique_stems(args.rollout)
     rollouts = [Rollout.load(p) for p in args.rollout]
     out = Path(args.out)
     groups = pl.group_by_scene(rollouts)  # one trajectory figure per path and obstacle set
@@ -233,16 +237,14 @@ def _plot(args: argparse.Namespace) -> int:
         print(f"the rollouts fly {len(groups)} different scenes: one trajectory figure each")
     written = []
     for g in groups:
-        name = (
-            "trajectory_3d.png" if len(groups) == 1 else f"{Path(args.rollout[g[0]]).stem}_3d.png"
-        )
+        name = "trajectory_3d.png" if len(groups) == 1 else f"{stems[g[0]]}_3d.png"
         written.append(pl.plot_trajectory_3d([rollouts[i] for i in g], out / name))
-    for path, ro in zip(args.rollout, rollouts, strict=True):
-        written.append(pl.plot_timeseries(ro, out / f"{Path(path).stem}_timeseries.png"))
+    for stem, ro in zip(stems, rollouts, strict=True):
+        written.append(pl.plot_timeseries(ro, out / f"{stem}_timeseries.png"))
         if len(ro.sonar):  # the sonar view, from the scans the rollout saved
-            written.append(pl.plot_sonar(ro, out / f"{Path(path).stem}_sonar.png"))
+            written.append(pl.plot_sonar(ro, out / f"{stem}_sonar.png"))
         if len(ro.meas):  # recorded with sensor noise on: the navigation errors over time
-            written.append(pl.plot_estimation_errors(ro, out / f"{Path(path).stem}_nav.png"))
+            written.append(pl.plot_estimation_errors(ro, out / f"{stem}_nav.png"))
     print("wrote " + ", ".join(str(w) for w in written))
     return 0
 
@@ -508,7 +510,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seed of the episode (default: %(default)s)")  # fmt: skip
     rd.add_argument("--out", default="episode.gif", help="output .gif (default: %(default)s)")
     rd.add_argument("--every", type=int, default=10,
-                    help="steps per frame (default: %(default)s)")  # fmt: skip
+                    help="simulation steps of 0.1 s per frame, in v0 and v1 alike (v1 holds "
+                    "each action 5 steps) (default: %(default)s, one frame a second)")  # fmt: skip
     rd.add_argument("--fps", type=int, default=10,
                     help="frames per second of the GIF (default: %(default)s)")  # fmt: skip
     _add_threads(rd)

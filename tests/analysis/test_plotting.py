@@ -268,3 +268,35 @@ def test_lambda_fits_are_drawn_in_percent_and_say_when_they_interpolate(figures)
                                                    for lam in (0.1, 0.5, 0.9)])  # fmt: skip
     np.testing.assert_allclose(error.get_lines()[0].get_ydata(), err)  # metres, unscaled
     assert "3 points, 3 parameters: the curve interpolates" in success.get_title()
+
+
+def test_legends_name_a_run_policy_ppo_and_tell_two_apart(horizontal):
+    from auv3d.common.files import controller_name
+
+    assert controller_name("runs/v1_lambda0.5_seed0/policy") == "PPO"
+    assert controller_name("runs/x/policy/policy.json") == "PPO"
+    assert controller_name("agents/v1/lambda0.5/seeds/seed2") == "lambda0.5 seed2"
+    assert controller_name("agents/v1/conditioned/") == "conditioned"
+    assert controller_name("autopilot") == "autopilot"
+    a, b = copy.copy(horizontal[0]), copy.copy(horizontal[0])
+    a.meta = {"controller": "runs/first/policy", "version": "v1", "lambda_r": 0.5}
+    b.meta = {"controller": "runs/second/policy", "version": "v1", "lambda_r": 0.5}
+    assert plotting.controller_label(a) == "PPO v1 λ_r=0.5"
+    assert plotting._legend_labels([a, b]) == ["PPO v1 λ_r=0.5 (first)", "PPO v1 λ_r=0.5 (second)"]
+
+
+def test_gif_frames_are_spaced_in_simulation_steps_for_held_actions_too(horizontal, tmp_path):
+    """--every counts steps of h: a v1 rollout (a row per action held 5 steps) of the same
+    length gets the v0 rollout's frames."""
+    import dataclasses
+
+    from PIL import Image
+
+    ro = horizontal[0]
+    held = dataclasses.replace(ro, x=ro.x[::5], t=ro.t[::5])  # rows 0.5 s apart, h = 0.1 s
+    assert held.meta["h"] == pytest.approx(0.1) and held.t[1] == pytest.approx(0.5)
+    frames = []
+    for r in (ro, held):
+        with Image.open(render_rollout(r, tmp_path / "ep.gif", every=150)) as im:
+            frames.append(im.n_frames)
+    assert frames == [4, 4]  # 0, 15, 30 s and the end

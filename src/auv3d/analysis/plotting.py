@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from auv3d.analysis.rollout import Rollout  # noqa: E402
+from auv3d.common.files import POLICY_FILES, controller_name  # noqa: E402
 from auv3d.envs.render import VIEWS, draw_obstacles, obstacle_extent, set_equal_3d  # noqa: E402
 from auv3d.sim import guidance as gd  # noqa: E402
 from auv3d.world.path import QPMIPath  # noqa: E402
@@ -41,15 +42,15 @@ __all__ = [
 
 def controller_label(ro: Rollout) -> str:
     """Who flew `ro`, for legends and titles: its ``label`` (set by `auv3d reproduce`), else the
-    controller recorded by `evaluate` (policy folder name, task version, lambda_r)."""
+    controller recorded by `evaluate` (`auv3d.common.files.controller_name`: the agent, or
+    ``PPO`` for a training run's ``policy/``), task version and lambda_r."""
     meta = ro.meta
     if meta.get("label"):
         return str(meta["label"])
     name = meta.get("controller")
     if not name:
         return "controller not recorded"
-    name = Path(str(name)).name or str(name)
-    bits = [name]
+    bits = [controller_name(name)]
     if meta.get("version"):
         bits.append(str(meta["version"]))
     if meta.get("lambda_r") is not None:
@@ -68,7 +69,22 @@ def _legend_labels(rollouts: Sequence[Rollout]) -> list[str]:
         if names.count(name) > 1 and not mixed and "seed" in ro.meta:
             label += f", seed {ro.meta['seed']}"
         out.append(label)
+    # Two controllers under one label (two runs' PPO policies): the folder tells them apart
+    base = list(out)
+    for i, ro in enumerate(rollouts):
+        who = {str(r.meta.get("controller")) for r, lb in zip(rollouts, base, strict=True)
+               if lb == base[i]}  # fmt: skip
+        if len(who) > 1 and not ro.meta.get("label") and ro.meta.get("controller"):
+            out[i] += f" ({_folder(ro.meta['controller'])})"
     return out
+
+
+def _folder(controller: str) -> str:
+    """The folder that names a policy: the run folder of a ``<run>/policy``."""
+    p = Path(str(controller))
+    if p.name in POLICY_FILES:
+        p = p.parent
+    return p.parent.name if p.name == "policy" else p.name
 
 
 def same_scene(a: Rollout, b: Rollout) -> bool:

@@ -6,7 +6,14 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-__all__ = ["POLICY_FILES", "check_output_path", "check_outside_policies", "safe_filename"]
+__all__ = [
+    "POLICY_FILES",
+    "check_output_path",
+    "check_outside_policies",
+    "controller_name",
+    "safe_filename",
+    "unique_stems",
+]
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]+")
 POLICY_FILES = ("policy.npz", "policy.json")
@@ -19,6 +26,47 @@ def safe_filename(name: str) -> str:
     characters; an empty result is ``unnamed``. ``"../../x/y"`` gives ``"x_y"``."""
     cleaned = _UNSAFE.sub("_", str(name)).lstrip("._")[:100]
     return cleaned or "unnamed"
+
+
+def controller_name(controller: str | Path) -> str:
+    """What a legend or title calls the controller recorded as `controller` (``autopilot`` or
+    a policy's path): the agent's folder name, ``<agent> seed<k>`` for one of its seeds, and
+    ``PPO`` for the ``policy/`` folder `auv3d train` exports into a run folder (whose name
+    repeats the preset, lambda_r and seed that the label shows anyway)."""
+    parts = [p for p in Path(str(controller)).parts if p not in ("/", ".")]
+    if parts and parts[-1] in POLICY_FILES:
+        parts = parts[:-1]
+    if not parts:
+        return str(controller) or "controller"
+    if parts[-1] == "policy":
+        return "PPO"
+    if len(parts) >= 3 and parts[-2] == "seeds" and re.fullmatch(r"seed\d+", parts[-1]):
+        return f"{parts[-3]} {parts[-1]}"
+    return parts[-1]
+
+
+def unique_stems(paths: list[str | Path]) -> list[str]:
+    """One file-name stem per path for outputs derived from them: the file's stem, with as
+    many parent folders before it (``a_b_ep_000``) as it takes to tell apart files of the
+    same name in different folders. The same file twice is a ValueError."""
+    resolved = [Path(p).resolve() for p in paths]
+    twice = sorted({str(p) for p in paths if resolved.count(Path(p).resolve()) > 1})
+    if twice:
+        raise ValueError(f"{', '.join(twice)} given more than once")
+    depth = [0] * len(paths)
+
+    def stem(i: int) -> str:
+        p = resolved[i]
+        names = [*[q.name for q in p.parents][: depth[i]][::-1], p.stem]
+        return safe_filename("_".join(n for n in names if n))
+
+    while True:
+        stems = [stem(i) for i in range(len(paths))]
+        clash = [i for i, s in enumerate(stems) if stems.count(s) > 1]
+        if not clash:
+            return stems
+        for i in clash:
+            depth[i] += 1
 
 
 def check_output_path(path: str | Path, folder: bool = False) -> Path:

@@ -233,10 +233,13 @@ def render_frame(scenario: Scenario, trail: np.ndarray, x: np.ndarray, size=(480
 
 
 def _controller_title(meta: dict, scenario: str) -> str:
-    name = meta.get("label") or meta.get("controller") or "controller unknown"
-    if "/" in str(name):
-        name = str(name).rstrip("/").rsplit("/", 1)[-1]
-    bits = [str(name)]
+    from auv3d.common.files import controller_name
+
+    name = str(meta.get("label") or "")
+    if not name:  # as the figures' legends name it (analysis.plotting.controller_label)
+        who = meta.get("controller")
+        name = controller_name(who) if who else "controller unknown"
+    bits = [name]
     if meta.get("version"):
         bits.append(str(meta["version"]))
     if meta.get("lambda_r") is not None:
@@ -245,7 +248,10 @@ def _controller_title(meta: dict, scenario: str) -> str:
 
 
 def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(1080, 720)):
-    """Animate a saved `Rollout` (one frame every `every` steps) to a GIF with Pillow.
+    """Animate a saved `Rollout` (one frame every `every` simulation steps of h, 10: one a
+    second) to a GIF with Pillow. A v1 rollout records one row per held action (5 steps of
+    h); the frames are spaced in simulated time all the same, so that v0 and v1 episodes of
+    the same length get the same number of frames.
 
     Each frame: the 3D view (equal axes) with the sonar cone at that frame's attitude, the
     latest sonar scan as a closeness image (when the rollout holds scans), and a title with
@@ -266,7 +272,10 @@ def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(1080, 720)):
         raise ValueError(f"size must be at least 100 x 100 px, got {size}")
     scenario = Scenario(ro.scenario, QPMIPath(ro.waypoints), ro.x[0], ro.obstacle_centers,
                         ro.obstacle_radii, cylinders=ro.cylinders)  # fmt: skip
-    idx = list(range(0, len(ro.x), every))
+    dt = float(np.median(np.diff(ro.t))) if len(ro.t) > 1 else 0.0  # time between rows [s]
+    h = float(ro.meta.get("h", dt) or dt)  # the simulation step [s]
+    stride = max(1, round(every * h / dt)) if dt > 0 else 1  # rows per frame
+    idx = list(range(0, len(ro.x), stride))
     if idx[-1] != len(ro.x) - 1:
         idx.append(len(ro.x) - 1)
     head = _controller_title(ro.meta, ro.scenario)
