@@ -123,8 +123,9 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
 def library_threads(threads: int | None = None) -> int:
     """The CLI's thread rule for library calls: `set_threads(threads)`, where None reads the
     ``AUV3D_THREADS`` variable (an integer, 0: from the machine) and, unset, uses 0. Returns
-    the numba thread count now in use. Like the CLI's, it sets the process's numba and BLAS
-    thread counts (numba's are per process; the parallel step reads them at each launch)."""
+    the numba thread count now in use. Like the CLI's, it sets numba's count for the calling
+    Python thread (numba keeps one per thread; a batch stepped from another thread runs with
+    that thread's) and the process's BLAS threads."""
     if threads is None:
         raw = os.environ.get(THREADS_ENV, "").strip()
         try:
