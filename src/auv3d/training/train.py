@@ -74,7 +74,7 @@ __all__ = [
 
 PRESET_DIR = Path(__file__).parents[1] / "presets"
 PRESETS = ("default", "paper", "v1", "robust", "smoke")
-# `auv3d train --help`: what each preset is (tests/training/test_train.py: one line per preset)
+# `auv3d train --help`: what each preset is (tests/test_cli.py checks that it names them all)
 PRESET_HELP = (
     "default (v0, auv3d's PPO), paper (v0, the paper's PPO), v1 (the v1 task), "
     "robust (v1 at sensor noise 1, randomised vehicle), smoke (a minute-long check)"
