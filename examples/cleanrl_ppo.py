@@ -109,7 +109,7 @@ def train(args: Args, log=print) -> dict:
     next_obs, _ = envs.reset(seed=args.seed)
     next_obs = torch.as_tensor(next_obs)
     next_done = torch.zeros(N)
-    steps, episodes, returns = 0, 0, []
+    steps, episodes, returns, successes = 0, 0, [], []
     updates = max(args.total_steps // batch, 1)
     t0 = time.perf_counter()
     stats: dict = {}
@@ -132,6 +132,7 @@ def train(args: Args, log=print) -> dict:
                         reward[cut] += args.gamma * agent.value(last)
                 summary = infos["final_info"]["episode_summary"]
                 returns += list(summary["return"][ended])
+                successes += list(summary["success"][ended])
                 episodes += len(ended)
             rew_buf[t] = reward
             next_obs = torch.as_tensor(obs)
@@ -171,12 +172,13 @@ def train(args: Args, log=print) -> dict:
         rate = steps / (time.perf_counter() - t0)
         recent = returns[-100:]
         mean_ret = float(np.mean(recent)) if recent else float("nan")
+        success = float(np.mean(successes[-100:])) if successes else float("nan")
         log(f"update {update}/{updates}: {steps:,} steps, {rate:,.0f} env-steps/s, "
-            f"{episodes} episodes, mean return (last 100) {mean_ret:.1f}, "
-            f"value loss {v_loss.item():.3g}")  # fmt: skip
+            f"{episodes} episodes; last 100: mean return {mean_ret:.1f}, success "
+            f"{100 * success:.0f} %; value loss {v_loss.item():.3g}")  # fmt: skip
         stats = {"steps": steps, "updates": update, "episodes": episodes,
-                 "mean_return": mean_ret, "value_loss": v_loss.item(),
-                 "policy_loss": pg_loss.item()}  # fmt: skip
+                 "mean_return": mean_ret, "success_rate": success,
+                 "value_loss": v_loss.item(), "policy_loss": pg_loss.item()}  # fmt: skip
     envs.close()
     return stats
 

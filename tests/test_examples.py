@@ -30,4 +30,5 @@ def test_cleanrl_ppo_trains_on_the_gymnasium_vector_env():
     assert stats["episodes"] == 8 * 3
     assert math.isfinite(stats["mean_return"]) and stats["mean_return"] < 0
     assert math.isfinite(stats["value_loss"]) and math.isfinite(stats["policy_loss"])
+    assert stats["success_rate"] == 0.0  # 20 steps (2 s) reach no goal
     assert len(lines) == 2 and "env-steps/s" in lines[-1]
