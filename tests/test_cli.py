@@ -7,6 +7,7 @@ episodes finish. Each pays a few seconds of numba/torch start-up.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 
 import auv3d
+import auv3d.training.train
 from auv3d.cli import main
 from auv3d.envs.config import load_toml
 from auv3d.envs.observation import OBS_NAMES
@@ -111,7 +113,9 @@ def test_e2e_config_reloads_to_the_resolved_config(e2e):
     out, _ = e2e
     sets = [a for a in TWO_STAGES if a != "--set"]
     expected = resolve_config("default", None, sets, seed=7, lambda_r=0.3)
-    assert load_toml(TrainConfig, out / "config.toml") == expected
+    got = load_toml(TrainConfig, out / "config.toml")
+    assert expected.threads == 0 and got.threads >= 1  # the count that ran, not "0: machine"
+    assert got == dataclasses.replace(expected, threads=got.threads)
     assert expected.env.reward.lambda_r == 0.3 and expected.seed == 7
 
 
@@ -122,6 +126,19 @@ def test_e2e_meta(e2e):
     assert meta["auv3d_version"] == auv3d.__version__
     assert re.fullmatch(r"[0-9a-f]{40}|unknown", meta["git_revision"])
     assert "train" in meta["command"] and "--lambda-r" in meta["command"]
+    assert meta["threads_asked"] == 0
+    assert meta["threads"] == load_toml(auv3d.training.train.TrainConfig,
+                                        out / "config.toml").threads  # fmt: skip
+
+
+def test_e2e_prints_threads_and_env_steps_per_second_per_stage(e2e):
+    out, proc = e2e
+    assert re.search(r"^threads: numba \d+ \(\w+\), torch 1, BLAS 1", proc.stdout, re.M)
+    rates = re.findall(r"^stage \d/2 \w+: 2,048 steps in \d+ s, ([\d,]+) env-steps/s", proc.stdout,
+                       re.M)  # fmt: skip
+    assert len(rates) == 2 and all(int(r.replace(",", "")) > 0 for r in rates)
+    stages = state_of(out)["summary"]["stages"]
+    assert all(s["env_steps_per_s"] > 0 and s["threads"] >= 1 for s in stages)
 
 
 def test_e2e_state_and_stage_switches(e2e):
@@ -727,3 +744,29 @@ def test_unbounded_counts_and_levels_are_one_line_before_work(tmp_path, capsys, 
     assert main(args) == 2
     one_line_error(capsys.readouterr().err, pattern)
     assert not list(tmp_path.iterdir())
+
+
+def test_train_help_lists_every_preset(capsys):
+    from auv3d.training.train import PRESET_DIR, PRESETS
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert set(PRESETS) == {p.stem for p in PRESET_DIR.glob("*.toml")} - {"env_v1"}
+    for name in PRESETS:
+        assert f"{name} (" in text, name
+
+
+def test_plot_keeps_the_figures_of_rollouts_with_the_same_file_name(tmp_path, capsys):
+    from auv3d.analysis.evaluate import AutopilotPolicy, evaluate
+
+    _, ros = evaluate(AutopilotPolicy(), "beginner", 2, 5, record=True,
+                      config=auv3d.EnvConfig().replace(episode={"max_steps": 30}))  # fmt: skip
+    paths = [ros[i].save(tmp_path / f"eval{i}" / "rollouts" / "beginner_000.npz") for i in (0, 1)]
+    out = tmp_path / "figs"
+    assert main(["plot", *map(str, paths), "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert "eval0_rollouts_beginner_000_timeseries.png" in names
+    assert "eval1_rollouts_beginner_000_timeseries.png" in names
+    assert main(["plot", str(paths[0]), str(paths[0]), "--out", str(out)]) == 2
+    assert "given more than once" in capsys.readouterr().err
