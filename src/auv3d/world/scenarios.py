@@ -16,6 +16,8 @@ most `ScenarioConfig.max_tries` candidates per obstacle and drops the obstacle i
 Tests: ``test_path``, ``test_path_current``, ``horizontal``, ``vertical``, ``deadend``.
 The seabed and traffic levels and tests live in `auv3d.world.terrain_scenarios` and
 `auv3d.world.traffic` (`EXTRA_LEVELS`, `EXTRA_TESTS` here only name them).
+Traps (`auv3d.world.traps`): ``traps``, ``trapmix`` (v1 training levels), ``heldout_traps``,
+``deadend_random``.
 Anywhere a scenario name is accepted, a path to a TOML file is accepted too (`load_scenario_file`;
 format in the README).
 """
@@ -705,11 +707,17 @@ class ScenarioSource:
         self.config = config or ScenarioConfig()
         self.current_params = current_params
         self._fixed: Scenario | None = None
+        self._trap = None
         spec_str = str(spec)
         extra_levels, extra_tests = _extra()
         self._extra = extra_levels.get(spec_str)
+        from auv3d.world.traps import TRAP_SCENARIOS  # (imports this module: here, not on top)
+
         if spec_str in LEVELS or self._extra is not None:
             self.name = spec_str
+        elif spec_str in TRAP_SCENARIOS:  # traps, trapmix, heldout_traps, deadend_random
+            self.name = spec_str
+            self._trap = TRAP_SCENARIOS[spec_str]
         elif spec_str in _TESTS or spec_str in extra_tests:
             self.name = spec_str
             self._fixed = (_TESTS.get(spec_str) or extra_tests[spec_str])()
@@ -719,7 +727,8 @@ class ScenarioSource:
         else:
             raise ValueError(
                 f"unknown scenario {spec_str!r}: use one of "
-                f"{', '.join(LEVELS + tuple(extra_levels) + TESTS + tuple(extra_tests))} "
+                f"{', '.join(LEVELS + tuple(extra_levels) + TESTS + tuple(extra_tests))}, "
+                f"{', '.join(TRAP_SCENARIOS)} "
                 "or a path to a .toml scenario file"
             )
 
@@ -734,6 +743,8 @@ class ScenarioSource:
             return len(self._fixed.obstacle_radii)
         if self._extra is not None:
             return self._extra.max_spheres(self.config)
+        if self._trap is not None:
+            return self._trap.max_spheres
         k = LEVELS.index(self.name)
         c = self.config
         return int(k >= 1) + c.n_on_path_extra * (k >= 2) + c.n_off_path * (k >= 3)
@@ -743,6 +754,8 @@ class ScenarioSource:
         """Upper bound on the cylinders of any episode (random levels have none)."""
         if self._extra is not None:
             return self._extra.max_cylinders(self.config)
+        if self._trap is not None:
+            return self._trap.max_cylinders
         return 0 if self._fixed is None else self._fixed.cylinders.count
 
     def terrain_bank(self, num_envs: int) -> tuple[int, int, int]:
@@ -763,7 +776,9 @@ class ScenarioSource:
             return cp is not None and cp.sigma > 0
         if self._extra is not None:
             return False
-        return self.name == "expert" and (self.current_params or CurrentParams()).sigma > 0
+        if self._trap is not None and not self._trap.noisy_current:
+            return False
+        return self.name in ("expert", "trapmix") and (self.current_params or CurrentParams()).sigma > 0
 
     @property
     def max_waypoints(self) -> int:
@@ -771,6 +786,8 @@ class ScenarioSource:
             return self._fixed.path.n
         if self._extra is not None:
             return self._extra.max_waypoints(self.config)
+        if self._trap is not None:  # (TrapConfig.n_waypoints <= 20)
+            return max(self.config.n_waypoints, 20)
         return self.config.n_waypoints
 
     @property
@@ -785,6 +802,8 @@ class ScenarioSource:
             return self._fixed
         if self._extra is not None:
             return self._extra.sample(rng, self.config)
+        if self._trap is not None:
+            return self._trap.sample(rng, self.config, self.current_params)
         return random_scenario(self.name, rng, self.config, self.current_params)
 
 
