@@ -415,12 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser(
         "evaluate",
-        help="evaluate a policy (or the autopilot) over many episodes",
+        help="evaluate a policy (or the autopilot, or the replanner) over many episodes",
         description="Run EPISODES episodes per scenario at once (deterministic policy, episode i "
         "seeded SEED + i) and print success/collision rates with 95% Wilson intervals, tracking "
         "errors, clearance, effort and how episodes ended.",
     )
-    ev.add_argument("policy", help="policy folder or file, or 'autopilot'")
+    ev.add_argument("policy", help="policy folder or file, 'autopilot' (LOS + PID) or "
+                    "'replanner' (sonar map + A* + LOS + PID)")  # fmt: skip
     ev.add_argument("--scenario", nargs="+", default=["advanced"],
                     help="names or TOML files (default: advanced)")  # fmt: skip
     ev.add_argument("--episodes", type=int, default=100,

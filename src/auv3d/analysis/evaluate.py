@@ -2,8 +2,8 @@
 
     auv3d evaluate POLICY --scenario advanced --episodes 100 --seed 1000 [--out DIR]
 
-POLICY is a policy folder or file (`auv3d.policies.policy`), or ``autopilot`` for the LOS+PID
-baseline.
+POLICY is a policy folder or file (`auv3d.policies.policy`), ``autopilot`` for the LOS+PID
+baseline, or ``replanner`` for the map + A* + autopilot baseline (`auv3d.analysis.replanning`).
 Episode i is the first episode of environment i of one batch, seeded ``seed + i``: the same
 episodes for every policy, and the same numbers as running them one by one (tested). Batches
 hold at most `EVAL_BATCH` episodes, so that memory does not grow with the episode count beyond
@@ -104,9 +104,13 @@ class AutopilotPolicy:
 
 
 def load_controller(spec: str | Path):
-    """A policy folder/file, or the word 'autopilot'."""
+    """A policy folder/file, or the word 'autopilot' or 'replanner'."""
     if str(spec) == "autopilot":
         return AutopilotPolicy()
+    if str(spec) == "replanner":
+        from auv3d.analysis.replanning import ReplannerPolicy
+
+        return ReplannerPolicy()
     from auv3d.policies.policy import load_policy
 
     return load_policy(spec)
@@ -127,10 +131,11 @@ def controller_meta(policy, config: EnvConfig) -> dict:
     else:
         name = type(policy).__name__
     drawn = list(config.reward.lambda_r_range)  # lambda_r drawn per episode in this range
-    lam = None if name == "autopilot" or drawn else float(config.reward.lambda_r)
+    baseline = name in ("autopilot", "replanner")  # no reward, no lambda_r
+    lam = None if baseline or drawn else float(config.reward.lambda_r)
     meta = {"controller": name, "lambda_r": lam, "version": config.version,
             "auv3d_version": __version__}  # fmt: skip
-    if drawn and name != "autopilot":
+    if drawn and not baseline:
         meta["lambda_r_range"] = drawn
     return meta
 
@@ -211,7 +216,8 @@ def evaluate(
         if b == 0:
             if isinstance(policy, AutopilotPolicy):  # reads the observation by name
                 policy = policy.for_env(core.config)
-            names = getattr(policy, "meta", {}).get("obs_names")
+            names = getattr(policy, "frame_names", None)  # one frame of a stacking policy
+            names = names or getattr(policy, "meta", {}).get("obs_names")
             if names is not None and list(names) != list(core.obs_names):
                 raise ValueError(
                     f"the policy observes {len(names)} values ({names[-1]} last) but this "
@@ -240,6 +246,8 @@ def _evaluate_batch(policy, core, first: int, total: int, seed: int, n_rec: int,
     for i in range(N):
         core.seed_env(i, seed + first + i)
         core.reset_env(i)
+    if hasattr(policy, "bind"):  # the replanner reads the sonar and navigation of the batch
+        policy.bind(core)
     running = np.ones(N, dtype=bool)
     summaries: list[dict | None] = [None] * N
     end_step = np.zeros(N, dtype=np.int64)

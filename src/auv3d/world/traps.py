@@ -221,8 +221,8 @@ def _clear_of(p, centers, radii, cyl: Cylinders, margin: float) -> bool:
 
 def trap_scenario(kind: str, rng: np.random.Generator, cfg: TrapConfig | None = None,
                   name: str = "traps") -> Scenario:  # fmt: skip
-    """A trap of `kind` on a random path (module docstring); the start and the goal keep
-    at least 10 m of water to it (redrawn otherwise)."""
+    """A trap of `kind` on a random path (module docstring), named ``<name>/<kind>``; the
+    start and the goal keep at least 10 m of water to it (redrawn otherwise)."""
     cfg = cfg or TrapConfig()
     for _ in range(100):
         path = QPMIPath(random_waypoints(rng, cfg.n_waypoints, 50.0, cfg.max_angle_deg,
@@ -239,7 +239,8 @@ def trap_scenario(kind: str, rng: np.random.Generator, cfg: TrapConfig | None = 
         if _clear_of(path.waypoints[-1], centers, radii, cyl, 10.0) and _clear_of(
             start, centers, radii, cyl, 10.0
         ):
-            return Scenario(name, path, start_state(path, start), centers, radii, cylinders=cyl)
+            return Scenario(f"{name}/{kind}", path, start_state(path, start), centers, radii,
+                            cylinders=cyl)  # fmt: skip
     raise RuntimeError(f"no {kind} trap placed in 100 tries")  # not seen with the defaults
 
 
@@ -289,7 +290,7 @@ def _trapmix(rng, sc_cfg: ScenarioConfig, current_params, cfg: TrapConfig | None
         return _traps(rng, TRAINING_KINDS, "trapmix", cfg)
     level = OBSTACLE_LEVELS[int(rng.integers(len(OBSTACLE_LEVELS)))]
     sc = random_scenario(level, rng, sc_cfg, current_params)
-    return Scenario("trapmix", sc.path, sc.x0, sc.obstacle_centers, sc.obstacle_radii,
+    return Scenario(f"trapmix/{level}", sc.path, sc.x0, sc.obstacle_centers, sc.obstacle_radii,
                     sc.current, sc.current_params, sc.dropped_obstacles)  # fmt: skip
 
 
