@@ -128,6 +128,7 @@ class EnvConfig:
                 "reward.lambda_r_range": bool(r.lambda_r_range),
                 "reward.path_on_estimate": r.path_on_estimate,
                 "observation (extras)": self.observation.any_extra,
+                "observation.frame_stack": self.observation.frame_stack != 1,
                 "action.residual": self.action.residual,
                 "action.repeat": self.action.repeat != 1,
             }

@@ -36,6 +36,7 @@ __all__ = [
     "ObservationLayout",
     "obs_names",
     "observation_layout",
+    "policy_obs_names",
     "observe_extras_one",
     "observe_one",
 ]
@@ -81,8 +82,16 @@ class ObservationConfig:
     """v1: observe the altimeter's altitude / altitude_scale, clipped to [0, 1]."""
     altitude_scale: float = 20.0
     """[m]"""
+    frame_stack: int = 1
+    """v1: the policy sees this many observations side by side (`envs.stacking`; 1: none)."""
+    frame_stride: int = 1
+    """v1: decisions between two stacked observations."""
 
     def __post_init__(self) -> None:
+        for name in ("frame_stack", "frame_stride"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 32:
+                raise ValueError(f"{name} must be an integer in [1, 32], got {v!r}")
         for name, value in self.__dict__.items():
             if isinstance(value, bool) or name == "path_ahead":
                 continue
@@ -147,6 +156,18 @@ def obs_names(config=None) -> tuple[str, ...]:
     if config is None:
         return OBS_NAMES
     return STATE_NAMES + _sonar_names(*config.sonar.pooled_shape) + config.observation.extra_names()
+
+
+def policy_obs_names(config=None) -> tuple[str, ...]:
+    """What a policy trained in `config` takes: `obs_names`, stacked when the config stacks
+    frames (`observation.frame_stack`, `envs.stacking.stacked_names`)."""
+    names = obs_names(config)
+    ob = None if config is None else config.observation
+    if ob is None or ob.frame_stack == 1:
+        return names
+    from auv3d.envs.stacking import stacked_names
+
+    return stacked_names(names, ob.frame_stack, ob.frame_stride)
 
 
 class ObservationLayout(NamedTuple):

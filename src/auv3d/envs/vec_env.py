@@ -15,13 +15,14 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvWrapper
 
 from auv3d.envs.config import EnvConfig
 from auv3d.envs.core import AUVBatch
 from auv3d.envs.gym_env import as_config
+from auv3d.envs.stacking import FrameStack
 
-__all__ = ["AUVVecEnv"]
+__all__ = ["AUVVecEnv", "StackedVecEnv"]
 
 
 class AUVVecEnv(VecEnv):
@@ -129,3 +130,30 @@ class AUVVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
+
+
+class StackedVecEnv(VecEnvWrapper):
+    """A VecEnv whose observations are stacked (`FrameStack`); a finished episode's
+    ``terminal_observation`` is stacked with its own history."""
+
+    def __init__(self, venv, frames: int, stride: int = 1) -> None:
+        d = venv.observation_space.shape[0]
+        space = gym.spaces.Box(-1.0, 1.0, (frames * d,), np.float32)
+        super().__init__(venv, observation_space=space)
+        self.stack = FrameStack(venv.num_envs, d, frames, stride)
+
+    def reset(self):
+        obs = self.venv.reset()
+        self.stack.reset(slice(None), obs)
+        return self.stack.stacked()
+
+    def step_wait(self):
+        obs, reward, done, infos = self.venv.step_wait()
+        step = np.array(obs, dtype=np.float32)
+        for i in np.flatnonzero(done):
+            step[i] = infos[i]["terminal_observation"]
+        self.stack.push(step)
+        for i in np.flatnonzero(done):
+            infos[i]["terminal_observation"] = self.stack.stacked(i)
+            self.stack.reset(i, obs[i])
+        return self.stack.stacked(), reward, done, infos

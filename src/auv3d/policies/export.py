@@ -8,7 +8,9 @@ Gemm + activation per hidden layer, Gemm to the action mean, Clip to the
 action bounds — the deterministic actor, exactly what `Policy.predict(obs, deterministic=True)`
 computes. Input ``observation`` (float32, [N, 78]), output ``action`` (float32, [N, 2]); the
 metadata carries the observation layout (names in order), action names and bounds, spec
-version and the training summary.
+version and the training summary. A frame-stacking policy (v1 ``observation.frame_stack``)
+takes the stack (`frame_stack` x one observation, names ``name@-L`` for the frame L decisions
+back); the caller keeps the history, as `auv3d.envs.stacking.FrameStack` does.
 
 Running it with onnxruntime alone::
 
@@ -86,6 +88,10 @@ def export_onnx(policy: Policy | str | Path, out: str | Path) -> Path:
         "format": "auv3d-policy-onnx",
         "obs_names": json.dumps(meta["obs_names"]),
         "obs_dim": str(policy.obs_dim),
+        # v1 frame stacking: the input is `frame_stack` observations, oldest first, taken
+        # `frame_stride` decisions apart (each slot the first observation at an episode's start)
+        "frame_stack": str(policy.frames),
+        "frame_stride": str(policy.stride),
         "action_names": json.dumps(meta.get("action_names", [])),
         "action_low": json.dumps(meta["action_low"]),
         "action_high": json.dumps(meta["action_high"]),

@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from auv3d.envs.observation import OBS_NAMES, obs_names
+from auv3d.envs.observation import OBS_NAMES, policy_obs_names
+from auv3d.envs.stacking import FrameStack
 
 __all__ = ["FORMAT", "Policy", "actor_layers", "export_policy", "load_policy", "policy_digest",
            "seal_policy"]  # fmt: skip
@@ -75,6 +76,13 @@ class Policy:
         self.obs_dim = int(meta["obs_dim"])
         self.action_low = np.asarray(meta["action_low"], dtype=np.float32)
         self.action_high = np.asarray(meta["action_high"], dtype=np.float32)
+        # v1 frame stacking (envs.stacking): the network takes `frames` observations; predict
+        # accepts one (and stacks them itself, resetting on episode_start) or the stack
+        ob = (meta.get("env_config") or {}).get("observation") or {}
+        self.frames, self.stride = int(ob.get("frame_stack", 1)), int(ob.get("frame_stride", 1))
+        names = list(meta["obs_names"])
+        self.frame_names = names[len(names) - len(names) // self.frames:]
+        self._stack: FrameStack | None = None
 
     def __repr__(self) -> str:
         return (f"Policy(hidden={self.meta['hidden_sizes']}, activation={self.meta['activation']}, "
@@ -122,7 +130,12 @@ class Policy:
             if not 0.0 <= float(lambda_r) <= 1.0:
                 raise ValueError(f"lambda_r must be in [0, 1], got {lambda_r}")
             obs = obs.copy()
-            obs[..., names.index("lambda_r")] = float(lambda_r)
+            k = self.frame_names.index("lambda_r")  # in the newest frame
+            obs[..., k if obs.shape[-1] == len(self.frame_names) else names.index("lambda_r")] = (
+                float(lambda_r)
+            )
+        if self.frames > 1 and obs.shape[-1:] == (len(self.frame_names),) and obs.ndim in (1, 2):
+            obs = self._stacked(obs, episode_start)
         if obs.shape[-1:] != (self.obs_dim,) or obs.ndim not in (1, 2):
             d = self.obs_dim
             raise ValueError(f"observation must have shape ({d},) or (N, {d}), got {obs.shape}")
@@ -137,6 +150,25 @@ class Policy:
             raise ValueError("the policy's network gave NaN or inf actions (its float32 sums "
                              "overflowed) for a finite observation")  # fmt: skip
         return np.clip(mean, self.action_low, self.action_high), None
+
+    def _stacked(self, obs: np.ndarray, episode_start) -> np.ndarray:
+        """One frame per stream (D,) or (N, D) -> the stack the network takes; streams start
+        anew where `episode_start` is true, and all of them on the first call or a new N."""
+        if not np.isfinite(obs).all():
+            raise ValueError("observation contains NaN or inf")
+        batch = np.atleast_2d(obs)
+        n = batch.shape[0]
+        st = self._stack
+        if st is None or st.hist.shape[0] != n:
+            st = self._stack = FrameStack(n, batch.shape[1], self.frames, self.stride)
+            st.reset(slice(None), batch)
+        else:
+            st.push(batch)
+            if episode_start is not None:
+                rows = np.flatnonzero(np.broadcast_to(np.asarray(episode_start, bool), (n,)))
+                st.reset(rows, batch[rows])
+        out = st.stacked()
+        return out[0] if obs.ndim == 1 else out
 
 
 POLICY_FILES = ("policy.npz", "policy.json")
@@ -242,7 +274,7 @@ def export_policy(model, out_dir: str | Path, summary: dict | None = None, env_c
         "hidden_sizes": [int(lin.out_features) for lin in layers[:-1]],
         "obs_dim": int(layers[0].in_features),
         "act_dim": int(layers[-1].out_features),
-        "obs_names": list(obs_names(env_config)),
+        "obs_names": list(policy_obs_names(env_config)),
         "obs_normalization": normalization,
         "action_names": ["rudder", "elevator"],
         "action_low": np.asarray(space.low, dtype=float).tolist(),
@@ -432,7 +464,7 @@ def load_policy(path: str | Path) -> Policy:
         from auv3d.envs.config import ConfigError, EnvConfig, from_dict
 
         try:
-            expected = obs_names(from_dict(EnvConfig, meta["env_config"]))
+            expected = policy_obs_names(from_dict(EnvConfig, meta["env_config"]))
         except ConfigError as exc:
             raise PolicyFormatError(f"{js}: env_config is not valid here ({exc})") from None
     if meta.get("obs_names") != list(expected):

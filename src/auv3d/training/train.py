@@ -689,7 +689,7 @@ def _init_actor(model, folder: str, env_config) -> None:
     that the two networks have the same shape, activation and observation."""
     import torch
 
-    from auv3d.envs.observation import obs_names
+    from auv3d.envs.observation import obs_names, policy_obs_names
     from auv3d.policies.policy import actor_layers, load_policy
 
     try:
@@ -699,13 +699,23 @@ def _init_actor(model, folder: str, env_config) -> None:
     if src.obs_mean is not None:
         raise ConfigError(f"init_policy: {folder} normalises its observation; fine-tuning "
                           "starts only from policies without normalisation")  # fmt: skip
-    names = list(obs_names(env_config))
-    if list(src.meta["obs_names"]) != names:
+    names = list(policy_obs_names(env_config))
+    # a one-frame actor starts a frame-stacking run: it reads the newest frame (the last
+    # columns of the first layer), the older frames start at zero weight
+    widen = env_config.observation.frame_stack > 1 and list(src.meta["obs_names"]) == list(
+        obs_names(env_config)
+    )
+    if not widen and list(src.meta["obs_names"]) != names:
         raise ConfigError(f"init_policy: {folder} observes {len(src.meta['obs_names'])} values, "
                           f"this run's environment {len(names)} (or in another order)")  # fmt: skip
     layers, act = actor_layers(model)
     want = [tuple(lin.weight.shape) for lin in layers]
-    have = [tuple(W.shape) for W, _ in src.weights]
+    weights = [(W.copy(), b) for W, b in src.weights]
+    if widen:
+        W0 = np.zeros((weights[0][0].shape[0], len(names)), dtype=np.float32)
+        W0[:, len(names) - src.obs_dim :] = weights[0][0]
+        weights[0] = (W0, weights[0][1])
+    have = [tuple(W.shape) for W, _ in weights]
     if want != have:
         raise ConfigError(f"init_policy: {folder} has layers {have}, this run's actor {want} "
                           "(ppo.net_arch and the observation must match)")  # fmt: skip
@@ -713,7 +723,7 @@ def _init_actor(model, folder: str, env_config) -> None:
         raise ConfigError(f"init_policy: {folder} uses {src.meta['activation']}, this run "
                           f"{act} (ppo.activation)")  # fmt: skip
     with torch.no_grad():
-        for lin, (W, b) in zip(layers, src.weights, strict=True):
+        for lin, (W, b) in zip(layers, weights, strict=True):
             lin.weight.copy_(torch.as_tensor(W))
             lin.bias.copy_(torch.as_tensor(b))
         model.policy.log_std.copy_(torch.as_tensor(src.log_std))
@@ -780,7 +790,7 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
     from stable_baselines3 import PPO
 
     from auv3d.common.progress import progress_bar
-    from auv3d.envs.vec_env import AUVVecEnv
+    from auv3d.envs.vec_env import AUVVecEnv, StackedVecEnv
     from auv3d.policies.policy import export_policy
 
     cfg, out, echo = run.cfg, run.out, run.echo
@@ -843,6 +853,9 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
                 stage_start = model.num_timesteps
             env_seed = cfg.seed * 1_000_003 + k * 10_007 + (model.num_timesteps if model else 0)
             env = AUVVecEnv(cfg.num_envs, name, config=cfg.env, seed=env_seed)
+            if cfg.env.observation.frame_stack > 1:  # v1 memory (envs.stacking)
+                ob = cfg.env.observation
+                env = StackedVecEnv(env, ob.frame_stack, ob.frame_stride)
             if cfg.normalize.enabled:
                 env = _wrap_normalize(cfg, env, run.vec_normalize, out / "checkpoints")
                 run.vec_normalize = env
