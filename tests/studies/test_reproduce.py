@@ -334,8 +334,9 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert "| controller | setting 0 | setting 1 | setting 2 | setting stress30 |" in section
     assert (out / "figures" / "robustness.png").stat().st_size > 10_000
     page = (out / "report.html").read_text()
-    # headline, agents, 3 metrics, front, path following, qualitative, robustness, held-out
-    assert page.count("<table>") == 10
+    # headline, agents, 3 metrics, front, path following, qualitative, dead-end escape,
+    # robustness, held-out
+    assert page.count("<table>") == 11
     assert "<td>paper λ_r=0.5</td>\n<td>100</td>\n<td>100</td>" in page
     # self-contained: every figure embedded (base64), none linked; each with its caption
     import base64
@@ -343,9 +344,18 @@ def test_reproduce_end_to_end(tmp_path, templates):
     png = (out / "figures" / "front.png").read_bytes()
     assert f'<img alt="front" src="data:image/png;base64,{base64.b64encode(png).decode()}">' in page
     body = page.split("<body>", 1)[1]  # (the head holds plotly.js, which has an image of its own)
-    assert 'src="figures/' not in page and body.count('src="data:image/png;base64,') == 12
-    assert page.count("<figcaption>") == 12
-    assert report.count("![") == 12
+    assert 'src="figures/' not in page and body.count('src="data:image/png;base64,') == 13
+    assert page.count("<figcaption>") == 13
+    assert report.count("![") == 13
+    # the dead end as an escape rate (studies/escape.py): every controller and the replanner
+    de = metrics["deadend_escape"]
+    assert list(de["results"]) == [*q, "replanner"]
+    assert de["results"]["autopilot"]["end_reasons"] == {"collision": 2}
+    assert de["results"]["replanner"]["escaped"] == 2
+    section = report.split("## Dead end: escape rate")[1]
+    assert "| autopilot | 0 [0, 66] | 100 | – | – | collision 2 |" in section
+    assert (out / "figures" / "deadend_escapes.png").stat().st_size > 10_000
+    assert "| 0 % [0, 66] escaped |" in (out / "summary.md").read_text()
     # one interactive viewer per qualitative test, plotly.js inlined once, nothing remote
     for sc in ("horizontal", "vertical", "deadend"):
         assert f"<!-- viewer:{sc} -->" in report and f'id="viewer-{sc}"' in page

@@ -338,6 +338,7 @@ def _evaluate_batch(policy, core, first: int, total: int, seed: int, n_rec: int,
                     meta={
                         "episode": first + i,
                         "seed": seed + first + i,
+                        "scene": sc.name,  # a drawn episode's own name (traps: traps/<kind>)
                         "success": summaries[i]["success"],
                         "end_reason": summaries[i]["end_reason"],
                         "h": h,

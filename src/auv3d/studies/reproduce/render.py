@@ -123,6 +123,13 @@ def _qualitative(r: dict, rep: Report) -> dict:
             "sonar_label": next(iter(r["qualitative"]), "first controller")}  # fmt: skip
 
 
+def _escape(r: dict, rep: Report) -> dict | None:
+    from auv3d.studies.escape import escape_section
+
+    lines = escape_section(r)
+    return {"body": _md(lines[2:]).strip()} if lines else None  # (the heading is the template's)
+
+
 def _robustness(r: dict, rep: Report) -> dict | None:
     rb = r.get("robustness")
     if not rb or not rb["results"]:
@@ -145,6 +152,7 @@ SECTIONS: list[Section] = [
     Section("quantitative", _quantitative),
     Section("path_following", _path_following),
     Section("qualitative", _qualitative),
+    Section("escape", _escape),
     Section("robustness", _robustness),
     Section("heldout", _heldout),
 ]

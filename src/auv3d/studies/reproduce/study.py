@@ -48,10 +48,25 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
     results, rollouts = evaluate_all(agents, episodes, seed, heldout_files, heldout, progress,
                                      out / "rollouts")  # fmt: skip
     results["retrain"] = retrain
+    results["deadend_escape"] = _escape_study(agents, episodes, seed, out)
     write_report(results, rollouts, out, episodes, seed, t0=t0, readme=readme, viewers=viewers)
     echo(f"wrote {out}/report.md, report.html, summary.md, metrics.json, figures/, viewers/ and "
          f"rollouts/ in {results['wall_time_s']:.0f} s")  # fmt: skip
     return results
+
+
+def _escape_study(agents, episodes: int, seed: int, out: Path) -> dict:
+    """The dead end as an escape rate: every agent, the autopilot and the replanner through
+    deadend_random (`auv3d.studies.escape`, a section of its own)."""
+    from auv3d.analysis.evaluate import AutopilotPolicy
+    from auv3d.analysis.replanning import ReplannerPolicy
+    from auv3d.studies.escape import escape_study
+    from auv3d.studies.reproduce.evaluations import _config_at
+
+    flyers = [(a.label, a.policy, _config_at(a.policy, a.lambda_r if a.conditioned else None))
+              for a in agents]  # fmt: skip
+    flyers += [("autopilot", AutopilotPolicy(), None), ("replanner", ReplannerPolicy(), None)]
+    return escape_study(flyers, episodes, seed, out)
 
 
 def write_report(results: dict, rollouts: dict, out: str | Path, episodes: int, seed: int,

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from auv3d.studies.escape import escape_cell
 from auv3d.studies.reproduce.evaluations import level_average as _avg
 from auv3d.studies.reproduce.paper import LEVEL_SCENARIOS, METRICS, PAPER, PATH_TESTS
 
@@ -249,7 +250,7 @@ def summary_table(r: dict) -> str:
         p = pf[label]
         tp = (f"{p['test_path']['mean_tracking_error_m']:.2f} / "
               f"{p['test_path_current']['mean_tracking_error_m']:.2f}")  # fmt: skip
-        de = ", ".join(ql[label]["deadend"]["end_reasons"])
+        de = escape_cell(r, label) or ", ".join(ql[label]["deadend"]["end_reasons"])
         lines.append(f"| {label} | {succ} | {coll} | {err} | {tp} | {de} |")
     for lam, paper in PAPER["quantitative"].items():
         pp = PAPER["path_following"][lam]

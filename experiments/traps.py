@@ -1,0 +1,93 @@
+"""Traps (issue 23): controllers on the dead end, the trap levels and the held-out traps.
+
+    python experiments/traps.py --policies agents/v1/lambda0.5/seeds/seed{0,1,2} replanner
+        [--seed 1000] [--episodes 100] [--scenarios deadend_random traps heldout_traps ...]
+        [--out runs/traps] [--json experiments/traps.json]
+
+Per controller and scenario: success (for deadend_random: escaped) with its 95 % Wilson
+interval, collisions, end reasons, and over the successes the time to the goal and the path
+length flown. Seeds 1000 + i are the test set (report), 5000 + i validation (choose there).
+With --out, the gallery of trap kinds (one episode of each, flown by the first controller) and
+the escape figure are drawn from saved rollouts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+SCENARIOS = ("deadend_random", "traps", "heldout_traps", "intermediate", "proficient",
+             "advanced", "expert")  # fmt: skip
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policies", nargs="+", required=True)
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--out", default=None, help="rollouts and figures here")
+    ap.add_argument("--json", default=None, help="append the results (one line) to this file")
+    args = ap.parse_args(argv)
+    from auv3d.analysis.evaluate import load_controller
+    from auv3d.analysis.rollout import Rollout
+    from auv3d.studies.escape import escape_metrics
+
+    rows = {}
+    rollouts = {}
+    for spec in args.policies:
+        policy = load_controller(spec)
+        rows[spec] = {}
+        for sc in args.scenarios:
+            t = time.perf_counter()
+            m, ros = escape_metrics(policy, args.episodes, args.seed, scenario=sc)
+            m["wall_s"] = round(time.perf_counter() - t, 1)
+            rows[spec][sc] = m
+            rollouts[(spec, sc)] = ros[:5]
+            ends = ", ".join(f"{k} {v}" for k, v in sorted(m["end_reasons"].items()))
+            print(f"{spec} {sc}: success {100 * m['escape_rate']:.0f} % "
+                  f"[{100 * m['escape_ci95'][0]:.0f}, {100 * m['escape_ci95'][1]:.0f}], "
+                  f"collision {100 * m['collision_rate']:.0f} %, time "
+                  f"{m['time_to_goal_s']['mean'] or 0:.0f} s, path "
+                  f"{m['path_length_m']['mean'] or 0:.0f} m ({ends})", flush=True)  # fmt: skip
+    if args.out:
+        from auv3d.analysis.trap_figures import plot_escapes, plot_trap_gallery
+        from auv3d.world.traps import HELDOUT_KINDS, TRAINING_KINDS
+
+        out = Path(args.out)
+        first = args.policies[0]
+        files = []
+        for sc in ("traps", "heldout_traps"):
+            seen = set()
+            for ro in rollouts.get((first, sc), []):
+                kind = ro.meta["scene"].split("/")[-1]
+                if kind not in seen:
+                    seen.add(kind)
+                    files.append(ro.save(out / "rollouts" / f"{kind}.npz"))
+        if files:
+            order = {k: i for i, k in enumerate(TRAINING_KINDS + HELDOUT_KINDS)}
+            ros = sorted((Rollout.load(f) for f in files),
+                         key=lambda r: order.get(r.meta["scene"].split("/")[-1], 99))  # fmt: skip
+            plot_trap_gallery(ros, out / "trap_gallery.png")
+        groups = {}
+        for spec in args.policies:
+            fs = [ro.save(out / "rollouts" / "deadend_random" / f"{Path(spec).name}_{k}.npz")
+                  for k, ro in enumerate(rollouts.get((spec, "deadend_random"), []))]  # fmt: skip
+            groups[spec] = [Rollout.load(f) for f in fs]
+        if any(groups.values()):
+            plot_escapes(groups, out / "deadend_escapes.png", title="deadend_random")
+        print(f"wrote {out}")
+    if args.json:
+        with open(args.json, "a") as f:
+            f.write(json.dumps({"seed": args.seed, "episodes": args.episodes,
+                                "command": " ".join(["python", "experiments/traps.py",
+                                                     *(argv or sys.argv[1:])]),
+                                "results": rows}) + "\n")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
