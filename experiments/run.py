@@ -55,6 +55,9 @@ def main(argv=None) -> int:
     ap.add_argument("--episodes", type=int, default=100, help="validation episodes per level")
     ap.add_argument("--levels", nargs="+", default=list(LEVELS),
                     help="validation levels and scenarios (default: %(default)s)")  # fmt: skip
+    ap.add_argument("--extra", nargs="*", default=[],
+                    help="scenarios validated besides the levels (e.g. deadend_random traps "
+                         "heldout_traps), logged under validation_extra, not in the means")
     ap.add_argument("--log", default=str(ROOT / "experiments" / "log.jsonl"))
     ap.add_argument("--runs", default=str(ROOT / "runs" / "exp"))
     args = ap.parse_args(argv)
@@ -81,6 +84,8 @@ def main(argv=None) -> int:
     t1 = time.perf_counter()
     val = validate(run_dir / "policy", args.episodes, lambda_r=args.lambda_r,
                    scenarios=args.levels)  # fmt: skip
+    extra = validate(run_dir / "policy", args.episodes, scenarios=args.extra,
+                     lambda_r=args.lambda_r) if args.extra else {}  # fmt: skip
     state = json.loads((run_dir / "state.json").read_text())
     row = {
         "name": args.name,
@@ -97,6 +102,7 @@ def main(argv=None) -> int:
         "run_dir": str(run_dir.relative_to(ROOT)) if run_dir.is_relative_to(ROOT) else str(run_dir),
         "validation_seed": VALIDATION_SEED,
         "validation": val,
+        **({"validation_extra": extra} if extra else {}),
         "mean_success": sum(v["success_rate"] for v in val.values()) / len(val),
         "mean_collision": sum(v["collision_rate"] for v in val.values()) / len(val),
         "mean_error_m": sum(v["mean_tracking_error_m"] for v in val.values()) / len(val),

@@ -37,6 +37,8 @@ def table(rows: list[dict], names=None, per_run: bool = False) -> str:
     for r in rows:
         if names and r["name"] not in names:
             continue
+        if not all(s in r["validation"] for s in LEVELS):  # a trap-only row (--traps)
+            continue
         key = (r["name"], r["lambda_r"]) if not per_run else (r["name"], r["lambda_r"], r["seed"])
         groups[key].append(r)
     head = (
@@ -56,6 +58,30 @@ def table(rows: list[dict], names=None, per_run: bool = False) -> str:
             f"{_ms([r['mean_error_m'] for r in rs], False)} | {_ms(fd, False)} | "
             f"{np.mean([r['train_wall_s'] for r in rs]):.0f} |"
         )
+    return "\n".join(out)
+
+
+TRAPS = ("deadend_random", "traps", "heldout_traps")
+
+
+def traps_table(rows: list[dict], names=None) -> str:
+    """Success / collision % on the trap scenarios (``validation_extra``), mean ± std over
+    seeds, for the rows that have them."""
+    groups = defaultdict(list)
+    for r in rows:
+        if "validation_extra" in r and (not names or r["name"] in names):
+            groups[(r["name"], r["lambda_r"])].append(r)
+    head = "| experiment | λ_r | seeds | " + " | ".join(
+        f"{s} success % | {s} collision %" for s in TRAPS) + " |"  # fmt: skip
+    out = [head, "|---|---|---|" + "---|---|" * len(TRAPS)]
+    for key, rs in sorted(groups.items()):
+        cells = []
+        for s in TRAPS:
+            vals = [r["validation_extra"][s] for r in rs if s in r["validation_extra"]]
+            cells += [_ms([v["success_rate"] for v in vals]) if vals else "–",
+                      _ms([v["collision_rate"] for v in vals]) if vals else "–"]  # fmt: skip
+        seeds = ",".join(str(r["seed"]) for r in rs)
+        out.append(f"| {key[0]} | {key[1]:g} | {seeds} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
@@ -93,8 +119,11 @@ def main() -> None:
         action="store_true",
         help="intermediate and expert columns for --names, in that order",
     )
+    ap.add_argument("--traps", action="store_true", help="the trap scenarios' columns")
     a = ap.parse_args()
-    if a.ablation:
+    if a.traps:
+        print(traps_table(load(a.log), a.names))
+    elif a.ablation:
         print(ablation(load(a.log), a.names or []))
     else:
         print(table(load(a.log), a.names, a.runs))

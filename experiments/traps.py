@@ -6,7 +6,7 @@
 
 Per controller and scenario: success (for deadend_random: escaped) with its 95 % Wilson
 interval, collisions, end reasons, and over the successes the time to the goal and the path
-length flown. Seeds 1000 + i are the test set (report), 5000 + i validation (choose there).
+length flown, and for the trap scenarios the same per trap kind. Seeds 1000 + i are the test set (report), 5000 + i validation (choose there).
 With --out, the gallery of trap kinds (one episode of each, flown by the first controller) and
 the escape figure are drawn from saved rollouts.
 """
@@ -45,6 +45,15 @@ def main(argv=None) -> int:
             t = time.perf_counter()
             m, ros = escape_metrics(policy, args.episodes, args.seed, scenario=sc)
             m["wall_s"] = round(time.perf_counter() - t, 1)
+            kinds: dict = {}  # success per trap kind (scene traps/<kind>)
+            for ro in ros:
+                k = kinds.setdefault(ro.meta["scene"].split("/")[-1], [0, 0, 0])
+                k[0] += 1
+                k[1] += bool(ro.meta["success"])
+                k[2] += ro.meta["end_reason"] == "collision"
+            if len(kinds) > 1:
+                m["by_kind"] = {k: {"episodes": n, "success": w, "collision": c}
+                                for k, (n, w, c) in sorted(kinds.items())}  # fmt: skip
             rows[spec][sc] = m
             rollouts[(spec, sc)] = ros[:5]
             ends = ", ".join(f"{k} {v}" for k, v in sorted(m["end_reasons"].items()))
@@ -53,6 +62,9 @@ def main(argv=None) -> int:
                   f"collision {100 * m['collision_rate']:.0f} %, time "
                   f"{m['time_to_goal_s']['mean'] or 0:.0f} s, path "
                   f"{m['path_length_m']['mean'] or 0:.0f} m ({ends})", flush=True)  # fmt: skip
+            for k, v in m.get("by_kind", {}).items():
+                print(f"    {k}: {v['success']}/{v['episodes']} success, {v['collision']} "
+                      "collisions", flush=True)  # fmt: skip
     if args.out:
         from auv3d.analysis.trap_figures import plot_escapes, plot_trap_gallery
         from auv3d.world.traps import HELDOUT_KINDS, TRAINING_KINDS
