@@ -57,7 +57,7 @@ def main(argv=None) -> int:
                     help="validation levels and scenarios (default: %(default)s)")  # fmt: skip
     ap.add_argument("--extra", nargs="*", default=[],
                     help="scenarios validated besides the levels (e.g. deadend_random traps "
-                         "heldout_traps), logged under validation_extra, not in the means")
+                    "heldout_traps), logged under validation_extra, not in the means")  # fmt: skip
     ap.add_argument("--log", default=str(ROOT / "experiments" / "log.jsonl"))
     ap.add_argument("--runs", default=str(ROOT / "runs" / "exp"))
     args = ap.parse_args(argv)

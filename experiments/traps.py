@@ -6,7 +6,8 @@
 
 Per controller and scenario: success (for deadend_random: escaped) with its 95 % Wilson
 interval, collisions, end reasons, and over the successes the time to the goal and the path
-length flown, and for the trap scenarios the same per trap kind. Seeds 1000 + i are the test set (report), 5000 + i validation (choose there).
+length flown, and for the trap scenarios the same per trap kind. Seeds 1000 + i are the test
+set (report), 5000 + i validation (choose there).
 With --out, the gallery of trap kinds (one episode of each, flown by the first controller) and
 the escape figure are drawn from saved rollouts.
 """

@@ -52,9 +52,9 @@ def test_training_stack_equals_the_policy_runtime_stack():
     env = StackedVecEnv(AUVVecEnv(3, "beginner", config=cfg, seed=4), 3, 2)
     names = policy_obs_names(cfg)
     d = len(names)
+    stack = {"observation": {"frame_stack": 3, "frame_stride": 2}}
     meta = {"activation": "tanh", "obs_dim": d, "action_low": [-1, -1], "action_high": [1, 1],
-            "obs_names": list(names), "env_config": {"observation": {"frame_stack": 3,
-                                                                     "frame_stride": 2}}}  # fmt: skip
+            "obs_names": list(names), "env_config": stack}  # fmt: skip
     policy = Policy([(np.zeros((2, d), np.float32), np.zeros(2, np.float32))],
                     np.zeros(2, np.float32), meta)  # fmt: skip
     assert policy.frame_names == list(obs_names(cfg))

@@ -81,7 +81,7 @@ class Policy:
         ob = (meta.get("env_config") or {}).get("observation") or {}
         self.frames, self.stride = int(ob.get("frame_stack", 1)), int(ob.get("frame_stride", 1))
         names = list(meta["obs_names"])
-        self.frame_names = names[len(names) - len(names) // self.frames:]
+        self.frame_names = names[len(names) - len(names) // self.frames :]
         self._stack: FrameStack | None = None
 
     def __repr__(self) -> str:

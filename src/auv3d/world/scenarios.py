@@ -778,7 +778,8 @@ class ScenarioSource:
             return False
         if self._trap is not None and not self._trap.noisy_current:
             return False
-        return self.name in ("expert", "trapmix") and (self.current_params or CurrentParams()).sigma > 0
+        cp = self.current_params or CurrentParams()
+        return self.name in ("expert", "trapmix") and cp.sigma > 0
 
     @property
     def max_waypoints(self) -> int:

@@ -297,8 +297,9 @@ def _trapmix(rng, sc_cfg: ScenarioConfig, current_params, cfg: TrapConfig | None
 TRAP_SCENARIOS: dict[str, TrapSource] = {
     "traps": TrapSource(lambda rng, c, cp: _traps(rng, TRAINING_KINDS, "traps"), 101, 60),
     "trapmix": TrapSource(_trapmix, 101, 60, noisy_current=True),
-    "heldout_traps": TrapSource(lambda rng, c, cp: _traps(rng, HELDOUT_KINDS, "heldout_traps"),
-                                0, 60, training=False),  # fmt: skip
+    "heldout_traps": TrapSource(
+        lambda rng, c, cp: _traps(rng, HELDOUT_KINDS, "heldout_traps"), 0, 60, training=False
+    ),  # fmt: skip
     "deadend_random": TrapSource(lambda rng, c, cp: deadend_random(rng), 101, 0, training=False),
 }
 """Trap scenario names -> their sources (module docstring)."""
