@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auv3d.analysis.evaluate import evaluate, load_controller
+from auv3d.analysis.evaluate import load_controller
 from auv3d.analysis.navigation import evaluate_setting
 from auv3d.sensors.navigation import SETTINGS
 

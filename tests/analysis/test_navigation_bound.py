@@ -6,8 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auv3d.analysis.navigation import (end_normal_error, estimate_success, navigation_bound,
-                                       navigation_summary)  # fmt: skip
+from auv3d.analysis.navigation import (
+    end_normal_error,
+    estimate_success,
+    navigation_bound,
+    navigation_summary,  # fmt: skip
+)
 from auv3d.analysis.rollout import Rollout
 
 WAYPOINTS = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.0], [40.0, 0.0, 0.0]])
