@@ -398,3 +398,16 @@ def test_make_and_make_vec_take_a_noise_level():
         np.testing.assert_allclose(e_obs, np.clip(core.nav.track[:, gd.E], -5, 5), atol=1e-5)
     with pytest.raises(ValueError, match="noise must be a number >= 0"):
         auv3d.make("beginner", noise=-1)
+
+
+def test_a_policy_recorded_before_the_usbl_model_keeps_its_fixes():
+    """agents/robust was trained when a fix had a constant sigma and none were lost: its
+    recorded [sensors] lacks the USBL fields, and loading it keeps that model."""
+    from auv3d.policies.policy import load_policy
+
+    from pathlib import Path
+
+    agent = Path(__file__).resolve().parents[2] / "agents" / "robust" / "lambda0.5"
+    s = load_policy(agent).env_config.sensors
+    assert (s.fix_period_s, s.fix_sigma_m, s.fix_range_frac, s.fix_dropout) == (30.0, 1.0, 0.0, 0.0)
+    assert SensorConfig().fix_range_frac == 0.01  # the defaults are the USBL model's

@@ -95,7 +95,10 @@ class Policy:
         if data is None:
             return None
         from auv3d.envs.config import EnvConfig, from_dict
+        from auv3d.sensors.navigation import recorded_sensors
 
+        if "sensors" in data:  # recorded before the USBL model: keep the model it had
+            data = {**data, "sensors": recorded_sensors(data["sensors"])}
         return from_dict(EnvConfig, data)
 
     def normalize(self, obs) -> np.ndarray:

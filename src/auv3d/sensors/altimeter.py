@@ -78,7 +78,7 @@ class AltimeterArrays(NamedTuple):
 
 @njit(cache=True)
 def altimeter_one(n, ob, p_n, attitude, al, range_m, s0, frac, drop, noisy, step):
-    """Altimeter of vehicle n at p_n (3,) [m], attitude (3,) [rad] into al.altitude[n] [m]:
+    """Altimeter of vehicle n at p_n (3,) [m], attitude (3,) [rad] into al.altitude[n], in m:
     the beam's range from `cast_rays`, with noise when `noisy` (s0 [m], frac [-], drop [-]
     already scaled by the noise level), the draws of this step's row."""
     cast_rays(ob, n, p_n, attitude, al.rays, range_m, al.dist[n])

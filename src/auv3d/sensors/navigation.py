@@ -95,6 +95,7 @@ __all__ = [
     "nav_reset",
     "navigate",
     "navigate_arrays",
+    "recorded_sensors",
     "sensor_setting",
 ]
 
@@ -315,6 +316,15 @@ SETTINGS = {"0": {"noise": 0.0}, "1": {"noise": 1.0}, "2": {"noise": 2.0},
             "stress30": {"noise": 1.0, **STRESS_FIX}}  # fmt: skip
 """The named sensor settings of the robustness study: 0 exact, 1 realistic, 2 every sigma and
 the fix period doubled, stress30 (`STRESS_FIX`)."""
+
+
+def recorded_sensors(table: dict) -> dict:
+    """A `[sensors]` table as recorded by a policy or run: one written before the USBL model
+    (no ``fix_range_frac``) meant fixes of a constant sigma `fix_sigma_m`, none lost, so the
+    fields added since are filled with the values that keep that model, not the defaults."""
+    if table and "fix_range_frac" not in table:
+        return {"fix_range_frac": 0.0, "fix_dropout": 0.0, **table}
+    return table
 
 
 def sensor_setting(name: str) -> SensorConfig:

@@ -132,7 +132,7 @@ class ObstacleBatch(NamedTuple):
     ter_h: np.ndarray
     """(T, GX, GY) seabed depths [m] of T height maps, each padded to the largest."""
     ter_geom: np.ndarray
-    """(T, 5) per map [x0, y0, dx, dy, h_min] [m] (h_min: its shallowest node)."""
+    """(T, 5) per map: x0, y0, dx, dy, h_min in m (h_min: its shallowest node)."""
     ter_size: np.ndarray
     """(T, 2) int64 nodes (nx, ny) each map uses."""
     ter_id: np.ndarray
