@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	# CPU build of PyTorch first (it lies on this machine's disk); a bare `torch`
 	# requirement would otherwise pull a multi-GB CUDA build.
 	$(BIN)/pip install --quiet $(TORCH)
-	$(BIN)/pip install --quiet -e ".[dev,export,cluster,docs]"
+	$(BIN)/pip install --quiet -e ".[dev,export,cluster,docs,geotiff]"
 	touch $(STAMP)
 
 demo: venv
