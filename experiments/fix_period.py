@@ -35,11 +35,11 @@ import dataclasses
 import numpy as np
 
 from auv3d.analysis.evaluate import evaluate
+from auv3d.analysis.navigation import end_normal_error, navigation_bound
 from auv3d.envs import with_noise
 from auv3d.policies.policy import load_policy
 from auv3d.sim import guidance as gd
 from auv3d.vehicle.randomization import RandomizationConfig
-from auv3d.world.path import QPMIPath
 
 DEFAULT_POLICIES = [f"agents/{v}/lambda0.5/seeds/seed{s}" for v in ("v1", "robust")
                     for s in range(3)]  # fmt: skip
@@ -62,15 +62,6 @@ def lateral_near_end(track: np.ndarray) -> float:
     """Mean lateral offset [m] over the samples within NEAR_END_M of the end (nan if none)."""
     k = track[:, gd.DIST_END] < NEAR_END_M
     return float(np.hypot(track[k, gd.E], track[k, gd.H]).mean()) if k.any() else float("nan")
-
-
-def normal_error(ro) -> float:
-    """|component of the final navigation error normal to the path at its end| [m]."""
-    path = QPMIPath(ro.waypoints)
-    t = path.derivative(path.length)
-    t = t / np.linalg.norm(t)
-    err = ro.meas[-1, :3] - ro.x[-1, :3]
-    return float(np.linalg.norm(err - (err @ t) * t))
 
 
 def fly(policy: str, noise: float, episodes: int, seed: int, nominal: bool = False,
@@ -96,7 +87,7 @@ def measure(policy: str, noise: float, episodes: int, seed: int, nominal: bool =
         return m, truth, truth, float("nan")
     belief = np.nanmedian([lateral_near_end(r.track_est) for r in ros])
     radius = cfg.episode.success_radius
-    bound = float(np.mean([normal_error(r) < radius for r in ros]))
+    bound = navigation_bound(ros, radius)
     return m, truth, belief, bound
 
 
@@ -107,7 +98,7 @@ def late_fix_rows(policy: str, episodes: int, seed: int, nominal: bool = False) 
     period, radius = cfg.sensors.fix_period_s, cfg.episode.success_radius
     since = np.array([r.t[-1] - period * np.floor(r.t[-1] / period + 1e-9) for r in ros])
     won = np.array([bool(r.meta["success"]) for r in ros])
-    inside = np.array([normal_error(r) < radius for r in ros])
+    inside = np.array([end_normal_error(r) < radius for r in ros])
     rows = []
     for lo in np.arange(0.0, period, period / 3):
         k = (since >= lo) & (since < lo + period / 3)

@@ -403,11 +403,26 @@ def test_make_and_make_vec_take_a_noise_level():
 def test_a_policy_recorded_before_the_usbl_model_keeps_its_fixes():
     """agents/robust was trained when a fix had a constant sigma and none were lost: its
     recorded [sensors] lacks the USBL fields, and loading it keeps that model."""
-    from auv3d.policies.policy import load_policy
-
     from pathlib import Path
+
+    from auv3d.policies.policy import load_policy
 
     agent = Path(__file__).resolve().parents[2] / "agents" / "robust" / "lambda0.5"
     s = load_policy(agent).env_config.sensors
     assert (s.fix_period_s, s.fix_sigma_m, s.fix_range_frac, s.fix_dropout) == (30.0, 1.0, 0.0, 0.0)
     assert SensorConfig().fix_range_frac == 0.01  # the defaults are the USBL model's
+
+
+def test_a_run_recorded_before_the_usbl_model_retrains_with_its_fixes():
+    """`reproduce --train` rebuilds a run from its train_config.toml: the recorded table is
+    upgraded on that path too, while a user's partial [sensors] changes keep the defaults."""
+    from pathlib import Path
+
+    from auv3d.common.config import read_toml
+    from auv3d.envs.config import env_dict
+
+    toml = Path(__file__).resolve().parents[2] / "agents/robust/lambda0.5/train_config.toml"
+    s = from_dict(EnvConfig, env_dict(read_toml(toml)["env"])).sensors
+    assert (s.fix_period_s, s.fix_range_frac, s.fix_dropout) == (30.0, 0.0, 0.0)
+    mine = from_dict(EnvConfig, env_dict({"sensors": {"noise": 1.0, "fix_sigma_m": 0.5}})).sensors
+    assert mine.fix_range_frac == 0.01 and mine.fix_dropout == 0.1

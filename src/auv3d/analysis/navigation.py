@@ -99,8 +99,7 @@ def evaluate_setting(policy, setting: str, scenario: str | Path = "expert", epis
     from auv3d.sensors.navigation import sensor_setting
 
     sensors = sensor_setting(setting)
-    cfg = getattr(policy, "env_config", None)
-    cfg = as_config(cfg, cfg.version) if cfg is not None else as_config(None)
+    cfg = getattr(policy, "env_config", None) or as_config(None)
     keep = {"sonar_persistence_m": cfg.sensors.sonar_persistence_m}  # the vehicle's processing
     cfg = cfg.replace(sensors=sensors.__dict__ | keep)
     m, ros = evaluate(policy, scenario, episodes, seed, config=cfg, record=True)

@@ -195,6 +195,17 @@ def default_env_config(version: str = "v0") -> EnvConfig:
     return load_toml(EnvConfig, PRESET_DIR / "env_v1.toml")
 
 
+def upgrade_recorded(data: dict) -> dict:
+    """An env table as recorded by an older version of the package (a policy's env_config, a
+    run's config.toml), with fields added since filled so that it keeps meaning what it
+    meant (`sensors.navigation.recorded_sensors`)."""
+    from auv3d.sensors.navigation import recorded_sensors
+
+    if isinstance(data.get("sensors"), dict):
+        return {**data, "sensors": recorded_sensors(data["sensors"])}
+    return data
+
+
 def env_dict(changes: dict, version: str | None = None) -> dict:
     """The full env table: `changes` applied to the defaults of the task version (`version`,
     else the one `changes` names, else v0); a `version` in `changes` must agree with it."""
@@ -203,4 +214,4 @@ def env_dict(changes: dict, version: str | None = None) -> dict:
     named = changes.get("version", version or "v0")
     if version is not None and named != version:
         raise ConfigError(f"config has version {named!r}, but version {version!r} was asked for")
-    return merge_dicts(dataclasses.asdict(default_env_config(named)), changes)
+    return merge_dicts(dataclasses.asdict(default_env_config(named)), upgrade_recorded(changes))

@@ -94,12 +94,9 @@ class Policy:
         data = self.meta.get("env_config")
         if data is None:
             return None
-        from auv3d.envs.config import EnvConfig, from_dict
-        from auv3d.sensors.navigation import recorded_sensors
+        from auv3d.envs.config import EnvConfig, from_dict, upgrade_recorded
 
-        if "sensors" in data:  # recorded before the USBL model: keep the model it had
-            data = {**data, "sensors": recorded_sensors(data["sensors"])}
-        return from_dict(EnvConfig, data)
+        return from_dict(EnvConfig, upgrade_recorded(data))
 
     def normalize(self, obs) -> np.ndarray:
         """The network's input: obs normalised as in training (unchanged without statistics)."""

@@ -319,10 +319,11 @@ the fix period doubled, stress30 (`STRESS_FIX`)."""
 
 
 def recorded_sensors(table: dict) -> dict:
-    """A `[sensors]` table as recorded by a policy or run: one written before the USBL model
-    (no ``fix_range_frac``) meant fixes of a constant sigma `fix_sigma_m`, none lost, so the
-    fields added since are filled with the values that keep that model, not the defaults."""
-    if table and "fix_range_frac" not in table:
+    """A `[sensors]` table as recorded by a policy or run (every field of its time): one
+    recorded before the USBL model (no ``fix_range_frac``) meant fixes of a constant sigma
+    `fix_sigma_m`, none lost, so the fields added since are filled with the values that keep
+    that model, not the defaults. A partial table (a user's changes) is left as it is."""
+    if table and "current_prior_sigma" in table and "fix_range_frac" not in table:
         return {"fix_range_frac": 0.0, "fix_dropout": 0.0, **table}
     return table
 
@@ -617,6 +618,7 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
     ve2 = R20 * d[0] + R21 * d[1] + R22 * d[2]
     p = p_est[n]
     ve = v_est[n]
+    depth = x[n, 2] + nc.depth_sigma * w[DEPTH]  # the pressure sensor
     if step > 0:
         # Dead reckoning (trapezoid); the error covariance of [p_N, p_E, heading bias]
         p[0] += 0.5 * h * (ve[0] + ve0)
@@ -633,8 +635,7 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
             if fix_age[n] * h >= 2.0 * rho / SOUND_SPEED:
                 fix_age[n] = 0
                 if un[n, j, 1] >= nc.p_fix_drop:
-                    z_depth = x[n, 2] + nc.depth_sigma * w[DEPTH]
-                    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], z_depth,
+                    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], depth,
                                                        usbl[n], w[FIX], w[FIX + 1], nc)
                     _fix_update(P_nav[n], p, psi_bias, n, z_N, z_E, r00, r01, r11)
                     fix_count[n] += 1
@@ -653,7 +654,7 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
             c[1] += K * (z1 - c[1])
             c[2] += K * (z2 - c[2])
             P_c[n] *= 1.0 - K
-    p[2] = x[n, 2] + nc.depth_sigma * w[DEPTH]  # depth from the pressure sensor
+    p[2] = depth
     ve[0], ve[1], ve[2] = ve0, ve1, ve2
     m = meas[n]
     m[0], m[1], m[2] = p[0], p[1], p[2]
