@@ -1,12 +1,14 @@
 """Traps (issue 23): controllers on the dead end, the trap levels and the held-out traps.
 
     python experiments/traps.py --policies agents/v1/lambda0.5/seeds/seed{0,1,2} replanner
-        [--seed 1000] [--episodes 100] [--scenarios deadend_random traps heldout_traps ...]
+        [--replan] [--seed 1000] [--episodes 100] [--scenarios deadend_random traps ...]
         [--out runs/traps] [--json experiments/traps.json]
 
 Per controller and scenario: success (for deadend_random: escaped) with its 95 % Wilson
 interval, collisions, end reasons, and over the successes the time to the goal and the path
-length flown, and for the trap scenarios the same per trap kind. Seeds 1000 + i are the test
+length flown, and for the trap scenarios the same per trap kind. With --replan every policy
+flies under the replanner (the hybrid, `auv3d.analysis.replanning`); its rows are keyed
+"<policy> + replanner". Seeds 1000 + i are the test
 set (report), 5000 + i validation (choose there).
 With --out, the gallery of trap kinds (one episode of each, flown by the first controller) and
 the escape figure are drawn from saved rollouts.
@@ -32,19 +34,28 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--out", default=None, help="rollouts and figures here")
     ap.add_argument("--json", default=None, help="append the results (one line) to this file")
+    ap.add_argument("--replan", action="store_true", help="every policy under the replanner")
+    ap.add_argument("--lambda-r", type=float, default=None,
+                    help="the lambda_r a lambda-conditioned policy flies at (default: drawn "
+                    "per episode, as in training)")
     args = ap.parse_args(argv)
     from auv3d.analysis.evaluate import load_controller
     from auv3d.analysis.rollout import Rollout
     from auv3d.studies.escape import escape_metrics
+    from auv3d.studies.reproduce.evaluations import _config_at
 
     rows = {}
     rollouts = {}
+    specs = []
     for spec in args.policies:
-        policy = load_controller(spec)
+        policy = load_controller(spec, replan=args.replan)
+        spec = policy.path if args.replan else spec
+        specs.append(spec)
         rows[spec] = {}
         for sc in args.scenarios:
             t = time.perf_counter()
-            m, ros = escape_metrics(policy, args.episodes, args.seed, scenario=sc)
+            config = _config_at(policy, args.lambda_r) if args.lambda_r is not None else None
+            m, ros = escape_metrics(policy, args.episodes, args.seed, config, scenario=sc)
             m["wall_s"] = round(time.perf_counter() - t, 1)
             kinds: dict = {}  # success per trap kind (scene traps/<kind>)
             for ro in ros:
@@ -71,7 +82,7 @@ def main(argv=None) -> int:
         from auv3d.world.traps import HELDOUT_KINDS, TRAINING_KINDS
 
         out = Path(args.out)
-        first = args.policies[0]
+        first = specs[0]
         files = []
         for sc in ("traps", "heldout_traps"):
             seen = set()
@@ -86,8 +97,9 @@ def main(argv=None) -> int:
                          key=lambda r: order.get(r.meta["scene"].split("/")[-1], 99))  # fmt: skip
             plot_trap_gallery(ros, out / "trap_gallery.png")
         groups = {}
-        for spec in args.policies:
-            fs = [ro.save(out / "rollouts" / "deadend_random" / f"{Path(spec).name}_{k}.npz")
+        for spec in specs:
+            fs = [ro.save(out / "rollouts" / "deadend_random" /
+                          f"{Path(spec.split(' + ')[0]).name}_{k}.npz")
                   for k, ro in enumerate(rollouts.get((spec, "deadend_random"), []))]  # fmt: skip
             groups[spec] = [Rollout.load(f) for f in fs]
         if any(groups.values()):

@@ -162,7 +162,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--scenario {', '.join(twice)} given more than once")
     out = Path(args.out) if args.out else None
     stale = _earlier_rollouts(out) if out is not None else []  # refused here if not ours
-    policy = load_controller(args.policy)
+    policy = load_controller(args.policy, replan=args.replan)
     config = _env_override(args, policy)
     results = {}
     keep = args.save_rollouts if out is not None else 0  # record only what is saved
@@ -422,6 +422,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("policy", help="policy folder or file, 'autopilot' (LOS + PID) or "
                     "'replanner' (sonar map + A* + LOS + PID)")  # fmt: skip
+    ev.add_argument("--replan", action="store_true",
+                    help="fly the policy under the replanner (sonar map + A*): it follows each "
+                    "new plan around what the sonar has mapped")  # fmt: skip
     ev.add_argument("--scenario", nargs="+", default=["advanced"],
                     help="names or TOML files (default: advanced)")  # fmt: skip
     ev.add_argument("--episodes", type=int, default=100,

@@ -347,9 +347,13 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert 'src="figures/' not in page and body.count('src="data:image/png;base64,') == 13
     assert page.count("<figcaption>") == 13
     assert report.count("![") == 13
-    # the dead end as an escape rate (studies/escape.py): every controller and the replanner
+    # the dead end as an escape rate (studies/escape.py): every controller, every v1 agent
+    # under the replanner (the hybrid), and the replanner
     de = metrics["deadend_escape"]
-    assert list(de["results"]) == [*q, "replanner"]
+    agents = [k for k in q if k != "autopilot"]
+    hybrids = [f"{k} + replanner" for k in agents if q[k]["version"] == "v1"]
+    assert hybrids == ["v1 λ_r=0.5 + replanner", "v1 conditioned + replanner"]
+    assert list(de["results"]) == [*agents, *hybrids, "autopilot", "replanner"]
     assert de["results"]["autopilot"]["end_reasons"] == {"collision": 2}
     assert de["results"]["replanner"]["escaped"] == 2
     section = report.split("## Dead end: escape rate")[1]

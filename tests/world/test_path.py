@@ -229,10 +229,14 @@ def test_path_batch_closest_matches_single_paths():
         assert np.all(out <= batch.length)
 
 
-def test_path_batch_rejects_oversized_path():
+def test_path_batch_widens_for_a_longer_path():
+    # (a replanner's plan mid-episode may have more waypoints than any path at the reset;
+    # tests/envs/test_reroute.py checks that the other paths stay as they were)
     batch = PathBatch([QPMIPath(TEST_PATH_WAYPOINTS)])
-    with pytest.raises(ValueError, match="exceeds"):
-        batch.set(0, QPMIPath(random_waypoints(np.random.default_rng(0), n=7)))
+    longer = QPMIPath(random_waypoints(np.random.default_rng(0), n=7))
+    batch.set(0, longer)
+    assert batch.knots.shape[1] == 7 and batch.arrays.knots is batch.knots
+    np.testing.assert_array_equal(batch.knots[0], longer.knots)
     with pytest.raises(ValueError, match="at least one"):
         PathBatch([])
 

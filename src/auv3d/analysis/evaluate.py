@@ -3,7 +3,8 @@
     auv3d evaluate POLICY --scenario advanced --episodes 100 --seed 1000 [--out DIR]
 
 POLICY is a policy folder or file (`auv3d.policies.policy`), ``autopilot`` for the LOS+PID
-baseline, or ``replanner`` for the map + A* + autopilot baseline (`auv3d.analysis.replanning`).
+baseline, or ``replanner`` for the map + A* + autopilot baseline (`auv3d.analysis.replanning`);
+with ``--replan`` a policy flies under that replanner, following its plans.
 Episode i is the first episode of environment i of one batch, seeded ``seed + i``: the same
 episodes for every policy, and the same numbers as running them one by one (tested). Batches
 hold at most `EVAL_BATCH` episodes, so that memory does not grow with the episode count beyond
@@ -103,17 +104,19 @@ class AutopilotPolicy:
         return (a[0] if single else a), None
 
 
-def load_controller(spec: str | Path):
-    """A policy folder/file, or the word 'autopilot' or 'replanner'."""
-    if str(spec) == "autopilot":
-        return AutopilotPolicy()
-    if str(spec) == "replanner":
-        from auv3d.analysis.replanning import ReplannerPolicy
+def load_controller(spec: str | Path, replan: bool = False):
+    """A policy folder/file, or the word 'autopilot' or 'replanner'; `replan`: a policy
+    folder/file under the replanner (the hybrid, `auv3d.analysis.replanning`)."""
+    from auv3d.analysis.replanning import ReplannerPolicy
 
-        return ReplannerPolicy()
+    if str(spec) in ("autopilot", "replanner"):
+        if replan:
+            raise ValueError(f"--replan puts the replanner over a policy, not over {spec!r}")
+        return AutopilotPolicy() if str(spec) == "autopilot" else ReplannerPolicy()
     from auv3d.policies.policy import load_policy
 
-    return load_policy(spec)
+    policy = load_policy(spec)
+    return ReplannerPolicy(follower=policy) if replan else policy
 
 
 def controller_meta(policy, config: EnvConfig) -> dict:

@@ -9,6 +9,14 @@ directions, the path and the last waypoint. It never reads the obstacle list.
 The map gets a scan at each decision after which the sonar has scanned (every
 `SonarConfig.update_period_steps` steps); under action repeat (v1) that scan may be up to
 `repeat - 1` steps older than the pose it is placed with (at most 0.6 m at 1.5 m/s).
+
+With a `follower` (a learned policy), the replanner is the deliberative layer over it, the
+hybrid of the paper's introduction: each new plan becomes the environment's path for that
+vehicle (`AUVBatch.reroute`), so the follower's observation (the guidance errors and the
+turns ahead), the reward's path terms and the success radius refer to the plan, whose last
+point is the goal; the follower alone acts. Over a follower the planner leaves the path only
+for a way out that first leads back (`control.replanner.HYBRID`): a learned agent avoids
+single obstacles itself. `auv3d evaluate POLICY --replan` flies it.
 """
 
 from __future__ import annotations
@@ -16,22 +24,36 @@ from __future__ import annotations
 import numpy as np
 
 from auv3d.control.autopilot import AutopilotGains
-from auv3d.control.replanner import Replanner, ReplannerConfig
+from auv3d.control.replanner import HYBRID, Replanner, ReplannerConfig
 
 __all__ = ["ReplannerPolicy"]
 
 
 class ReplannerPolicy:
-    """One `Replanner` per environment of the bound batch; actions (N, 2) float32."""
-
-    path = "replanner"  # what `controller_meta` names it
+    """One `Replanner` per environment of the bound batch; actions (N, 2) float32, from its
+    LOS + PID autopilot, or from `follower` (a policy with SB3's `predict`) on the plan
+    (then `cfg` defaults to `HYBRID`)."""
 
     def __init__(self, cfg: ReplannerConfig | None = None,
-                 gains: AutopilotGains | None = None) -> None:  # fmt: skip
-        self.cfg = cfg or ReplannerConfig()
+                 gains: AutopilotGains | None = None, follower=None) -> None:  # fmt: skip
+        self.cfg = cfg or (ReplannerConfig() if follower is None else HYBRID)
         self.gains = gains
+        self.follower = follower
         self.core = None
         self.planners: list[Replanner] = []
+
+    @property
+    def path(self) -> str:
+        """What `controller_meta` names it: ``replanner``, or ``<follower> + replanner``."""
+        if self.follower is None:
+            return "replanner"
+        return f"{getattr(self.follower, 'path', type(self.follower).__name__)} + replanner"
+
+    def __getattr__(self, name: str):
+        # The follower's environment, observation names and metadata are the hybrid's.
+        if name in ("env_config", "meta", "frame_names") and self.__dict__.get("follower"):
+            return getattr(self.follower, name)
+        raise AttributeError(name)
 
     def bind(self, core) -> None:
         """Fly the environments of `core` (an `AUVBatch`, its episodes just reset)."""
@@ -58,6 +80,7 @@ class ReplannerPolicy:
         meas, period = core.arrays.meas, core.config.sonar.update_period_steps
         rays, range_m = core.rays, core.config.sonar.range_m
         out = np.zeros((N, 2), dtype=np.float32)
+        rerouted = []
         for i in range(N):
             if core.arrays.reason[i] != 0:  # the episode has ended: nothing to plan
                 continue
@@ -68,6 +91,14 @@ class ReplannerPolicy:
             scan = int(core.steps[i]) // period
             if scan > self._scans[i]:
                 self._scans[i] = scan
-                pl.scan(m[:6], core.dist[i], rays, range_m)
-            out[i] = pl.act(m[:6], m[6:12], m[12:15])
-        return out, None
+                if pl.scan(m[:6], core.dist[i], rays, range_m) and self.follower is not None:
+                    core.reroute(i, pl.plan)
+                    rerouted.append(i)
+            if self.follower is None:
+                out[i] = pl.act(m[:6], m[6:12], m[12:15])
+        if self.follower is None:
+            return out, None
+        if rerouted:  # those observations now refer to the new plan
+            obs = obs.copy()
+            obs[rerouted] = core.obs[rerouted]
+        return self.follower.predict(obs, state, episode_start, deterministic)

@@ -18,7 +18,10 @@ controller), as a baseline for the traps of issue 23:
    cell, and becomes a new `QPMIPath` that starts `lead_m` ahead of the vehicle along its
    heading (a vehicle at 1.5 m/s cannot turn on the spot).
 4. **Follow.** The LOS guidance of the environment (`sim.guidance.guidance`) on that path and
-   the LOS + PID autopilot (`control.autopilot`) give the fin commands.
+   the LOS + PID autopilot (`control.autopilot`) give the fin commands; or a learned agent
+   follows the plan (the hybrid, `auv3d.analysis.replanning`). Over a learned agent the
+   planner leaves the path only for a way that first leads back (`backtrack_m`, `HYBRID`): the
+   agent avoids single obstacles itself, and plans around them measured worse than its own.
 
 Pure NumPy and numba: the planner sees what a vehicle would (its navigation's pose and the
 sonar's ray distances), never the obstacle list. `auv3d evaluate replanner` flies it
@@ -38,7 +41,7 @@ from auv3d.sim.guidance import guidance
 from auv3d.vehicle.rotations import Rzyx
 from auv3d.world.path import QPMIPath
 
-__all__ = ["OccupancyGrid", "Replanner", "ReplannerConfig", "astar", "shortcut"]
+__all__ = ["HYBRID", "OccupancyGrid", "Replanner", "ReplannerConfig", "astar", "shortcut"]
 
 
 @dataclass(frozen=True)
@@ -65,14 +68,30 @@ class ReplannerConfig:
     (none such: at the goal)."""
     max_cells: int = 4_000_000
     """Largest grid (cells); beyond it the cell edge grows."""
+    backtrack_m: float = 0.0
+    """Leave the environment's path only for a way around that leads at least this much
+    farther from the rejoin point than the vehicle is now [m]: a turn back out of a trap, not
+    a swerve around an obstacle. Once on a detour, every re-route is taken. 0: every blocked
+    path is re-routed (the baseline); over a learned agent, which avoids single obstacles
+    itself, `HYBRID` keeps the planner for traps."""
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"ReplannerConfig.{name} must be finite and > 0, got {value!r}")
+            low_ok = value >= 0 if name == "backtrack_m" else value > 0
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and low_ok):
+                bound = ">= 0" if name == "backtrack_m" else "> 0"
+                raise ValueError(f"ReplannerConfig.{name} must be finite and {bound}, "
+                                 f"got {value!r}")  # fmt: skip
         if self.soft_m < self.hard_m:
             raise ValueError("ReplannerConfig.soft_m must be >= hard_m")
 
+
+HYBRID = ReplannerConfig(backtrack_m=5.0)
+"""The replanner over a learned follower (`auv3d.analysis.replanning`): it leaves the path
+only for a way out that first leads 5 m back. Chosen on validation episodes (seeds 5000 + i,
+v1 lambda_r 0.5, experiments/README.md "Hybrid"): the first way around found led 25-37 m back
+in the dead end and up to 6-9 m on the advanced and expert levels; of 5, 7.5, 10 and 15 m, 5 m
+kept the levels and did best on the training trap kinds (`traps`)."""
 
 # --------------------------------------------------------------------------------------------
 # Grid
@@ -341,7 +360,8 @@ class Replanner:
         self.plan, self.u = path, path.closest(np.asarray(p0, float))
         self.u_path = self.u
         self.autopilot.reset()
-        self.replans = self.failed = 0
+        self.replans = self.failed = self.declined = 0
+        self._declined = False  # the last re-route was declined and the map has not grown
 
     def scan(self, eta, dist, rays, range_m: float) -> bool:
         """Add one scan; returns whether the plan was re-routed."""
@@ -351,9 +371,10 @@ class Replanner:
             return False
         R = Rzyx(*eta[3:6])
         pts = eta[:3] + (rays[hit] * dist[hit][:, None]) @ R.T
-        self.grid.add_points(pts)
-        if not self._plan_blocked(eta[:3]):
-            return False
+        if self.grid.add_points(pts):
+            self._declined = False
+        if self._declined or not self._plan_blocked(eta[:3]):
+            return False  # (a declined detour is not searched again until the map grows)
         return self.replan(eta)
 
     def _plan_blocked(self, p) -> bool:
@@ -394,6 +415,11 @@ class Replanner:
         rest = path.position(np.append(np.arange(u_r, path.length, 10.0)[1:], path.length))
         pts = shortcut(g, np.vstack([start, cells[1:-1], target]))
         pts = np.vstack([p, pts]) if np.linalg.norm(start - p) > 0 else pts
+        away = np.linalg.norm(pts - target, axis=1)  # the corners are the farthest points
+        if self.plan is path and away.max() - away[0] < self.cfg.backtrack_m:
+            self.declined += 1  # a way around that the follower takes itself
+            self._declined = True
+            return False
         self.plan = _as_path(np.vstack([pts, rest]) if u_r < path.length else pts)
         self.u = 0.0
         self.replans += 1

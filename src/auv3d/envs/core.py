@@ -411,14 +411,22 @@ def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc, al):
         for j in range(s.track.shape[1]):
             nv.track[n, j] = s.track[n, j]
     _sense(n, s, ob, sn, c, nv, nc, 0)
-    # The observation as in the step (`_step_body`)
-    seen = nv.track if nc.nav_on else s.track
     if nc.nav_on:
         navigate(n, 0, x, s.v_n, nv, nc, e.meas)
-        _track_estimate(n, pa.knots, pa.qc, pa.qb, pa.qa, pa.n, pa.end, nv.p_est, nv.v_est, g,
-                        nv.track)  # fmt: skip
     else:
         measure_state(n, x, s.v_c_n, e.meas)
+    _observe_path(n, s, vc, pa, g, sn, e, c, nv, nc, al)
+
+
+@njit(cache=True)
+def _observe_path(n, s, vc, pa, g, sn, e, c, nv, nc, al):
+    """Vehicle n's guidance on its path and its observation from the measured row e.meas, as
+    in the step (`_step_body`): after a reset (`_refresh`) and after a new path
+    (`AUVBatch.reroute`)."""
+    seen = nv.track if nc.nav_on else s.track
+    if nc.nav_on:
+        _track_estimate(n, pa.knots, pa.qc, pa.qb, pa.qa, pa.n, pa.end, nv.p_est, nv.v_est, g,
+                        nv.track)  # fmt: skip
     observe_one(n, e.meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
     if c.n_extra > 0:
         _observe_extras(n, seen, pa, s.fins, vc.fin_max, e.lam[n], e.ahead_d, e.ahead,
@@ -626,6 +634,22 @@ class AUVBatch:
             # A fixed scenario is checked once; random levels are built to pass (tested).
             self._check_start(i)
             self._start_checked = True
+
+    def reroute(self, i: int, path: QPMIPath) -> None:
+        """Let env i follow `path` from now on, mid-episode (a deliberative layer's new plan,
+        `auv3d.analysis.replanning`): its guidance, the reward's path terms, the episode's end
+        of path and success radius (the last waypoint) refer to `path` from the next step on,
+        and its observation `obs[i]` is recomputed on it now. The vehicle, its sensors and
+        estimator, the obstacles and the step count go on unchanged."""
+        if not isinstance(path, QPMIPath):
+            raise ValueError(f"reroute needs a QPMIPath, got {type(path).__name__}")
+        sim = self.sim
+        sim.set_path(i, path)
+        if self.nav_consts.nav_on:  # the estimate's closest point: a global search, once
+            self.nav.track[i, gd.U] = path.closest(self.nav.p_est[i])
+        _observe_path(i, sim.state, sim.consts, sim.paths.arrays, sim.guidance, self.sonar,
+                      self.arrays, self.consts, self.nav, self.nav_consts,
+                      self.altimeter)  # fmt: skip
 
     def source_current(self) -> CurrentParams:
         """The Gauss-Markov parameters random levels draw their current with."""

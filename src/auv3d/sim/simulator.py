@@ -190,9 +190,19 @@ class Simulator:
         self.v_c_n[i] = current_velocity_ned(V0, alpha, beta)
         self.v_n[i] = ned_velocity(self.x[i], self.v_c_n[i])
         self.finite[i] = True
-        # Global search at a reset (the start may lie anywhere); warm-started from then on
-        self.track[i, gd.U] = self.paths.paths[i].closest(x0[:3])
+        self._locate(i)
+
+    def _locate(self, i: int) -> None:
+        """Vehicle i's guidance after a reset or a new path: a global closest-point search
+        (the vehicle may be anywhere along it), warm-started from then on."""
+        self.track[i, gd.U] = self.paths.paths[i].closest(self.x[i, :3])
         gd.track_one(i, self.paths.arrays, self.x, self.v_n, self.guidance, self.track)
+
+    def set_path(self, i: int, path: QPMIPath) -> None:
+        """Vehicle i follows `path` from now on (its state unchanged): a global closest-point
+        search, then its guidance on the new path."""
+        self.paths.set(i, path)
+        self._locate(i)
 
     def _track(self) -> None:
         with launch_lock:  # a parallel kernel (common/threads.py)

@@ -84,12 +84,19 @@ def _pm(s: dict, fmt: str = "{:.0f}") -> str:
 
 
 def escape_cell(r: dict, label: str) -> str | None:
-    """The summary table's dead-end cell: escape rate [95 % interval] (None without a study)."""
-    res = (r.get("deadend_escape") or {}).get("results", {}).get(label)
-    if res is None:
+    """The summary table's dead-end cell: escape rate [95 % interval], and the same under the
+    replanner where the study flew the agent so (None without a study)."""
+    results = (r.get("deadend_escape") or {}).get("results", {})
+    if label not in results:
         return None
-    lo, hi = res["escape_ci95"]
-    return f"{100 * res['escape_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] escaped"
+
+    def rate(res: dict) -> str:
+        lo, hi = res["escape_ci95"]
+        return f"{100 * res['escape_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+    cell = f"{rate(results[label])} escaped"
+    hybrid = results.get(f"{label} + replanner")
+    return cell if hybrid is None else f"{cell}; {rate(hybrid)} with the replanner"
 
 
 def escape_section(r: dict) -> list[str]:
@@ -105,7 +112,9 @@ def escape_section(r: dict) -> list[str]:
              "U(−10°, 10°) (`auv3d.world.traps`). Escaped: goal reached without a collision "
              "(95 % Wilson interval); time and path length over the escapes. `replanner` is the "
              "deliberative baseline (sonar occupancy map, A*, LOS + PID: "
-             "`auv3d.control.replanner`).", "",
+             "`auv3d.control.replanner`); `+ replanner` is an agent flown under it (the hybrid, "
+             "`auv3d evaluate POLICY --replan`): the planner maps the sonar and hands the agent "
+             "a new path when the way on leads back out, the agent does the flying.", "",
              "| controller | escaped % [95 % CI] | collision % | time to goal [s] | "
              "path flown [m] | end reasons |", "|---|---|---|---|---|---|"]  # fmt: skip
     for label, v in res.items():

@@ -320,27 +320,35 @@ class PathBatch:
         if len(paths) == 0:
             raise ValueError("PathBatch needs at least one path")
         self.paths = list(paths)
-        n_max = max(p.n for p in self.paths)
         N = len(self.paths)
         self.n = np.array([p.n for p in self.paths], dtype=np.int64)
-        # Padding repeats the last knot so binary searches stay inside the real knots.
-        self.knots = np.zeros((N, n_max))
-        self.qc = np.zeros((N, n_max - 2, 3))
-        self.qb = np.zeros((N, n_max - 2, 3))
-        self.qa = np.zeros((N, n_max - 2, 3))
         self.length = np.empty(N)
         self.end = np.zeros((N, 3))
-        self.arrays = PathArrays(self.knots, self.qc, self.qb, self.qa, self.n, self.end,
-                                 self.length)  # fmt: skip
+        self._pad(max(p.n for p in self.paths))
         for i, p in enumerate(self.paths):
             self.set(i, p)
 
+    def _pad(self, width: int) -> None:
+        """(Re)allocate the padded arrays for paths of up to `width` waypoints, keeping the
+        paths already there. Padding repeats the last knot so binary searches stay inside
+        the real knots."""
+        N = len(self.paths)
+        self.knots = np.zeros((N, width))
+        self.qc = np.zeros((N, width - 2, 3))
+        self.qb = np.zeros((N, width - 2, 3))
+        self.qa = np.zeros((N, width - 2, 3))
+        self.arrays = PathArrays(self.knots, self.qc, self.qb, self.qa, self.n, self.end,
+                                 self.length)  # fmt: skip
+
     def set(self, i: int, path: QPMIPath) -> None:
-        """Replace path i (e.g. at an episode reset); it must fit the padded size."""
+        """Replace path i (at an episode reset, or a new plan mid-episode). A path with more
+        waypoints than the padded size widens every path's arrays (new arrays: read
+        `arrays` again after a `set`)."""
         if path.n > self.knots.shape[1]:
-            raise ValueError(
-                f"path with {path.n} waypoints exceeds batch size {self.knots.shape[1]}"
-            )
+            self._pad(path.n)
+            for j, p in enumerate(self.paths):
+                if j != i:
+                    self.set(j, p)
         self.paths[i] = path
         self.n[i] = path.n
         self.knots[i, : path.n] = path.knots

@@ -56,15 +56,20 @@ def reproduce(agents_dir: str | Path = "agents", out: str | Path = "report", epi
 
 
 def _escape_study(agents, episodes: int, seed: int, out: Path) -> dict:
-    """The dead end as an escape rate: every agent, the autopilot and the replanner through
-    deadend_random (`auv3d.studies.escape`, a section of its own)."""
+    """The dead end as an escape rate: every agent, every v1 agent under the replanner (the
+    hybrid), the autopilot and the replanner through deadend_random (`auv3d.studies.escape`,
+    a section of its own)."""
     from auv3d.analysis.evaluate import AutopilotPolicy
     from auv3d.analysis.replanning import ReplannerPolicy
     from auv3d.studies.escape import escape_study
     from auv3d.studies.reproduce.evaluations import _config_at
 
-    flyers = [(a.label, a.policy, _config_at(a.policy, a.lambda_r if a.conditioned else None))
-              for a in agents]  # fmt: skip
+    def config(a):
+        return _config_at(a.policy, a.lambda_r if a.conditioned else None)
+
+    flyers = [(a.label, a.policy, config(a)) for a in agents]
+    flyers += [(f"{a.label} + replanner", ReplannerPolicy(follower=a.policy), config(a))
+               for a in agents if a.version == "v1"]  # fmt: skip
     flyers += [("autopilot", AutopilotPolicy(), None), ("replanner", ReplannerPolicy(), None)]
     return escape_study(flyers, episodes, seed, out)
 
