@@ -533,6 +533,7 @@ def test_every_option_has_help_with_its_default():
         (["render", "autopilot", "--out", "x.mp4"], "only .gif output"),
         (["evaluate", "autopilot", "--episodes", "0"], "--episodes must be positive"),
         (["evaluate", "autopilot", "--seed", "-1"], "--seed must be >= 0"),
+        (["evaluate", "replanner", "--replan"], "--replan puts the replanner over a policy"),
     ],
 )
 def test_bad_arguments_are_one_line_before_any_work(tmp_path, capsys, monkeypatch, args,
@@ -613,6 +614,19 @@ def test_evaluate_and_render_override_the_policys_environment_and_say_so(tmp_pat
     assert main(["render", "autopilot", "--scenario", "test_path", "--out",
                  str(tmp_path / "a.gif"), "--set", "bogus=1", "--no-progress"]) == 2  # fmt: skip
     assert "unknown key bogus" in capsys.readouterr().err
+
+
+def test_evaluate_replan_flies_a_policy_under_the_replanner(tmp_path, capsys):
+    agent = str(Path(__file__).resolve().parents[1] / "agents" / "v1" / "lambda0.5")
+    out = tmp_path / "ev"
+    assert main(["evaluate", agent, "--replan", "--scenario", "deadend_random", "--episodes",
+                 "2", "--seed", "5000", "--no-progress", "--out", str(out)]) == 0  # fmt: skip
+    m = json.loads((out / "metrics.json").read_text())["deadend_random"]
+    assert m["success_rate"] == 1.0  # the agent alone collides in both (test_replanning.py)
+    from auv3d.analysis.rollout import Rollout
+
+    ro = Rollout.load(next((out / "rollouts").glob("*.npz")))
+    assert ro.meta["controller"].endswith("agents/v1/lambda0.5 + replanner")
 
 
 # --------------------------------------------------------------------------------------------

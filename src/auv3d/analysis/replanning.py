@@ -51,8 +51,9 @@ class ReplannerPolicy:
 
     def __getattr__(self, name: str):
         # The follower's environment, observation names and metadata are the hybrid's.
-        if name in ("env_config", "meta", "frame_names") and self.__dict__.get("follower"):
-            return getattr(self.follower, name)
+        follower = self.__dict__.get("follower")
+        if follower is not None and name in ("env_config", "meta", "frame_names"):
+            return getattr(follower, name)
         raise AttributeError(name)
 
     def bind(self, core) -> None:

@@ -86,12 +86,13 @@ class ReplannerConfig:
             raise ValueError("ReplannerConfig.soft_m must be >= hard_m")
 
 
-HYBRID = ReplannerConfig(backtrack_m=5.0)
+HYBRID = ReplannerConfig(backtrack_m=7.5)
 """The replanner over a learned follower (`auv3d.analysis.replanning`): it leaves the path
-only for a way out that first leads 5 m back. Chosen on validation episodes (seeds 5000 + i,
-v1 lambda_r 0.5, experiments/README.md "Hybrid"): the first way around found led 25-37 m back
-in the dead end and up to 6-9 m on the advanced and expert levels; of 5, 7.5, 10 and 15 m, 5 m
-kept the levels and did best on the training trap kinds (`traps`)."""
+only for a way out that first leads 7.5 m back. Chosen on validation episodes (seeds
+5000 + i; experiments/README.md, "Hybrid"): the first way around found led 25-37 m back in the
+dead end and up to 6-9 m on the advanced and expert levels; of 0, 5, 7.5, 10 and 15 m, 7.5 m
+did best on the training trap kinds (`traps`) of the values that kept every shipped v1
+agent's advanced and expert levels at >= 95 % success and <= 2 % collisions."""
 
 # --------------------------------------------------------------------------------------------
 # Grid
