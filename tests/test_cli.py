@@ -41,9 +41,17 @@ def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProc
                           capture_output=True, text=True, timeout=timeout)  # fmt: skip
 
 
+def _sigint_default() -> None:
+    # A suite started in the background by a script (`cmd &` without job control) ignores
+    # SIGINT, and a child that starts with SIGINT ignored never sees Ctrl-C: the run under
+    # test gets the disposition an interactive user's process has, whatever the suite's.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(*args: str, cwd: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "auv3d.cli", *args], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_sigint_default)  # fmt: skip
 
 
 def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 90) -> None:
