@@ -35,6 +35,7 @@ test: venv
 	$(BIN)/python tests/warm_numba_cache.py serial & pid=$$!; \
 	  $(BIN)/python tests/warm_numba_cache.py parallel && wait $$pid
 	$(BIN)/python -m pytest -q -n 2 -m "not slow and not alone"
+	sync  # the suite's written files flushed first: the timing checks want an idle machine
 	$(BIN)/python -m pytest -q -m "alone and not slow"
 
 test-slow: venv
