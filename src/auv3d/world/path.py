@@ -329,9 +329,9 @@ class PathBatch:
             self.set(i, p)
 
     def _pad(self, width: int) -> None:
-        """(Re)allocate the padded arrays for paths of up to `width` waypoints, keeping the
-        paths already there. Padding repeats the last knot so binary searches stay inside
-        the real knots."""
+        """(Re)allocate the padded arrays for paths of up to `width` waypoints, empty: `set`
+        fills them. Padding repeats the last knot so binary searches stay inside the real
+        knots."""
         N = len(self.paths)
         self.knots = np.zeros((N, width))
         self.qc = np.zeros((N, width - 2, 3))
