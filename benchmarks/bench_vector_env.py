@@ -24,17 +24,22 @@ import auv3d
 from auv3d.common.threads import library_threads, machine_line
 
 
+def _steps_per_s(step, acts: np.ndarray, num_envs: int, seconds: float) -> float:
+    """env-steps/s of `step` cycling through the action batches `acts`, after a warm-up."""
+    for k in range(20):  # warm-up: compile or load the cache, first scans
+        step(acts[k % len(acts)])
+    n, t0 = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - t0) < seconds:
+        step(acts[n % len(acts)])
+        n += 1
+    return n * num_envs / elapsed
+
+
 def rate(vec, seconds: float, seed: int = 0) -> float:
     vec.reset(seed=seed)
     rng = np.random.default_rng(seed)
     acts = rng.uniform(-1, 1, (64, *vec.action_space.shape)).astype(np.float32)
-    for k in range(20):  # warm-up: compile or load the cache, first scans
-        vec.step(acts[k % 64])
-    n, t0 = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - t0) < seconds:
-        vec.step(acts[n % 64])
-        n += 1
-    return n * vec.num_envs / elapsed
+    return _steps_per_s(vec.step, acts, vec.num_envs, seconds)
 
 
 def sb3_rate(venv, seconds: float, seed: int = 0) -> float:
@@ -43,13 +48,7 @@ def sb3_rate(venv, seconds: float, seed: int = 0) -> float:
     venv.reset()
     rng = np.random.default_rng(seed)
     acts = rng.uniform(-1, 1, (64, venv.num_envs, 2)).astype(np.float32)
-    for k in range(20):
-        venv.step(acts[k % 64])
-    n, t0 = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - t0) < seconds:
-        venv.step(acts[n % 64])
-        n += 1
-    return n * venv.num_envs / elapsed
+    return _steps_per_s(venv.step, acts, venv.num_envs, seconds)
 
 
 def main() -> None:

@@ -46,11 +46,11 @@ def main(argv=None) -> int:
 
     rows = {}
     rollouts = {}
-    specs = []
-    for spec in args.policies:
-        policy = load_controller(spec, replan=args.replan)
-        spec = policy.path if args.replan else spec
-        specs.append(spec)
+    stems = {}  # result key -> the controller's file stem in the figures' rollouts
+    for given in args.policies:
+        policy = load_controller(given, replan=args.replan)
+        spec = policy.path if args.replan else given
+        stems[spec] = Path(given).name
         rows[spec] = {}
         for sc in args.scenarios:
             t = time.perf_counter()
@@ -82,7 +82,7 @@ def main(argv=None) -> int:
         from auv3d.world.traps import HELDOUT_KINDS, TRAINING_KINDS
 
         out = Path(args.out)
-        first = specs[0]
+        first = next(iter(stems))
         files = []
         for sc in ("traps", "heldout_traps"):
             seen = set()
@@ -97,9 +97,8 @@ def main(argv=None) -> int:
                          key=lambda r: order.get(r.meta["scene"].split("/")[-1], 99))  # fmt: skip
             plot_trap_gallery(ros, out / "trap_gallery.png")
         groups = {}
-        for spec in specs:
-            fs = [ro.save(out / "rollouts" / "deadend_random" /
-                          f"{Path(spec.split(' + ')[0]).name}_{k}.npz")
+        for spec, stem in stems.items():
+            fs = [ro.save(out / "rollouts" / "deadend_random" / f"{stem}_{k}.npz")
                   for k, ro in enumerate(rollouts.get((spec, "deadend_random"), []))]  # fmt: skip
             groups[spec] = [Rollout.load(f) for f in fs]
         if any(groups.values()):

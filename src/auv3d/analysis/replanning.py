@@ -26,7 +26,12 @@ import numpy as np
 from auv3d.control.autopilot import AutopilotGains
 from auv3d.control.replanner import HYBRID, Replanner, ReplannerConfig
 
-__all__ = ["ReplannerPolicy"]
+__all__ = ["ReplannerPolicy", "hybrid_name"]
+
+
+def hybrid_name(name: str) -> str:
+    """What a controller named `name` is called when it flies under the replanner."""
+    return f"{name} + replanner"
 
 
 class ReplannerPolicy:
@@ -47,7 +52,7 @@ class ReplannerPolicy:
         """What `controller_meta` names it: ``replanner``, or ``<follower> + replanner``."""
         if self.follower is None:
             return "replanner"
-        return f"{getattr(self.follower, 'path', type(self.follower).__name__)} + replanner"
+        return hybrid_name(str(getattr(self.follower, "path", type(self.follower).__name__)))
 
     def __getattr__(self, name: str):
         # The follower's environment, observation names and metadata are the hybrid's.

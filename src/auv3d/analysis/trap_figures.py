@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from auv3d.analysis.plotting import _save  # noqa: E402
 from auv3d.analysis.rollout import Rollout  # noqa: E402
 from auv3d.envs.render import VIEWS, draw_obstacles, obstacle_extent, set_equal_3d  # noqa: E402
 from auv3d.world.path import QPMIPath  # noqa: E402
@@ -48,8 +49,8 @@ def plot_escapes(groups: Mapping[str, Sequence[Rollout]], out: str | Path,
         first = ros[0]
         ax = fig.add_subplot(n, 2, 2 * row + 1, projection="3d")
         top = fig.add_subplot(n, 2, 2 * row + 2)
-        curve = QPMIPath(first.waypoints).position(np.linspace(0, QPMIPath(first.waypoints).length,
-                                                               300))  # fmt: skip
+        path = QPMIPath(first.waypoints)
+        curve = path.position(np.linspace(0, path.length, 300))
         ax.plot(*curve.T, "k--", lw=1.0)
         top.plot(curve[:, 0], curve[:, 1], "k--", lw=1.0)
         draw_obstacles(ax, first, "3d", alpha=0.12, resolution=(10, 6))
@@ -69,11 +70,7 @@ def plot_escapes(groups: Mapping[str, Sequence[Rollout]], out: str | Path,
         top.set_title("top view", fontsize=10)
     fig.suptitle(f"{title}: green escaped (goal, no collision), red not")
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    return _save(fig, out, dpi=80)
 
 
 def plot_trap_gallery(rollouts: Sequence[Rollout], out: str | Path) -> Path:
@@ -100,8 +97,4 @@ def plot_trap_gallery(rollouts: Sequence[Rollout], out: str | Path) -> Path:
         axes[0, k].set_title(ro.meta.get("scene", ro.scenario), fontsize=9)
     fig.suptitle("trap kinds: top view (above), side view (below); trajectory green = success")
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    return _save(fig, out, dpi=80)

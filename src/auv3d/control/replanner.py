@@ -357,7 +357,7 @@ class Replanner:
         pts = np.vstack([path.waypoints, np.asarray(p0, float)[None]])
         m = self.cfg.margin_m
         self.grid = OccupancyGrid(pts.min(0) - m, pts.max(0) + m, self.cfg)
-        self.path, self.goal = path, path.waypoints[-1].copy()
+        self.path = path
         self.plan, self.u = path, path.closest(np.asarray(p0, float))
         self.u_path = self.u
         self.autopilot.reset()

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from auv3d.analysis.evaluate import evaluate, wilson_interval
+from auv3d.analysis.replanning import hybrid_name
 from auv3d.analysis.rollout import Rollout
 
 __all__ = ["ESCAPE_SCENARIO", "escape_cell", "escape_section", "escape_study"]
@@ -95,7 +96,7 @@ def escape_cell(r: dict, label: str) -> str | None:
         return f"{100 * res['escape_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
 
     cell = f"{rate(results[label])} escaped"
-    hybrid = results.get(f"{label} + replanner")
+    hybrid = results.get(hybrid_name(label))
     return cell if hybrid is None else f"{cell}; {rate(hybrid)} with the replanner"
 
 

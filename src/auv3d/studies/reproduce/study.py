@@ -60,7 +60,7 @@ def _escape_study(agents, episodes: int, seed: int, out: Path) -> dict:
     hybrid), the autopilot and the replanner through deadend_random (`auv3d.studies.escape`,
     a section of its own)."""
     from auv3d.analysis.evaluate import AutopilotPolicy
-    from auv3d.analysis.replanning import ReplannerPolicy
+    from auv3d.analysis.replanning import ReplannerPolicy, hybrid_name
     from auv3d.studies.escape import escape_study
     from auv3d.studies.reproduce.evaluations import _config_at
 
@@ -68,7 +68,7 @@ def _escape_study(agents, episodes: int, seed: int, out: Path) -> dict:
         return _config_at(a.policy, a.lambda_r if a.conditioned else None)
 
     flyers = [(a.label, a.policy, config(a)) for a in agents]
-    flyers += [(f"{a.label} + replanner", ReplannerPolicy(follower=a.policy), config(a))
+    flyers += [(hybrid_name(a.label), ReplannerPolicy(follower=a.policy), config(a))
                for a in agents if a.version == "v1"]  # fmt: skip
     flyers += [("autopilot", AutopilotPolicy(), None), ("replanner", ReplannerPolicy(), None)]
     return escape_study(flyers, episodes, seed, out)
