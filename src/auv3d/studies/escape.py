@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from auv3d.analysis.evaluate import evaluate, wilson_interval
-from auv3d.analysis.replanning import hybrid_name
+from auv3d.analysis.replanning import ReplannerPolicy, hybrid_name
 from auv3d.analysis.rollout import Rollout
 
 __all__ = ["ESCAPE_SCENARIO", "escape_cell", "escape_section", "escape_study"]
@@ -62,18 +62,28 @@ def escape_metrics(policy, episodes: int, seed: int, config=None,
 
 
 def escape_study(controllers: Sequence[tuple[str, object, object]], episodes: int, seed: int,
-                 out: str | Path) -> dict:  # fmt: skip
-    """`controllers`: (label, policy, env config or None) each. Writes a few rollouts per
-    controller to out/rollouts/deadend_random/ and the figure out/figures/deadend_escapes.png
-    (drawn from those files); returns {label: escape metrics}."""
+                 out: str | Path, workers: int = 1) -> dict:  # fmt: skip
+    """`controllers`: (label, policy, env config or None) each, flown in `workers` processes
+    (`common.parallel.map_jobs`). Writes a few rollouts per controller to
+    out/rollouts/deadend_random/ and the figure out/figures/deadend_escapes.png (drawn from
+    those files); returns {label: escape metrics}."""
     from auv3d.analysis.trap_figures import plot_escapes
+    from auv3d.common.parallel import map_jobs
+
+    def fly(c):  # the drawn episodes only travel back from a worker
+        m, ros = escape_metrics(c[1], episodes, seed, c[2])
+        return m, ros[:FIGURE_EPISODES]
+
+    def cost(c):  # 100 episodes, one core: 9-16 s under a planner, 0.3-3 s without
+        return 10.0 if isinstance(c[1], ReplannerPolicy) else 1.0
 
     out = Path(out)
     results, files = {}, {}
-    for label, policy, config in controllers:
-        results[label], ros = escape_metrics(policy, episodes, seed, config)
+    flown = map_jobs(fly, controllers, workers, cost=cost)
+    for (label, _, _), (m, ros) in zip(controllers, flown, strict=True):
+        results[label] = m
         files[label] = [ro.save(out / "rollouts" / ESCAPE_SCENARIO / f"{_slug(label)}_{k:03d}.npz")
-                        for k, ro in enumerate(ros[:FIGURE_EPISODES])]  # fmt: skip
+                        for k, ro in enumerate(ros)]  # fmt: skip
     groups = {label: [Rollout.load(f) for f in fs] for label, fs in files.items()}
     plot_escapes(groups, out / "figures" / "deadend_escapes.png",
                  title=f"{ESCAPE_SCENARIO}, first {FIGURE_EPISODES} episodes")  # fmt: skip
