@@ -3,7 +3,8 @@ navigation bound, against the sensor setting.
 
     PYTHONPATH=src NUMBA_NUM_THREADS=1 python experiments/robustness.py \
         [--episodes 100] [--seed 1000] [--scenario expert] [--settings 0 1 2 stress30] \
-        [--controllers autopilot agents/v1/lambda0.5 ...] [--out experiments/robustness.md]
+        [--controllers autopilot agents/v1/lambda0.5 ...] [--out experiments/robustness.md] \
+        [--workers 2]
 
 Settings (`auv3d.sensors.navigation.SETTINGS`, docs/sensing.md): 0 exact, 1 realistic (the
 USBL model that follows the geometry), 2 every sigma and the fix period doubled, stress30 one
@@ -15,6 +16,7 @@ is measured on each controller's own episodes. An agent folder with seeds
 (<folder>/seeds/seed*/) is evaluated seed by seed and reported as mean ± std (ddof = 1) over
 its seeds, beside its shipped policy. The default seed 1000 is the test set: these numbers
 are reported, nothing is chosen on them (choose on --seed 5000, the validation episodes).
+A controller PATH+terminal is the policy with terminal guidance (auv3d.analysis.terminal).
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ import numpy as np
 
 from auv3d.analysis.evaluate import load_controller
 from auv3d.analysis.navigation import evaluate_setting
+from auv3d.common.parallel import map_jobs
+from auv3d.common.threads import set_threads
 from auv3d.sensors.navigation import SETTINGS
 
 CONTROLLERS = ("autopilot", "agents/v0/lambda0.5", "agents/v1/lambda0.5",
@@ -37,12 +41,21 @@ KEYS = ("success_rate", "estimate_success_rate", "collision_rate", "navigation_b
 SCALES = (100, 100, 100, 100, 1)
 
 
+TERMINAL = "+terminal"  # a controller named PATH+terminal: the policy with terminal guidance
+
+
 def members(name: str) -> list[tuple[str, str]]:
     """(label, policy path) of a controller's shipped policy and of each of its seeds."""
+    base, tail = name.removesuffix(TERMINAL), TERMINAL if name.endswith(TERMINAL) else ""
     out = [(name, name)]
-    seeds = sorted(Path(name).glob("seeds/*/policy.json")) if name != "autopilot" else []
-    out += [(f"{name} {p.parent.name}", str(p.parent)) for p in seeds]
+    seeds = sorted(Path(base).glob("seeds/*/policy.json")) if base != "autopilot" else []
+    out += [(f"{name} {p.parent.name}", f"{p.parent}{tail}") for p in seeds]
     return out
+
+
+def load(path: str):
+    """The controller of a `members` path (auv3d.analysis.terminal with the suffix)."""
+    return load_controller(path.removesuffix(TERMINAL), terminal=path.endswith(TERMINAL))
 
 
 def main() -> None:
@@ -53,29 +66,40 @@ def main() -> None:
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS))
     ap.add_argument("--out", default="experiments/robustness.md")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="processes the evaluations run in (common.parallel)")  # fmt: skip
     args = ap.parse_args()
+    set_threads(1)
     t_all = time.perf_counter()
     results: dict = {}  # controller -> noise -> {"shipped": m, "seeds": [m, ...]}
-    for name in args.controllers:
-        for label, path in members(name):
-            policy = load_controller(path)
-            for setting in args.settings:
-                t0 = time.perf_counter()
-                m = evaluate_setting(policy, setting, args.scenario, args.episodes, args.seed)
-                slot = results.setdefault(name, {}).setdefault(setting, {"seeds": []})
-                if label == name:
-                    slot["shipped"] = m
-                else:
-                    slot["seeds"].append(m)
-                print(f"{label:34s} {setting:8s}: success {m['success_rate']:.2f} (estimate "
-                      f"{m['estimate_success_rate']:.2f}, bound {m['navigation_bound']:.2f}) "
-                      f"collision {m['collision_rate']:.2f} "
-                      f"({time.perf_counter() - t0:.0f} s)", flush=True)  # fmt: skip
+    jobs = [(name, label, path, setting) for name in args.controllers
+            for label, path in members(name) for setting in args.settings]  # fmt: skip
+    policies = {path: load(path) for _, _, path, _ in jobs}
+
+    def run(job):
+        t0 = time.perf_counter()
+        m = evaluate_setting(policies[job[2]], job[3], args.scenario, args.episodes, args.seed)
+        return m, time.perf_counter() - t0
+
+    def done(i, res):
+        (_, label, _, setting), (m, wall) = jobs[i], res
+        print(f"{label:34s} {setting:8s}: success {m['success_rate']:.2f} (estimate "
+              f"{m['estimate_success_rate']:.2f}, bound {m['navigation_bound']:.2f}) "
+              f"collision {m['collision_rate']:.2f} ({wall:.0f} s)", flush=True)  # fmt: skip
+
+    for (name, label, _, setting), (m, _) in zip(jobs, map_jobs(run, jobs, args.workers, done),
+                                                 strict=True):  # fmt: skip
+        slot = results.setdefault(name, {}).setdefault(setting, {"seeds": []})
+        if label == name:
+            slot["shipped"] = m
+        else:
+            slot["seeds"].append(m)
     out = Path(args.out)
     command = ("PYTHONPATH=src NUMBA_NUM_THREADS=1 python experiments/robustness.py "
                f"--episodes {args.episodes} --seed {args.seed} --scenario {args.scenario} "
                f"--settings {' '.join(args.settings)} "
-               f"--controllers {' '.join(args.controllers)}")  # fmt: skip
+               f"--controllers {' '.join(args.controllers)} --out {args.out} "
+               f"--workers {args.workers}")  # fmt: skip
     lines = [f"# Robustness to sensor noise ({args.scenario}, {args.episodes} episodes, seeds "
              f"{args.seed} + i)", "", f"Command: `{command}`", "",
              "Settings (docs/sensing.md): 0 exact, 1 realistic (USBL fixes every 5 s, sigma = "
@@ -86,7 +110,9 @@ def main() -> None:
              "success radius of the truth across the path (auv3d.analysis.navigation). "
              "'seeds' rows are mean ± std over the training seeds, the others the shipped "
              f"policy (success with its 95 % Wilson interval). Wall time "
-             f"{time.perf_counter() - t_all:.0f} s (2-core machine, one numba thread).", "",
+             f"{time.perf_counter() - t_all:.0f} s (2-core machine, {args.workers} worker "
+             "process(es) of one numba thread). '+terminal': the policy with terminal guidance "
+             "(auv3d.analysis.terminal).", "",
              "| controller | setting | success % | success 95 % CI | success on the estimate % "
              "| collision % | navigation bound % | tracking error [m] | end reasons |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip

@@ -542,6 +542,7 @@ def test_every_option_has_help_with_its_default():
         (["evaluate", "autopilot", "--episodes", "0"], "--episodes must be positive"),
         (["evaluate", "autopilot", "--seed", "-1"], "--seed must be >= 0"),
         (["evaluate", "replanner", "--replan"], "--replan puts the replanner over a policy"),
+        (["evaluate", "autopilot", "--terminal"], "--terminal hands a policy's last metres"),
     ],
 )
 def test_bad_arguments_are_one_line_before_any_work(tmp_path, capsys, monkeypatch, args,
@@ -635,6 +636,19 @@ def test_evaluate_replan_flies_a_policy_under_the_replanner(tmp_path, capsys):
 
     ro = Rollout.load(next((out / "rollouts").glob("*.npz")))
     assert ro.meta["controller"].endswith("agents/v1/lambda0.5 + replanner")
+
+
+def test_evaluate_terminal_hands_the_last_metres_to_the_autopilot(tmp_path):
+    agent = str(Path(__file__).resolve().parents[1] / "agents" / "v1" / "lambda0.5")
+    out = tmp_path / "ev"
+    assert main(["evaluate", agent, "--terminal", "--replan", "--scenario", "beginner",
+                 "--episodes", "2", "--seed", "5000", "--no-progress",
+                 "--out", str(out)]) == 0  # fmt: skip
+    assert json.loads((out / "metrics.json").read_text())["beginner"]["success_rate"] == 1.0
+    from auv3d.analysis.rollout import Rollout
+
+    ro = Rollout.load(next((out / "rollouts").glob("*.npz")))
+    assert ro.meta["controller"].endswith("agents/v1/lambda0.5 + replanner + terminal")
 
 
 # --------------------------------------------------------------------------------------------

@@ -162,7 +162,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--scenario {', '.join(twice)} given more than once")
     out = Path(args.out) if args.out else None
     stale = _earlier_rollouts(out) if out is not None else []  # refused here if not ours
-    policy = load_controller(args.policy, replan=args.replan)
+    policy = load_controller(args.policy, replan=args.replan, terminal=args.terminal)
     config = _env_override(args, policy)
     results = {}
     keep = args.save_rollouts if out is not None else 0  # record only what is saved
@@ -425,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--replan", action="store_true",
                     help="fly the policy under the replanner (sonar map + A*): it follows each "
                     "new plan around what the sonar has mapped")  # fmt: skip
+    ev.add_argument("--terminal", action="store_true",
+                    help="the autopilot flies the policy's last 40 m to the goal while the "
+                    "sonar shows nothing within 5 m (terminal guidance)")  # fmt: skip
     ev.add_argument("--scenario", nargs="+", default=["advanced"],
                     help="names or TOML files (default: advanced)")  # fmt: skip
     ev.add_argument("--episodes", type=int, default=100,
@@ -496,7 +499,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-viewers", action="store_true",
                     help="leave the interactive 3D viewers out of report.html (and viewers/): "
                     "a page of about 3 MB instead of 15 MB")  # fmt: skip
-    _add_threads(rp)
+    _add_threads(rp, text="worker processes the evaluations run in, one numba thread each (the "
+                 "results do not depend on it); 0: the CPUs this process may use "
+                 "(default: %(default)s)")  # fmt: skip
     _add_no_progress(rp)
     rp.set_defaults(func=_reproduce, out_kind="folder")
 

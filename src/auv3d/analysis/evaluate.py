@@ -4,7 +4,8 @@
 
 POLICY is a policy folder or file (`auv3d.policies.policy`), ``autopilot`` for the LOS+PID
 baseline, or ``replanner`` for the map + A* + autopilot baseline (`auv3d.analysis.replanning`);
-with ``--replan`` a policy flies under that replanner, following its plans.
+with ``--replan`` a policy flies under that replanner, following its plans, and with
+``--terminal`` the autopilot flies its last metres (`auv3d.analysis.terminal`).
 Episode i is the first episode of environment i of one batch, seeded ``seed + i``: the same
 episodes for every policy, and the same numbers as running them one by one (tested). Batches
 hold at most `EVAL_BATCH` episodes, so that memory does not grow with the episode count beyond
@@ -104,19 +105,25 @@ class AutopilotPolicy:
         return (a[0] if single else a), None
 
 
-def load_controller(spec: str | Path, replan: bool = False):
+def load_controller(spec: str | Path, replan: bool = False, terminal: bool = False):
     """A policy folder/file, or the word 'autopilot' or 'replanner'; `replan`: a policy
-    folder/file under the replanner (the hybrid, `auv3d.analysis.replanning`)."""
+    folder/file under the replanner (the hybrid, `auv3d.analysis.replanning`); `terminal`:
+    the autopilot flies its last metres (`auv3d.analysis.terminal`), over the hybrid too."""
     from auv3d.analysis.replanning import ReplannerPolicy
+    from auv3d.analysis.terminal import TerminalPolicy
 
     if str(spec) in ("autopilot", "replanner"):
         if replan:
             raise ValueError(f"--replan puts the replanner over a policy, not over {spec!r}")
+        if terminal:
+            raise ValueError(f"--terminal hands a policy's last metres to the autopilot; it "
+                             f"needs a policy, not {spec!r}")  # fmt: skip
         return AutopilotPolicy() if str(spec) == "autopilot" else ReplannerPolicy()
     from auv3d.policies.policy import load_policy
 
     policy = load_policy(spec)
-    return ReplannerPolicy(follower=policy) if replan else policy
+    policy = ReplannerPolicy(follower=policy) if replan else policy
+    return TerminalPolicy(policy) if terminal else policy
 
 
 def controller_meta(policy, config: EnvConfig) -> dict:

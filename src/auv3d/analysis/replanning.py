@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from auv3d.analysis.layered import OverFollower, follower_name
 from auv3d.control.autopilot import AutopilotGains
 from auv3d.control.replanner import HYBRID, Replanner, ReplannerConfig
 
@@ -34,7 +35,7 @@ def hybrid_name(name: str) -> str:
     return f"{name} + replanner"
 
 
-class ReplannerPolicy:
+class ReplannerPolicy(OverFollower):
     """One `Replanner` per environment of the bound batch; actions (N, 2) float32, from its
     LOS + PID autopilot, or from `follower` (a policy with SB3's `predict`) on the plan
     (then `cfg` defaults to `HYBRID`)."""
@@ -52,14 +53,7 @@ class ReplannerPolicy:
         """What `controller_meta` names it: ``replanner``, or ``<follower> + replanner``."""
         if self.follower is None:
             return "replanner"
-        return hybrid_name(str(getattr(self.follower, "path", type(self.follower).__name__)))
-
-    def __getattr__(self, name: str):
-        # The follower's environment, observation names and metadata are the hybrid's.
-        follower = self.__dict__.get("follower")
-        if follower is not None and name in ("env_config", "meta", "frame_names"):
-            return getattr(follower, name)
-        raise AttributeError(name)
+        return hybrid_name(follower_name(self.follower))
 
     def bind(self, core) -> None:
         """Fly the environments of `core` (an `AUVBatch`, its episodes just reset)."""
