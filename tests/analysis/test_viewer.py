@@ -98,19 +98,33 @@ def test_sonar_gone_after_the_episode_ends_and_rollouts_without_scans():
     assert all(len(fr.data[3].x) == 0 for fr in fig.frames)  # long has no scans
 
 
+def test_the_seabed_is_a_surface_at_its_heights():
+    pytest.importorskip("plotly.graph_objects")
+    ro = _rollout("a")
+    assert "seabed" not in _named(viewer.view_figure([ro], max_frames=5))  # open water
+    x, y = np.arange(0.0, 70.0, 5.0), np.arange(-20.0, 25.0, 5.0)
+    ro.terrain_heights = 12.0 + 0.1 * x[:, None] + 0.2 * y[None, :]  # (x, y) nodes, NED down
+    ro.terrain_origin, ro.terrain_spacing = np.array([0.0, -20.0]), np.array([5.0, 5.0])
+    bed = _named(viewer.view_figure([ro], max_frames=5))["seabed"]
+    assert bed.type == "surface"
+    np.testing.assert_allclose(bed.x, x)
+    np.testing.assert_allclose(bed.y, y)
+    np.testing.assert_allclose(np.asarray(bed.z), ro.terrain_heights.T)  # rows along y
+
+
 def test_registered_layer_is_drawn_and_errors():
     go = pytest.importorskip("plotly.graph_objects")
 
-    def seabed(ro):
+    def buoys(ro):
         xx, yy = np.meshgrid(np.linspace(0, 60, 5), np.linspace(-10, 10, 3))
-        return [go.Surface(x=xx, y=yy, z=20 + 0 * xx, name="seabed", showscale=False)]
+        return [go.Surface(x=xx, y=yy, z=20 + 0 * xx, name="buoys", showscale=False)]
 
-    viewer.register_scene_layer("test_seabed", seabed)
+    viewer.register_scene_layer("test_buoys", buoys)
     try:
         fig = viewer.view_figure([_rollout("a")], max_frames=5)
-        assert "seabed" in _named(fig) and _named(fig)["seabed"].type == "surface"
+        assert "buoys" in _named(fig) and _named(fig)["buoys"].type == "surface"
     finally:
-        del viewer.SCENE_LAYERS["test_seabed"]
+        del viewer.SCENE_LAYERS["test_buoys"]
     other = _rollout("b")
     other.obstacle_radii = np.array([5.0])
     with pytest.raises(ValueError, match="different scenes"):

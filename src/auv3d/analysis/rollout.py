@@ -21,8 +21,10 @@ from auv3d.sim.episode import DIVERGED, END_REASONS, RUNNING, EpisodeConfig, div
 from auv3d.sim.simulator import Simulator
 from auv3d.world.obstacles import (
     Cylinders,
+    Tracks,
     advance_obstacles,
     clearance,
+    obstacle_positions,
     pad_obstacles,
     set_obstacles,
 )
@@ -52,8 +54,11 @@ class Rollout:
     cylinder_radius: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
     cylinder_length: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) [m]
     # Moving obstacles: the centres above are at t = 0, each moves at its velocity [m/s]
+    # (at t = 0) along a straight line or its waypoint track (`Tracks`: rows, points)
     obstacle_velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (M, 3)
     cylinder_velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3)
+    track_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=np.int64))
+    track_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (P, 3)
     # The seabed (auv3d.world.terrain): heights (nx, ny) [m], origin (2,), spacing (2,); empty
     # in open water
     terrain_heights: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
@@ -86,6 +91,9 @@ class Rollout:
             m, k = len(scenario.obstacle_radii), cyl.count
             out["obstacle_velocities"] = np.zeros((m, 3)) if v_s is None else np.array(v_s, float)
             out["cylinder_velocities"] = np.zeros((k, 3)) if v_c is None else np.array(v_c, float)
+        if scenario.tracks is not None:
+            out["track_rows"] = scenario.tracks.rows.copy()
+            out["track_points"] = scenario.tracks.points.copy()
         if ter is not None:
             out["terrain_heights"] = ter.heights.copy()
             out["terrain_origin"] = ter.origin.copy()
@@ -111,14 +119,18 @@ class Rollout:
         """Whether any obstacle moves."""
         return bool(self.obstacle_velocities.any() or self.cylinder_velocities.any())
 
+    @property
+    def tracks(self) -> Tracks | None:
+        """The movers' waypoint tracks, or None."""
+        if not self.track_rows.size:
+            return None
+        return Tracks(self.track_rows, self.track_points)
+
     def obstacles_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(sphere centres (M, 3), cylinder centres (K, 3)) [m] at time t [s]."""
-        c, k = self.obstacle_centers.reshape(-1, 3), self.cylinder_center.reshape(-1, 3)
-        if self.obstacle_velocities.size:
-            c = c + t * self.obstacle_velocities
-        if self.cylinder_velocities.size:
-            k = k + t * self.cylinder_velocities
-        return c, k
+        return obstacle_positions(self.obstacle_centers, self.obstacle_velocities,
+                                  self.cylinder_center, self.cylinder_velocities, self.tracks,
+                                  t)  # fmt: skip
 
     def altitude(self) -> np.ndarray:
         """Height [m] of the vehicle above the seabed straight below it, per sample (NaN
@@ -189,12 +201,12 @@ class Rollout:
 
 
 def set_moving(batch, scenario: Scenario):
-    """Environment 0 of `batch` gets `scenario`'s obstacle velocities (if any)."""
+    """Environment 0 of `batch` gets `scenario`'s obstacle velocities and tracks (if any)."""
     if scenario.obstacle_velocities is None and scenario.cylinder_velocities is None:
         return batch
     return set_obstacles(batch, 0, scenario.obstacle_centers, scenario.obstacle_radii,
                          scenario.cylinders, scenario.terrain, 0, scenario.obstacle_velocities,
-                         scenario.cylinder_velocities)  # fmt: skip
+                         scenario.cylinder_velocities, scenario.tracks)  # fmt: skip
 
 
 def run_autopilot(scenario: Scenario, gains: AutopilotGains | None = None,

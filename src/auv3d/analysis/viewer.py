@@ -15,19 +15,15 @@ viewer as an HTML fragment without the library, for a page that inlines it once
 (`plotly_js`; the report embeds one viewer per qualitative test that way).
 
 Scene layers. What the scene draws is a list of layers, `SCENE_LAYERS`: functions from a
-`Rollout` to plotly traces. A new kind of object is one more function, registered once, e.g.
-a seabed height map as a surface::
+`Rollout` to plotly traces (the path and waypoints, spheres, cylinders, the seabed as a
+surface). A new kind of object is one more function, registered once::
 
-    import plotly.graph_objects as go
     from auv3d.analysis.viewer import register_scene_layer
 
-    def seabed(ro):
-        if ro.seabed_depth.size == 0:          # rollouts without a seabed draw nothing
-            return []
-        return [go.Surface(x=ro.seabed_x, y=ro.seabed_y, z=ro.seabed_depth,
-                           colorscale="Earth", showscale=False, opacity=0.8, name="seabed")]
+    def buoys(ro):  # rollouts without any draw nothing
+        return []
 
-    register_scene_layer("seabed", seabed)
+    register_scene_layer("buoys", buoys)
 
 Layers draw from the first rollout (the viewer refuses rollouts of different scenes, as the
 trajectory figure does) and are static: only the pose and sonar traces change with time.
@@ -144,11 +140,27 @@ def _cylinder_layer(ro: Rollout) -> list:
     return [_mesh(verts, faces, f"cylinders ({cyl.count})")]
 
 
+SEABED_NODES = 80  # at most this many height-map nodes per side in the page
+
+
+def _seabed_layer(ro: Rollout) -> list:
+    ter = ro.terrain
+    if ter is None:
+        return []
+    x, y = ter.node_xy()
+    sx, sy = max(1, -(-len(x) // SEABED_NODES)), max(1, -(-len(y) // SEABED_NODES))
+    h = np.round(ter.heights[::sx, ::sy], 2)  # (x, y) nodes: NED down, as the z axis
+    return [_go().Surface(x=np.round(x[::sx], 2), y=np.round(y[::sy], 2), z=h.T,
+                          colorscale="Earth_r", showscale=False, opacity=0.75, name="seabed",
+                          showlegend=True, hoverinfo="name")]  # fmt: skip
+
+
 SceneLayer = Callable[[Rollout], list]
 SCENE_LAYERS: dict[str, SceneLayer] = {
     "path": _path_layer,
     "spheres": _sphere_layer,
     "cylinders": _cylinder_layer,
+    "seabed": _seabed_layer,
 }
 
 

@@ -116,19 +116,19 @@ def draw_obstacles(ax, source, view: str = "3d", color: str = "tab:red", alpha: 
     v_s, v_c = _velocities(source)
     artists = []
     if tracks and (v_s is not None or v_c is not None) and hasattr(source, "t"):
-        t_end = float(source.t[-1])
-        ends = [(c, v) for c, v in zip(centers, v_s if v_s is not None else [], strict=False)]
-        ends += [(c, v) for c, v in zip(cyl.center, v_c if v_c is not None else [], strict=False)]
-        for c, v in ends:
-            if np.any(v != 0):
-                seg = np.stack([c, c + t_end * v])
-                cols = list(seg.T) if view == "3d" else [seg[:, VIEWS[view][0]],
-                                                         seg[:, VIEWS[view][1]]]  # fmt: skip
-                artists += ax.plot(*cols, ":", color=color, lw=0.8)
-    if t and v_s is not None:
-        centers = centers + t * v_s
-    if t and v_c is not None:
-        cyl = cyl._replace(center=cyl.center + t * v_c)
+        moves = np.concatenate([
+            np.zeros(len(radii), bool) if v_s is None else v_s.any(axis=1),
+            np.zeros(cyl.count, bool) if v_c is None else v_c.any(axis=1),
+        ])  # fmt: skip
+        times = np.linspace(0.0, float(source.t[-1]), 200)
+        runs = np.stack([np.vstack(source.obstacles_at(s)) for s in times], 1)  # (M+K, T, 3)
+        for run in runs[moves]:
+            cols = list(run.T) if view == "3d" else [run[:, VIEWS[view][0]],
+                                                     run[:, VIEWS[view][1]]]  # fmt: skip
+            artists += ax.plot(*cols, ":", color=color, lw=0.8)
+    if t and (v_s is not None or v_c is not None):
+        centers, moved = source.obstacles_at(t)
+        cyl = cyl._replace(center=moved)
     ter = getattr(source, "terrain", None) if terrain else None
     if ter is not None:
         artists += draw_terrain(ax, ter, view, near)
@@ -366,7 +366,8 @@ def render_rollout(ro, out, fps: int = 10, every: int = 10, size=(1080, 720)):
     v_s, v_c = _velocities(ro)
     scenario = Scenario(ro.scenario, QPMIPath(ro.waypoints), ro.x[0], ro.obstacle_centers,
                         ro.obstacle_radii, cylinders=ro.cylinders, terrain=ro.terrain,
-                        obstacle_velocities=v_s, cylinder_velocities=v_c)  # fmt: skip
+                        obstacle_velocities=v_s, cylinder_velocities=v_c,
+                        tracks=ro.tracks)  # fmt: skip
     dt = float(np.median(np.diff(ro.t))) if len(ro.t) > 1 else 0.0  # time between rows [s]
     h = float(ro.meta.get("h", dt) or dt)  # the simulation step [s]
     stride = max(1, round(every * h / dt)) if dt > 0 else 1  # rows per frame

@@ -31,7 +31,10 @@ Kinds today:
 
 Spheres and cylinders may move (traffic, `auv3d.world.traffic`): with ``moving[n]``,
 `advance_obstacles` moves environment n's centres by velocity x h each step, so that the
-sonar and the collision rule see them where they are.
+sonar and the collision rule see them where they are. A mover on a waypoint track (`Tracks`)
+turns at each waypoint onto the next leg at the same speed, exactly (the distance it ran past
+the corner in the step goes along the new leg), and goes on along its last leg after the last
+waypoint; `obstacle_positions` gives the same positions at any time, for plots and tests.
 """
 
 from __future__ import annotations
@@ -58,13 +61,17 @@ __all__ = [
     "all_finite",
     "Cylinders",
     "ObstacleBatch",
+    "Tracks",
     "advance_obstacles",
     "cast_rays",
     "check_cylinders",
     "check_spheres",
+    "check_tracks",
     "clearance",
+    "obstacle_positions",
     "pad_obstacles",
     "set_obstacles",
+    "track_velocity",
 ]
 
 
@@ -110,6 +117,124 @@ class Cylinders(NamedTuple):
         return self.radius.shape[0]
 
 
+SPHERE, CYLINDER = 0, 1
+"""Kinds of obstacle a track moves (column 0 of `Tracks.rows`)."""
+
+MAX_TRACK_POINTS = 64
+"""Most waypoints in one track."""
+
+MIN_LEG = 0.1
+"""[m] Shortest leg of a track (from the centre to the first waypoint, or between two)."""
+
+
+class Tracks(NamedTuple):
+    """Waypoint tracks of the moving obstacles of one scene (`check_tracks` builds them).
+
+    Track q moves obstacle ``rows[q, 1]`` of kind ``rows[q, 0]`` (`SPHERE` or `CYLINDER`)
+    from its centre through ``points[rows[q, 2] : rows[q, 2] + rows[q, 3]]`` in turn at the
+    speed of its velocity, which points from the centre to the first waypoint; after the last
+    waypoint it goes on along its last leg."""
+
+    rows: np.ndarray
+    """(Q, 4) int64: kind, obstacle index, first point, number of points."""
+    points: np.ndarray
+    """(P, 3) NED waypoints [m] of all tracks, track after track."""
+
+    @staticmethod
+    def empty() -> Tracks:
+        """No tracks."""
+        return Tracks(np.zeros((0, 4), dtype=np.int64), np.zeros((0, 3)))
+
+    @property
+    def count(self) -> int:
+        """Number of tracks Q."""
+        return self.rows.shape[0]
+
+    def waypoints(self, q: int) -> np.ndarray:
+        """(W, 3) waypoints of track q."""
+        first, n = self.rows[q, 2], self.rows[q, 3]
+        return self.points[first : first + n]
+
+
+def track_velocity(center, track, speed: float) -> np.ndarray:
+    """(3,) NED velocity [m/s] that starts a mover at `center` on `track` (W, 3) at `speed`:
+    towards the first waypoint."""
+    d = np.asarray(track, dtype=float).reshape(-1, 3)[0] - np.asarray(center, dtype=float)
+    return float(speed) * d / np.linalg.norm(d)
+
+
+def check_tracks(spheres: dict, cylinders: dict, sphere_centers, sphere_velocities,
+                 cyl_centers, cyl_velocities) -> Tracks | None:  # fmt: skip
+    """`Tracks` from {obstacle index: (W, 3) waypoints} per kind, checked against the
+    obstacles' centres and velocities (a tracked obstacle moves towards its first waypoint,
+    as `track_velocity` starts it); None without tracks. A ValueError names the first bad
+    track."""
+    rows, points = [], []
+    kinds = ((SPHERE, spheres, sphere_centers, sphere_velocities),
+             (CYLINDER, cylinders, cyl_centers, cyl_velocities))  # fmt: skip
+    for kind, tracks, centers, vel in kinds:
+        what = "sphere" if kind == SPHERE else "cylinder"
+        centers = np.asarray(centers, dtype=float).reshape(-1, 3)
+        vel = np.zeros_like(centers) if vel is None else np.asarray(vel, dtype=float)
+        for i, pts in sorted(tracks.items()):
+            pts = np.asarray(pts, dtype=float)
+            if not 0 <= i < len(centers):
+                raise ValueError(f"track of {what} {i}: there are {len(centers)} {what}s")
+            if pts.ndim != 2 or pts.shape[1] != 3 or not 1 <= len(pts) <= MAX_TRACK_POINTS:
+                raise ValueError(f"track of {what} {i}: 1 to {MAX_TRACK_POINTS} waypoints "
+                                 f"(x, y, z) [m], got shape {list(pts.shape)}")  # fmt: skip
+            if not np.isfinite(pts).all() or np.abs(pts).max() > MAX_COORDINATE:
+                raise ValueError(f"track of {what} {i}: waypoints must be finite and within "
+                                 f"+-{MAX_COORDINATE:g} m")  # fmt: skip
+            legs = np.linalg.norm(np.diff(np.vstack([centers[i], pts]), axis=0), axis=1)
+            if legs.min() < MIN_LEG:
+                k = int(np.argmin(legs))
+                raise ValueError(f"track of {what} {i}: leg {k} is {legs[k]:.3g} m long; "
+                                 f"legs must be at least {MIN_LEG:g} m")  # fmt: skip
+            speed = float(np.linalg.norm(vel[i]))
+            if speed == 0.0 or not np.allclose(vel[i], track_velocity(centers[i], pts, speed),
+                                               rtol=1e-9, atol=1e-12):  # fmt: skip
+                raise ValueError(f"track of {what} {i}: its velocity must point from its "
+                                 f"centre to its first waypoint (track_velocity)")  # fmt: skip
+            rows.append((kind, i, sum(len(p) for p in points), len(pts)))
+            points.append(pts)
+    if not rows:
+        return None
+    return Tracks(np.array(rows, dtype=np.int64), np.vstack(points))
+
+
+def obstacle_positions(centers, velocities, cyl_centers, cyl_velocities, tracks: Tracks | None,
+                       t: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(sphere centres (M, 3), cylinder centres (K, 3)) [m] at time t [s] of obstacles that
+    start at `centers` / `cyl_centers` with their velocities (None: still) and, where
+    `tracks` says, follow waypoint tracks: the positions `advance_obstacles` steps through."""
+    out = []
+    for c, v in ((centers, velocities), (cyl_centers, cyl_velocities)):
+        c = np.array(c, dtype=float).reshape(-1, 3)
+        if v is not None and np.size(v):
+            c = c + t * np.asarray(v, dtype=float).reshape(-1, 3)
+        out.append(c)
+    for q in range(0 if tracks is None else tracks.count):
+        kind, i = tracks.rows[q, :2]
+        c0 = np.asarray(centers if kind == SPHERE else cyl_centers, dtype=float).reshape(-1, 3)[i]
+        v = np.asarray(velocities if kind == SPHERE else cyl_velocities, dtype=float)[i]
+        out[kind][i] = _along_track(c0, tracks.waypoints(q), float(np.linalg.norm(v)) * t)
+    return out[0], out[1]
+
+
+def _along_track(start: np.ndarray, track: np.ndarray, s: float) -> np.ndarray:
+    """The point s [m] along the polyline start -> track[0] -> ... (past its end, along the
+    last leg)."""
+    p = start
+    for w in track:
+        leg = float(np.linalg.norm(w - p))
+        if s <= leg:
+            return p + (w - p) * (s / leg)
+        s -= leg
+        u, p = (w - p) / leg, w
+    return p + u * s
+
+
 class ObstacleBatch(NamedTuple):
     """The obstacles of N environments, one group of padded arrays per kind."""
 
@@ -143,6 +268,14 @@ class ObstacleBatch(NamedTuple):
     """(N, C, 3) NED velocities of the cylinders [m/s] (used where moving[n])."""
     moving: np.ndarray
     """(N,) bool: environment n has moving obstacles."""
+    track: np.ndarray
+    """(N, Q, 5) int64 per track of environment n: kind, obstacle index, first point,
+    number of points (`Tracks.rows`) and the waypoint it heads for (it stays at the last one:
+    past it the mover keeps its last leg)."""
+    n_tracks: np.ndarray
+    """(N,) int64: tracks used by environment n."""
+    track_point: np.ndarray
+    """(N, P, 3) NED waypoints [m] of environment n's tracks (`Tracks.points`)."""
 
     @staticmethod
     def empty(num_envs: int, spheres: int = 1, cylinders: int = 1,
@@ -158,7 +291,9 @@ class ObstacleBatch(NamedTuple):
                              np.zeros((n, k)), np.zeros(n, dtype=np.int64),
                              np.zeros((t, gx, gy)), np.ones((t, 5)), np.full((t, 2), 2, np.int64),
                              np.full(n, -1, dtype=np.int64), np.zeros((n, s, 3)),
-                             np.zeros((n, k, 3)), np.zeros(n, dtype=np.bool_))  # fmt: skip
+                             np.zeros((n, k, 3)), np.zeros(n, dtype=np.bool_),
+                             np.zeros((n, 1, 5), np.int64), np.zeros(n, np.int64),
+                             np.zeros((n, 1, 3)))  # fmt: skip
 
     @property
     def capacity(self) -> int:
@@ -179,12 +314,14 @@ def _grow(a: np.ndarray, rows: int) -> np.ndarray:
 def set_obstacles(batch: ObstacleBatch, i: int, centers, radii,
                   cylinders: Cylinders | None = None, terrain: Terrain | None = None,
                   terrain_slot: int | None = None, velocities=None,
-                  cylinder_velocities=None) -> ObstacleBatch:  # fmt: skip
+                  cylinder_velocities=None,
+                  tracks: Tracks | None = None) -> ObstacleBatch:  # fmt: skip
     """Environment i gets spheres (centers (M, 3), radii (M,)), `cylinders` (a checked
     `Cylinders`; None: none), the seabed `terrain` (a checked `Terrain`, written into map
-    slot `terrain_slot`, default i; None: open water) and the obstacles' NED velocities
-    (M, 3) / (K, 3) [m/s] (None: still); returns the batch, grown if it lacks room (a new
-    `ObstacleBatch`: the tuple is immutable, its arrays are not)."""
+    slot `terrain_slot`, default i; None: open water), the obstacles' NED velocities
+    (M, 3) / (K, 3) [m/s] (None: still) and their waypoint `tracks` (checked, `check_tracks`;
+    None: straight lines); returns the batch, grown if it lacks room (a new `ObstacleBatch`:
+    the tuple is immutable, its arrays are not)."""
     m = len(radii)
     if m > batch.capacity:
         grow = m - batch.capacity
@@ -218,10 +355,26 @@ def set_obstacles(batch: ObstacleBatch, i: int, centers, radii,
             out[i, :rows] = vel
             moving |= bool(np.any(out[i, :rows] != 0.0))
     batch.moving[i] = moving
+    batch = _set_tracks(batch, i, tracks or Tracks.empty())
     if terrain is None:
         batch.ter_id[i] = -1
         return batch
     return _set_terrain(batch, i, terrain, i if terrain_slot is None else int(terrain_slot))
+
+
+def _set_tracks(batch: ObstacleBatch, i: int, tracks: Tracks) -> ObstacleBatch:
+    """Environment i gets `tracks` (the batch grown as needed), each heading for its first
+    waypoint."""
+    q, p = tracks.count, len(tracks.points)
+    if q > batch.track.shape[1]:
+        batch = batch._replace(track=_grow(batch.track, q - batch.track.shape[1]).astype(np.int64))
+    if p > batch.track_point.shape[1]:
+        batch = batch._replace(track_point=_grow(batch.track_point, p - batch.track_point.shape[1]))
+    batch.track[i, :q, :4] = tracks.rows
+    batch.track[i, :q, 4] = 0
+    batch.track_point[i, :p] = tracks.points
+    batch.n_tracks[i] = q
+    return batch
 
 
 def _set_terrain(batch: ObstacleBatch, i: int, terrain: Terrain, slot: int) -> ObstacleBatch:
@@ -304,6 +457,32 @@ def advance_obstacles(ob, n, h):
     for m in range(ob.n_cylinders[n]):
         for k in range(3):
             c[m, k] += v[m, k] * h
+    for q in range(ob.n_tracks[n]):
+        _turn_corners(ob, n, q)
+
+
+@njit(cache=True, inline="always")
+def _turn_corners(ob, n, q):
+    """Track q of environment n after a straight step: for each waypoint the mover has
+    passed, put it onto the next leg as far past the waypoint as it ran past it, at the same
+    speed (after the last waypoint it keeps its last leg)."""
+    row = ob.track[n, q]
+    i, first, count = row[1], row[2], row[3]
+    c = ob.sphere_center[n, i] if row[0] == SPHERE else ob.cyl_center[n, i]
+    v = ob.sphere_velocity[n, i] if row[0] == SPHERE else ob.cyl_velocity[n, i]
+    while row[4] < count - 1:
+        w, nxt = ob.track_point[n, first + row[4]], ob.track_point[n, first + row[4] + 1]
+        dx, dy, dz = c[0] - w[0], c[1] - w[1], c[2] - w[2]
+        if dx * v[0] + dy * v[1] + dz * v[2] < 0.0:  # not there yet
+            return
+        past = math.sqrt(dx * dx + dy * dy + dz * dz)
+        ux, uy, uz = nxt[0] - w[0], nxt[1] - w[1], nxt[2] - w[2]
+        leg = math.sqrt(ux * ux + uy * uy + uz * uz)
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        ux, uy, uz = ux / leg, uy / leg, uz / leg
+        c[0], c[1], c[2] = w[0] + past * ux, w[1] + past * uy, w[2] + past * uz
+        v[0], v[1], v[2] = speed * ux, speed * uy, speed * uz
+        row[4] += 1
 
 
 # Rows whose elevation band lies this far (in sine of elevation) outside an obstacle's

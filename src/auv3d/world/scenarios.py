@@ -33,7 +33,16 @@ from numba import njit
 
 from auv3d.common.config import ConfigError, from_dict, read_toml
 from auv3d.vehicle.current import MAX_CURRENT_SPEED, MAX_MU, MAX_SIGMA, CurrentParams
-from auv3d.world.obstacles import MAX_OBSTACLE_SIZE, Cylinders, check_cylinders
+from auv3d.world.obstacles import (
+    MAX_OBSTACLE_SIZE,
+    SPHERE,
+    Cylinders,
+    Tracks,
+    check_cylinders,
+    check_tracks,
+    obstacle_positions,
+    track_velocity,
+)
 from auv3d.world.path import (
     MAX_COORDINATE,
     QPMIPath,
@@ -165,6 +174,15 @@ class Scenario:
     """(K, 3) NED cylinder velocities [m/s]; None: still."""
     altitude: float | None = None
     """Commanded altitude above the seabed [m] of a terrain-following path (its metric)."""
+    tracks: Tracks | None = None
+    """Waypoint tracks of moving obstacles (checked, `auv3d.world.obstacles.check_tracks`);
+    None: every mover keeps its velocity."""
+
+    def obstacles_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(sphere centres (M, 3), cylinder centres (K, 3)) [m] at time t [s]."""
+        return obstacle_positions(self.obstacle_centers, self.obstacle_velocities,
+                                  self.cylinders.center, self.cylinder_velocities, self.tracks,
+                                  t)  # fmt: skip
 
 
 def start_state(path: QPMIPath, position=None) -> np.ndarray:
@@ -416,6 +434,11 @@ class SphereTable:
     """[m], > 0."""
     velocity: Vec3 = (0.0, 0.0, 0.0)
     """NED velocity [m/s] (traffic): the centre moves in a straight line."""
+    track: tuple[Vec3, ...] = ()
+    """NED waypoints [m] (traffic): it moves through them in turn at `speed`, then on along
+    its last leg (instead of a `velocity`)."""
+    speed: float | None = None
+    """[m/s] along `track`, in (0, MAX_OBSTACLE_SPEED]."""
 
     def __post_init__(self) -> None:
         _check_finite(self, ("center", "radius", "velocity"))
@@ -423,6 +446,22 @@ class SphereTable:
         _check_positive(self, ("radius",))
         _check_at_most(self, ("center",), MAX_COORDINATE, "m")
         _check_at_most(self, ("radius",), MAX_OBSTACLE_SIZE, "m")
+        _check_track(self)
+
+
+def _check_track(table) -> None:
+    """A moving obstacle's ``track`` and ``speed`` go together, without a ``velocity``."""
+    if not table.track:
+        if table.speed is not None:
+            raise ValueError("speed goes with a track (a straight line takes a velocity)")
+        return
+    if any(table.velocity):
+        raise ValueError("give a velocity or a track with a speed, not both")
+    if table.speed is None or not 0.0 < table.speed <= MAX_OBSTACLE_SPEED:
+        raise ValueError(f"a track needs a speed in (0, {MAX_OBSTACLE_SPEED:g}] m/s, got "
+                         f"{table.speed}")  # fmt: skip
+    _check_finite(table, ("track",))
+    _check_at_most(table, ("track",), MAX_COORDINATE, "m")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -440,6 +479,11 @@ class CylinderTable:
     """Direction of the axis (any length but zero); default vertical."""
     velocity: Vec3 = (0.0, 0.0, 0.0)
     """NED velocity [m/s] (traffic): the cylinder moves in a straight line."""
+    track: tuple[Vec3, ...] = ()
+    """NED waypoints [m] (traffic): it moves through them in turn at `speed`, then on along
+    its last leg (instead of a `velocity`)."""
+    speed: float | None = None
+    """[m/s] along `track`, in (0, MAX_OBSTACLE_SPEED]."""
 
     def __post_init__(self) -> None:
         _check_finite(self, ("center", "radius", "length", "axis", "velocity"))
@@ -449,6 +493,7 @@ class CylinderTable:
         _check_at_most(self, ("radius", "length"), MAX_OBSTACLE_SIZE, "m")
         if not any(self.axis):
             raise ValueError(f"axis must be non-zero, got {list(self.axis)}")
+        _check_track(self)
 
 
 MAX_OBSTACLE_SPEED = 3.0
@@ -581,8 +626,8 @@ class ScenarioFile:
 
 
 def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders, tuple]:
-    """Sphere centres, radii, the cylinders of ``[[obstacles]]`` tables and the (sphere,
-    cylinder) velocities (None where all are still)."""
+    """Sphere centres, radii, the cylinders of ``[[obstacles]]`` tables, the (sphere,
+    cylinder) velocities (None where all are still) and the waypoint tracks (None: none)."""
     spheres, cylinders = [], []
     for i, table in enumerate(tables):
         where = f"obstacles[{i}]"
@@ -598,9 +643,17 @@ def _obstacles(tables: tuple) -> tuple[np.ndarray, np.ndarray, Cylinders, tuple]
     radii = np.array([s.radius for s in spheres], dtype=float)
     cyl = check_cylinders([c.center for c in cylinders], [c.axis for c in cylinders],
                           [c.radius for c in cylinders], [c.length for c in cylinders])  # fmt: skip
-    vs = np.array([s.velocity for s in spheres], dtype=float).reshape(-1, 3)
-    vc = np.array([c.velocity for c in cylinders], dtype=float).reshape(-1, 3)
-    return centers, radii, cyl, (vs if vs.any() else None, vc if vc.any() else None)
+    vel, tracks = [], []
+    for tables in (spheres, cylinders):
+        v = [track_velocity(t.center, t.track, t.speed) if t.track else t.velocity
+             for t in tables]  # fmt: skip
+        vel.append(np.array(v, dtype=float).reshape(-1, 3))
+        tracks.append({i: t.track for i, t in enumerate(tables) if t.track})
+    try:
+        tr = check_tracks(tracks[0], tracks[1], centers, vel[0], cyl.center, vel[1])
+    except ValueError as exc:
+        raise ConfigError(f"obstacles: {exc}") from None
+    return centers, radii, cyl, tuple(v if v.any() else None for v in vel), tr
 
 
 def _current(c: CurrentTable | None) -> tuple[tuple[float, float, float], CurrentParams | None]:
@@ -632,12 +685,12 @@ def _scenario_from_dict(data: dict, default_name: str, folder: Path = Path("."))
         x0[3:6] = np.radians(f.start.attitude_deg)
     if f.start.velocity is not None:
         x0[6:12] = f.start.velocity
-    centers, radii, cylinders, (v_s, v_c) = _obstacles(f.obstacles)
+    centers, radii, cylinders, (v_s, v_c), tracks = _obstacles(f.obstacles)
     current, cp = _current(f.current)
     terrain = None if f.terrain is None else f.terrain.terrain(folder)
     return Scenario(f.name or default_name, path, x0, centers, radii, current, cp,
                     cylinders=cylinders, terrain=terrain, obstacle_velocities=v_s,
-                    cylinder_velocities=v_c, altitude=f.altitude)  # fmt: skip
+                    cylinder_velocities=v_c, altitude=f.altitude, tracks=tracks)  # fmt: skip
 
 
 def scenario_to_dict(sc: Scenario) -> dict:
@@ -670,6 +723,12 @@ def scenario_to_dict(sc: Scenario) -> dict:
         if vel is not None:
             for k, v in enumerate(np.asarray(vel, dtype=float)):
                 obstacles[first + k]["velocity"] = v.tolist()
+    tr = sc.tracks or Tracks.empty()
+    for q in range(tr.count):  # a tracked obstacle has a track and a speed, no velocity
+        kind, i = tr.rows[q, :2]
+        table = obstacles[i + (0 if kind == SPHERE else len(sc.obstacle_radii))]
+        table["speed"] = float(np.linalg.norm(table.pop("velocity")))
+        table["track"] = tr.waypoints(q).tolist()
     if obstacles:
         data["obstacles"] = obstacles
     if sc.altitude is not None:

@@ -2,8 +2,10 @@
 
 Spheres and cylinders move in straight lines at constant NED velocities
 (`Scenario.obstacle_velocities`, `Scenario.cylinder_velocities`; in files, an obstacle's
-``velocity``); the env moves them each step (`auv3d.world.obstacles.advance_obstacles`), so
-the sonar and the collision rule see them where they are. The agent is handed no velocity:
+``velocity``) or along waypoint tracks at a constant speed (`Scenario.tracks`; in files,
+``track`` and ``speed``); the env moves them each step
+(`auv3d.world.obstacles.advance_obstacles`), so the sonar and the collision rule see them
+where they are. The agent is handed no velocity:
 it sees only where its sonar frames put the obstacles, 1 Hz apart.
 
 Training level ``traffic`` (seeded): the ``intermediate`` level's path and midpoint obstacle,
@@ -27,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv3d.world.obstacles import check_cylinders
+from auv3d.world.obstacles import check_cylinders, check_tracks, track_velocity
 from auv3d.world.path import QPMIPath
 from auv3d.world.scenarios import Scenario, ScenarioConfig, random_scenario, start_state
 
@@ -140,5 +142,20 @@ def head_on() -> Scenario:
                     obstacle_velocities=vel)  # fmt: skip
 
 
-TESTS = {f.__name__: f for f in (crossing_traffic, head_on)}
+def turning_traffic() -> Scenario:
+    """Another vehicle (a sphere, r = 3 m) on a survey track: it runs 25 m down a line
+    parallel to the path, 25 m to starboard and towards the vehicle, then turns across the
+    path at x = 50 m, at 1.5 m/s, timed to reach the path when the vehicle does (the
+    autopilot, which ignores it, collides). Only the turn brings it onto the path: a
+    controller that extrapolates its first leg sees it pass by."""
+    path = QPMIPath(_STRAIGHT)
+    center, track, speed = np.array([75.0, 25.0, 0.0]), np.array([(50, 25, 0), (50, -40, 0)]), 1.5
+    v = track_velocity(center, track, speed)[None]
+    centers, radii = center[None], np.array([3.0])
+    tracks = check_tracks({0: track}, {}, centers, v, np.zeros((0, 3)), None)
+    return Scenario("turning_traffic", path, start_state(path), centers, radii,
+                    obstacle_velocities=v, tracks=tracks)  # fmt: skip
+
+
+TESTS = {f.__name__: f for f in (crossing_traffic, head_on, turning_traffic)}
 """The traffic test scenarios."""
