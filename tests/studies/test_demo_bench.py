@@ -41,6 +41,14 @@ def test_env_bench_json_records(tmp_path):
         assert r["steps_per_s"] > 100 and r["threads"] >= 1
 
 
+def test_env_bench_survives_episodes_that_end_within_its_warm_up():
+    # random actions fly into the seabed within the single env's 200 warm-up steps: the
+    # bench resets there too (it raised ResetNeeded before)
+    from auv3d.studies.bench import _single
+
+    assert _single("terrain", 0.2) > 100
+
+
 def test_env_bench_measures_the_v1_task_with_noise(tmp_path, capsys):
     path = tmp_path / "bench.json"
     assert main(["bench", "--version", "v1", "--noise", "1", "--scenario", "beginner",

@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 import time
 import types
-from contextlib import nullcontext
 from pathlib import Path
 from typing import NamedTuple
 
@@ -592,7 +591,7 @@ class AUVBatch:
                                        sc.cylinders, sc.terrain,
                                        0 if not self.source.is_random else i,
                                        sc.obstacle_velocities,
-                                       sc.cylinder_velocities)  # fmt: skip
+                                       sc.cylinder_velocities, sc.tracks)  # fmt: skip
         noisy = self._xi_chunk > 1 and sc.current_params is not None and sc.current_params.sigma > 0
         if noisy:
             e.xi[i] = rng.standard_normal(self._xi_chunk)
@@ -695,9 +694,17 @@ class AUVBatch:
             raise ValueError("actions contain NaN or inf")
         return self._cmd
 
+    def _kernel_args(self, actions: np.ndarray) -> tuple:
+        """The step kernel's arguments (`_step_body`) for checked `actions` (N, 2)."""
+        sim = self.sim
+        return (actions, sim.state, sim.consts, sim.model.coef, sim.model.M_inv,
+                sim.paths.arrays, sim.guidance, self.obstacles, self.sonar, self.arrays,
+                self.episode_consts, self.consts, self.nav, self.nav_consts,
+                self.altimeter)  # fmt: skip
+
     def _step_once(self, actions):
         a = self.check_actions(actions)
-        sim, e = self.sim, self.arrays
+        e = self.arrays
         if self._xi_chunk > 1:
             self._refill_noise()
         if self.nav_consts.nav_on:
@@ -707,18 +714,19 @@ class AUVBatch:
         if self.consts.alt_noisy:
             for i in np.flatnonzero(e.steps % ALT_CHUNK == ALT_CHUNK - 1):
                 self._draw_altimeter_noise(i)
-        args = (a, sim.state, sim.consts, sim.model.coef, sim.model.M_inv, sim.paths.arrays,
-                sim.guidance, self.obstacles, self.sonar, e, self.episode_consts, self.consts,
-                self.nav, self.nav_consts, self.altimeter)  # fmt: skip
+        args = self._kernel_args(a)
         parallel = self._parallel and get_num_threads() > 1
         kernel = _step_parallel if parallel else _step_serial
         entry = self._entries.get(kernel)
-        with launch_lock if parallel else nullcontext():  # common/threads.py
-            if entry is not None:
+        if entry is None:  # the first step goes through numba's dispatcher (compiles or loads
+            entry = kernel  # the cache); later ones call the compiled entry point directly
+        if parallel:
+            with launch_lock:  # common/threads.py
                 entry(*args)
-            else:  # the first step goes through numba's dispatcher (compiles or loads the cache)
-                kernel(*args)
-                self._entries[kernel] = _entry_point(kernel, args)
+        else:
+            entry(*args)
+        if entry is kernel:
+            self._entries[kernel] = _entry_point(kernel, args)
         return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
 
     def _refill_noise(self) -> None:
@@ -770,19 +778,19 @@ class AUVBatch:
     def info(self, i: int, done: bool = False) -> dict:
         """Info dict of env i (after a step or a reset); with `done`, the episode summary."""
         sim = self.sim
-        tr = sim.track[i]
+        tr = sim.track[i].tolist()  # one conversion of the row: float(tr[k]) each cost more
         finite = bool(sim.finite[i])
-        success = bool(self.flags[i, SUCCESS])
-        collided = bool(self.flags[i, COLLIDED])
+        flags = self.flags[i].tolist()
+        success, collided = flags[SUCCESS], flags[COLLIDED]
         info = {
             "success": success,
             "collision": collided,
             "diverged": not finite,
-            "cross_track_error": float(tr[gd.E]) if finite else 0.0,
-            "vertical_track_error": float(tr[gd.H]) if finite else 0.0,
-            "progress": float(tr[gd.U]) if finite else 0.0,
+            "cross_track_error": tr[gd.E] if finite else 0.0,
+            "vertical_track_error": tr[gd.H] if finite else 0.0,
+            "progress": tr[gd.U] if finite else 0.0,
             "path_length": float(sim.paths.length[i]),
-            "distance_to_end": float(tr[gd.DIST_END]) if finite else math.inf,
+            "distance_to_end": tr[gd.DIST_END] if finite else math.inf,
             "min_clearance": float(self.clearance[i]),
             "state": sim.x[i].copy() if finite else np.nan_to_num(sim.x[i]),
             "current_ned": sim.v_c_n[i].copy(),
@@ -816,8 +824,8 @@ class AUVBatch:
                 "iae_vertical_track_m_s": float(self.stats[i, IAE_H]),
                 "min_clearance_m": float(self.stats[i, MIN_CLEARANCE]),
                 "control_effort": float(self.stats[i, EFFORT]),
-                "progress_fraction": float(tr[gd.U] / sim.paths.length[i]) if finite else 0.0,
-                "final_distance_m": float(tr[gd.DIST_END]) if finite else math.inf,
+                "progress_fraction": tr[gd.U] / float(sim.paths.length[i]) if finite else 0.0,
+                "final_distance_m": tr[gd.DIST_END] if finite else math.inf,
             }
         return info
 

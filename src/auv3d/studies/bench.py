@@ -60,7 +60,9 @@ def _single(scenario: str, seconds: float, version: str = "v0") -> float:
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (4096, 2)).astype(np.float32)
     for k in range(200):  # warm-up (compilation is cached on disk after the first run)
-        env.step(actions[k])
+        _, _, terminated, truncated, _ = env.step(actions[k])
+        if terminated or truncated:  # random actions end some episodes (the seabed) early
+            env.reset()
     n, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         for k in range(512):
