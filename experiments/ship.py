@@ -19,7 +19,7 @@ import json
 import shutil
 from pathlib import Path
 
-from summarize import load
+from summarize import LEVELS, load
 
 
 def main() -> int:
@@ -28,9 +28,12 @@ def main() -> int:
     ap.add_argument(
         "--version",
         required=True,
-        choices=("v0", "v1", "robust"),
-        help="the agents/ folder: the task version, or robust (v1 on noisy sensing)",
+        choices=("v0", "v1", "robust", "traffic"),
+        help="the agents/ folder: the task version, robust (v1 on noisy sensing) or traffic "
+        "(v1 fine-tuned among moving obstacles)",
     )
+    ap.add_argument("--levels", nargs="+", default=list(LEVELS),
+                    help="validation levels the shipped seed is chosen on (default: the four)")
     ap.add_argument("--lambdas", type=float, nargs="+", default=[0.9, 0.5, 0.1])
     ap.add_argument("--label", default="lambda{L}")
     ap.add_argument("--log", default=str(Path(__file__).parent / "log.jsonl"))
@@ -52,6 +55,11 @@ def main() -> int:
             for f in ("policy.json", "policy.npz"):
                 shutil.copy2(run / "policy" / f, seed_dir / f)
             shutil.copy2(run / "config.toml", seed_dir / "train_config.toml")
+        for r in runs:  # the means over the levels chosen on
+            v = [r["validation"][s] for s in a.levels]
+            r["mean_success"] = sum(x["success_rate"] for x in v) / len(v)
+            r["mean_collision"] = sum(x["collision_rate"] for x in v) / len(v)
+            r["mean_error_m"] = sum(x["mean_tracking_error_m"] for x in v) / len(v)
         best = max(runs, key=lambda r: (r["mean_success"], -r["mean_collision"],
                                         -r["mean_error_m"]))  # fmt: skip
         for f in ("policy.json", "policy.npz", "train_config.toml"):
@@ -60,7 +68,7 @@ def main() -> int:
             "experiment": a.name,
             "lambda_r": lam,
             "shipped_seed": best["seed"],
-            "rule": "highest mean validation success (levels intermediate..expert, 100 "
+            "rule": f"highest mean validation success (levels {', '.join(a.levels)}, 100 "
             "episodes each, seeds 5000 + i); ties: lower collision, lower error",
             "seeds": {
                 str(r["seed"]): {

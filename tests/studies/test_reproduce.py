@@ -130,6 +130,16 @@ def test_discover_agents_versions_and_seeds(tmp_path, templates):
     assert cond.seeds[1].policy.meta["training"]["seed"] == 1
 
 
+def test_an_agent_family_beside_its_version_is_named_after_it(tmp_path, templates):
+    # agents/traffic/lambda0.5 (a v1 policy) beside agents/v1/lambda0.5: the one in v1/ keeps
+    # the plain label the README and the tables use, whichever folder sorts first
+    _layout(tmp_path, templates, seeds=1)
+    _place(templates["v1"], tmp_path / "traffic" / "lambda0.5", lambda_r=0.5)
+    _place(templates["v1"], tmp_path / "zzz" / "lambda0.5", lambda_r=0.5)
+    labels = [a.label for a in discover_agents(tmp_path) if a.lambda_r == 0.5 and a.version == "v1"]
+    assert labels[:3] == ["v1 λ_r=0.5 (traffic)", "v1 λ_r=0.5", "v1 λ_r=0.5 (zzz)"]
+
+
 # --------------------------------------------------------------------------------------------
 # Tables from known numbers
 # --------------------------------------------------------------------------------------------
@@ -320,7 +330,22 @@ def test_reproduce_end_to_end(tmp_path, templates):
     # Robustness: the autopilot and every fixed-lambda agent at 0.5, expert, four settings
     rb = metrics["robustness"]
     assert rb["settings"] == ["0", "1", "2", "stress30"] and rb["scenario"] == "expert"
-    assert list(rb["results"]) == ["v0 λ_r=0.5", "v1 λ_r=0.5", "autopilot"]
+    # ... and the v1 one (it observes the distance to the end) with terminal guidance
+    assert list(rb["results"]) == ["v0 λ_r=0.5", "v1 λ_r=0.5", "autopilot",
+                                   "v1 λ_r=0.5 + terminal"]  # fmt: skip
+    # Seabed and traffic: the v1 agent at 0.5 alone and with terminal guidance, the autopilot
+    sb = metrics["seabed"]
+    assert list(sb["results"]) == ["v1 λ_r=0.5", "v1 λ_r=0.5 + terminal", "autopilot"]
+    for res in sb["results"].values():
+        assert res["terrain"]["episodes"] == 2 and res["canyon"]["episodes"] == 1
+        assert res["terrain"]["mean_altitude_error_m"] >= 0  # the seabed is followed
+        assert "mean_altitude_error_m" not in res["traffic"]
+    seabed = report.split("## Seabed and traffic")[1].split("\n## ")[0]
+    row = next(r for r in seabed.splitlines() if r.startswith("| autopilot |"))
+    t = sb["results"]["autopilot"]["terrain"]
+    rates = f"{100 * t['success_rate']:.0f} / {100 * t['collision_rate']:.0f}"
+    assert row.split(" | ")[1] == (f"{rates} ({t['mean_altitude_error_m']:.1f} / "
+                                   f"{t['max_altitude_error_m']:.1f} m)")  # fmt: skip
     assert all(len(ms) == 4 and ms[0]["episodes"] == 2 for ms in rb["results"].values())
     # setting 0 is the exact env: the same numbers as the quantitative table's expert column
     exact = rb["results"]["v0 λ_r=0.5"][0]
@@ -335,8 +360,8 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert (out / "figures" / "robustness.png").stat().st_size > 10_000
     page = (out / "report.html").read_text()
     # headline, agents, 3 metrics, front, path following, qualitative, dead-end escape,
-    # robustness, held-out
-    assert page.count("<table>") == 11
+    # robustness, seabed and traffic, held-out
+    assert page.count("<table>") == 12
     assert "<td>paper λ_r=0.5</td>\n<td>100</td>\n<td>100</td>" in page
     # self-contained: every figure embedded (base64), none linked; each with its caption
     import base64
@@ -376,6 +401,27 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert "each curve passes through the points exactly" in report
     assert "**Disturbance sensitivity** = (perturbed − ideal) / ideal" in report
     assert "for λ_r = 0.5 it prints 81 %, but its own 0.54 m and 0.81 m give" in report
+
+
+def test_worker_processes_change_no_result(tmp_path, templates):
+    """The report's evaluations (levels, path tests, the noise study with terminal guidance) in
+    two worker processes (common.parallel) give the results of one process, value for value:
+    every evaluation seeds its own episodes."""
+    from auv3d.studies.reproduce.agents import discover_agents
+    from auv3d.studies.reproduce.evaluations import evaluate_all
+
+    root = tmp_path / "agents"
+    for kind in ("v0", "v1"):
+        for folder in (root / kind / "lambda0.5", root / kind / "lambda0.5/seeds/seed0"):
+            _place(templates[kind], folder, lambda_r=0.5, seed=0, total_steps=1000)
+    agents = discover_agents(root)
+    runs = []
+    for workers in (1, 2):
+        results, _ = evaluate_all(agents, 2, 1000, [], None, False, tmp_path / f"ro{workers}",
+                                  workers)  # fmt: skip
+        runs.append(json.dumps(results, sort_keys=True, default=float))
+    assert runs[0] == runs[1]
+    assert "v1 λ_r=0.5 + terminal" in json.loads(runs[0])["robustness"]["results"]
 
 
 @pytest.mark.slow  # trains every seed of a tiny study: ~17 s (make test-slow)

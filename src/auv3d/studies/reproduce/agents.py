@@ -7,6 +7,7 @@ import dataclasses
 import math
 import re
 import time
+from collections import Counter
 from pathlib import Path
 from typing import NamedTuple
 
@@ -102,8 +103,16 @@ def discover_agents(folder: str | Path) -> list[Agent]:
             agents.append(_load_agent(js.parent, d.name))
     if not agents:
         raise ValueError(f"{folder}: no policy folders (policy.json + policy.npz) found")
+    # Labels key the tables, so they are unique: where two agents share one, an agent of a
+    # family folder beside its version's (agents/traffic/ beside agents/v1/) is named after
+    # its family, and any left over after its folder
+    shared = Counter(a.label for a in agents)
+    for i, a in enumerate(agents):
+        family = a.folder.parent.name if a.folder is not None else a.version
+        if shared[a.label] > 1 and family not in (a.version, folder.name):
+            agents[i] = a._replace(label=f"{a.label} ({family})")
     labels: set[str] = set()
-    for i, a in enumerate(agents):  # keep labels unique: they key the tables
+    for i, a in enumerate(agents):
         if a.label in labels:
             agents[i] = a = a._replace(label=f"{a.label} ({a.folder.relative_to(folder)})")
         labels.add(a.label)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from auv3d.analysis.evaluate import AutopilotPolicy, evaluate
+from auv3d.analysis.terminal import TerminalPolicy, terminal_name
 from auv3d.studies.reproduce.agents import Agent
 from auv3d.studies.reproduce.paper import (
     FRONT_LAMBDAS,
@@ -21,6 +22,8 @@ from auv3d.studies.reproduce.paper import (
     ROBUST_LAMBDA,
     ROBUST_SCENARIO,
     ROBUST_SETTINGS,
+    SEABED_LEVELS,
+    SEABED_TESTS,
 )
 
 __all__ = ["Evaluations", "evaluate_all", "level_average"]
@@ -73,18 +76,29 @@ class Evaluations:
         self.jobs[k] = (label, policy, lam, scenario, episodes, record or bool(old and old[5]),
                         noise)  # fmt: skip
 
-    def run(self, seed: int, progress: bool) -> None:
+    def run(self, seed: int, progress: bool, workers: int = 1) -> None:
+        """Run every evaluation, in `workers` processes (`common.parallel.map_jobs`), those
+        of the most episodes first."""
+        from auv3d.common.parallel import map_jobs
         from auv3d.common.progress import progress_bar
 
-        bar = progress_bar(list(self.jobs.items()), desc="reproduce", unit="eval", enabled=progress)
-        for k, (label, policy, lam, sc, n, record, noise) in bar:
-            name = Path(str(sc)).stem
-            bar.set_postfix_str(f"{label} {name}" + (f" λ_r={lam:g}" if lam is not None else "")
-                                + (f" noise {noise:g}" if noise is not None else ""))  # fmt: skip
-            m, ros = evaluate(policy, sc, n, seed, config=_config_at(policy, lam), record=record,
-                              noise=noise)  # fmt: skip
-            self.done[k] = (m, ros[0] if record else None)
-        bar.close()
+        keys = list(self.jobs)
+        jobs = [(self.jobs[k], seed) for k in keys]
+        bar = progress_bar(total=len(jobs), desc="reproduce", unit="eval", enabled=progress)
+
+        def done(i, _):
+            label, _p, lam, sc, _n, _r, noise = jobs[i][0]
+            bar.set_postfix_str(f"{label} {Path(str(sc)).stem}"
+                                + (f" λ_r={lam:g}" if lam is not None else "")
+                                + (f" noise {noise:g}" if noise is not None else ""),
+                                refresh=False)  # fmt: skip
+            bar.update()
+
+        try:
+            results = map_jobs(_run_job, jobs, workers, done, cost=lambda job: job[0][4])
+        finally:
+            bar.close()
+        self.done.update(zip(keys, results, strict=True))
 
     def metrics(self, policy, lam, scenario, episodes, noise=None) -> dict:
         return self.done[self.key(policy, lam, scenario, episodes, noise)][0]
@@ -93,18 +107,66 @@ class Evaluations:
         return self.done[self.key(policy, lam, scenario, 1)][1]
 
 
-def robustness(controllers: list[Agent], episodes: int, seed: int, progress: bool) -> dict:
+def _run_job(job) -> tuple:
+    """One planned evaluation: its metrics, and its first rollout if it is recorded."""
+    (_label, policy, lam, sc, n, record, noise), seed = job
+    m, ros = evaluate(policy, sc, n, seed, config=_config_at(policy, lam), record=record,
+                      noise=noise)  # fmt: skip
+    return m, ros[0] if record else None
+
+
+def robustness(controllers: list[Agent], episodes: int, seed: int, progress: bool,
+               workers: int = 1) -> dict:  # fmt: skip
     """The robustness study: each controller on ROBUST_SCENARIO at every ROBUST_SETTINGS
     setting, with the navigation bound and success on the estimate of its own episodes
     (`auv3d.analysis.navigation.evaluate_setting`; every episode recorded for that)."""
     from auv3d.analysis.navigation import evaluate_setting
+    from auv3d.common.parallel import map_jobs
     from auv3d.common.progress import progress_bar
 
     jobs = [(c, s) for c in controllers for s in ROBUST_SETTINGS]
+    bar = progress_bar(total=len(jobs), desc="robustness", unit="eval", enabled=progress)
+    try:
+        res = map_jobs(lambda job: evaluate_setting(job[0].policy, job[1], ROBUST_SCENARIO,
+                                                    episodes, seed),
+                       jobs, workers, lambda i, r: bar.update())  # fmt: skip
+    finally:
+        bar.close()
     out: dict = {c.label: [] for c in controllers}
-    for c, setting in progress_bar(jobs, desc="robustness", unit="eval", enabled=progress):
-        out[c.label].append(evaluate_setting(c.policy, setting, ROBUST_SCENARIO, episodes, seed))
+    for (c, _), r in zip(jobs, res, strict=True):
+        out[c.label].append(r)
     return {"scenario": ROBUST_SCENARIO, "settings": list(ROBUST_SETTINGS), "results": out}
+
+
+def seabed(controllers: list[Agent], episodes: int, seed: int, progress: bool,
+           workers: int = 1) -> dict:  # fmt: skip
+    """The seabed and traffic study: each controller on SEABED_LEVELS (`episodes` each) and
+    SEABED_TESTS (one episode each), alone and, where it observes the distance to the end,
+    with terminal guidance (`auv3d.analysis.terminal`)."""
+    from auv3d.common.parallel import map_jobs
+    from auv3d.common.progress import progress_bar
+
+    flyers = []
+    for c in controllers:
+        flyers.append((c.label, c.policy))
+        if "distance_to_end" in _obs_names(c.policy):
+            flyers.append((terminal_name(c.label), TerminalPolicy(c.policy)))
+    jobs = [(label, p, sc, episodes if sc in SEABED_LEVELS else 1)
+            for label, p in flyers for sc in (*SEABED_LEVELS, *SEABED_TESTS)]  # fmt: skip
+
+    def fly(job):
+        _, policy, sc, n = job
+        return evaluate(policy, sc, n, seed, config=_config_at(policy, None), record=False)[0]
+
+    bar = progress_bar(total=len(jobs), desc="seabed", unit="eval", enabled=progress)
+    try:
+        res = map_jobs(fly, jobs, workers, lambda i, r: bar.update(), cost=lambda job: job[3])
+    finally:
+        bar.close()
+    out: dict = {}
+    for (label, _, sc, _), m in zip(jobs, res, strict=True):
+        out.setdefault(label, {})[sc] = m
+    return {"levels": list(SEABED_LEVELS), "tests": list(SEABED_TESTS), "results": out}
 
 
 def _slug(label: str) -> str:
@@ -133,17 +195,22 @@ def _agent_info(a: Agent) -> dict:
             "trained_noise": _trained_noise(a.policy)}  # fmt: skip
 
 
+def _obs_names(policy) -> tuple:
+    return tuple(getattr(policy, "meta", None) and policy.meta.get("obs_names") or ())
+
+
 def _trained_noise(policy) -> float:
     cfg = getattr(policy, "env_config", None)
     return float(cfg.sensors.noise) if cfg is not None else 0.0
 
 
 def evaluate_all(agents: list[Agent], episodes: int, seed: int, heldout_files: list[Path],
-                 heldout: str | Path | None, progress: bool,
-                 rollout_dir: Path) -> tuple[dict, dict]:  # fmt: skip
+                 heldout: str | Path | None, progress: bool, rollout_dir: Path,
+                 workers: int = 1) -> tuple[dict, dict]:  # fmt: skip
     """Every evaluation of the report for `agents` and the autopilot, each distinct one run
     once; returns the results dict (metrics.json, without trends and wall time) and the
-    recorded rollouts per test scenario (saved into `rollout_dir`, each labelled)."""
+    recorded rollouts per test scenario (saved into `rollout_dir`, each labelled); `workers`
+    processes run the evaluations (`common.parallel.map_jobs`)."""
     controllers = [*agents, Agent("autopilot", None, AutopilotPolicy(), "–", "autopilot")]
 
     def op(c: Agent):  # the lambda_r a controller is evaluated at (None: its own env)
@@ -168,7 +235,9 @@ def evaluate_all(agents: list[Agent], episodes: int, seed: int, heldout_files: l
             ev.add(c.label, c.policy, op(c), f, 1)
     robust = [c for c in controllers if c.name == "autopilot"
               or (not c.conditioned and c.lambda_r == ROBUST_LAMBDA)]  # fmt: skip
-    ev.run(seed, progress)
+    robust += [c._replace(label=terminal_name(c.label), policy=TerminalPolicy(c.policy), seeds=())
+               for c in robust if "distance_to_end" in _obs_names(c.policy)]  # fmt: skip
+    ev.run(seed, progress, workers)
 
     results: dict = {"agents": [_agent_info(a) for a in agents], "retrain": None,
                      "quantitative": {}, "path_following": {}, "qualitative": {},
@@ -211,5 +280,9 @@ def evaluate_all(agents: list[Agent], episodes: int, seed: int, heldout_files: l
             "results": {f.name: {c.label: ev.metrics(c.policy, op(c), f, 1) for c in controllers}
                         for f in heldout_files},
         }  # fmt: skip
-    results["robustness"] = robustness(robust, episodes, seed, progress)
+    results["robustness"] = robustness(robust, episodes, seed, progress, workers)
+    bed = [c for c in controllers if c.name == "autopilot" or (
+        c.version == "v1" and not c.conditioned and c.lambda_r == ROBUST_LAMBDA
+        and not _trained_noise(c.policy))]  # fmt: skip
+    results["seabed"] = seabed(bed, episodes, seed, progress, workers)
     return results, rollouts

@@ -4,7 +4,8 @@ published numbers, which every table and figure stands beside."""
 from __future__ import annotations
 
 __all__ = ["FRONT_LAMBDAS", "LEVEL_SCENARIOS", "METRICS", "PAPER", "PATH_TESTS", "ROBUST_SETTINGS",
-           "QUALITATIVE", "ROBUST_LAMBDA", "ROBUST_SCENARIO"]  # fmt: skip
+           "QUALITATIVE", "ROBUST_LAMBDA", "ROBUST_SCENARIO", "SEABED_LEVELS",
+           "SEABED_TESTS"]  # fmt: skip
 
 LEVEL_SCENARIOS = ("intermediate", "proficient", "advanced", "expert")
 PATH_TESTS = ("test_path", "test_path_current")
@@ -16,6 +17,10 @@ FRONT_LAMBDAS = (0.1, 0.3, 0.5, 0.7, 0.9)
 ROBUST_SETTINGS = ("0", "1", "2", "stress30")
 ROBUST_SCENARIO = "expert"
 ROBUST_LAMBDA = 0.5
+# The seabed and traffic study (issue 25): levels (episodes each) and fixed tests (one episode)
+SEABED_LEVELS = ("terrain", "traffic")
+SEABED_TESTS = ("terrain_following", "canyon", "seamount", "crossing_traffic", "head_on",
+                "turning_traffic")
 METRICS = (("success_rate", "success"), ("collision_rate", "collision"),
            ("mean_tracking_error_m", "error"))  # fmt: skip
 

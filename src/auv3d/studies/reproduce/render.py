@@ -138,6 +138,13 @@ def _robustness(r: dict, rep: Report) -> dict | None:
             "table": _md(tb.robustness_table(rb))}  # fmt: skip
 
 
+def _seabed(r: dict, rep: Report) -> dict | None:
+    sb = r.get("seabed")
+    if not sb or not sb["results"]:
+        return None
+    return {"episodes": rep.episodes, "seed": rep.seed, "table": _md(tb.seabed_table(sb))}
+
+
 def _heldout(r: dict, rep: Report) -> dict | None:
     h = r.get("heldout")
     if not h:
@@ -154,6 +161,7 @@ SECTIONS: list[Section] = [
     Section("qualitative", _qualitative),
     Section("escape", _escape),
     Section("robustness", _robustness),
+    Section("seabed", _seabed),
     Section("heldout", _heldout),
 ]
 

@@ -21,6 +21,7 @@ __all__ = [
     "quantitative_table",
     "retrain_table",
     "robustness_table",
+    "seabed_table",
     "seed_stats",
     "summary_table",
 ]
@@ -167,6 +168,26 @@ def robustness_table(rb: dict) -> list[str]:
     lines.append("")
     lines.append("Cells: success % (success on the vehicle's estimate %) / collision % / "
                  "navigation bound %.")  # fmt: skip
+    return lines
+
+
+def seabed_table(sb: dict) -> list[str]:
+    """Per controller: success / collision % on each seabed and traffic level and test, and
+    where the seabed is followed the altitude error, mean / max [m]."""
+    cols = [*sb["levels"], *sb["tests"]]
+    lines = ["| controller | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for label, res in sb["results"].items():
+        cells = []
+        for sc in cols:
+            m = res[sc]
+            cell = f"{_pct(m['success_rate'])} / {_pct(m['collision_rate'])}"
+            if m.get("mean_altitude_error_m") is not None:
+                cell += f" ({m['mean_altitude_error_m']:.1f} / {m['max_altitude_error_m']:.1f} m)"
+            cells.append(cell)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append("Cells: success % / collision %, and over the seabed (altitude error mean / "
+                 "max [m]) in brackets.")  # fmt: skip
     return lines
 
 
