@@ -67,6 +67,20 @@ def test_ray_intersection_matches_a_fine_ray_march(seed):
     assert hits >= 10  # the rays do meet the seabed, the test is not all misses
 
 
+def test_a_rising_ray_meets_a_hump_it_leaves_above_every_node():
+    # One saddle cell: along its diagonal the floor bulges 1 m above the chord between the
+    # corners. A rising ray that dips into the bulge and leaves the cell above all four nodes
+    # was skipped when the cell test used the ray's depth at the cell's exit (its shallowest
+    # point for a rising ray) instead of its deepest point.
+    ter = check_terrain(np.array([[10.0, 12.0], [12.0, 10.0]]), (0.0, 0.0), (10.0, 10.0))
+    p, q = np.array([0.2, 9.8, 11.9]), np.array([9.8, 0.2, 9.9])
+    assert float(height_at(ter, p[0], p[1])) > p[2]  # it starts above the floor
+    d = (q - p) / np.linalg.norm(q - p)
+    t = _cast(ter, p, (0, 0, 0), d.reshape(1, 1, 3), 25.0)[0, 0]
+    ref = _march(ter, p, d, 25.0)
+    assert ref < 1.0 and abs(t - ref) <= 2e-3, (t, ref)
+
+
 def test_ray_along_grid_lines_and_straight_down():
     ter = check_terrain(np.full((5, 5), 10.0), (0.0, 0.0), (10.0, 10.0))
     down = np.array([[[0.0, 0.0, 1.0]]])  # body z, level vehicle: straight down

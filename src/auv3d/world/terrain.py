@@ -387,7 +387,17 @@ def shallowest_near(h, geom, size, px, py, reach):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _slab(g, u, r, top, t0, t1):
+    """[t0, t1] cut to the t where the grid coordinate g + u t lies in [0, top] (r = 1 / u);
+    empty (t0 > t1) where it never does."""
+    if u == 0.0:
+        return (t0, t1) if 0.0 <= g <= top else (1.0, 0.0)
+    ta, tb = -g * r, (top - g) * r
+    return max(t0, min(ta, tb)), min(t1, max(ta, tb))
+
+
+@njit(cache=True, inline="always")
 def cast_terrain_ray(h, geom, size, px, py, pz, dx, dy, dz, t_max, h_min):
     """Distance t [m] along the unit NED ray (dx, dy, dz) from (px, py, pz) to the seabed, or
     t_max if it is not met within t_max; 0 from below the seabed. h_min: a depth [m] no
@@ -406,16 +416,10 @@ def cast_terrain_ray(h, geom, size, px, py, pz, dx, dy, dz, t_max, h_min):
     gx, gy = (px - x0) / sx, (py - y0) / sy  # grid coordinates of the start
     ux, uy = dx / sx, dy / sy  # their rates per metre of ray
     # Clip [0, t_max] to the grid rectangle [0, nx-1] x [0, ny-1] (slabs)
-    t0, t1 = 0.0, t_max
-    for g, ug, top in ((gx, ux, nx - 1.0), (gy, uy, ny - 1.0)):
-        if ug == 0.0:
-            if g < 0.0 or g > top:
-                return t_max
-        else:
-            ta, tb = (0.0 - g) / ug, (top - g) / ug
-            if ta > tb:
-                ta, tb = tb, ta
-            t0, t1 = max(t0, ta), min(t1, tb)
+    rx = 1.0 / ux if ux != 0.0 else math.inf
+    ry = 1.0 / uy if uy != 0.0 else math.inf
+    t0, t1 = _slab(gx, ux, rx, nx - 1.0, 0.0, t_max)
+    t0, t1 = _slab(gy, uy, ry, ny - 1.0, t0, t1)
     if dz > 0.0 and pz < h_min:  # no seabed above h_min: skip to where the ray gets there
         t0 = max(t0, (h_min - pz) / dz)
     if t0 > t1:
@@ -429,14 +433,14 @@ def cast_terrain_ray(h, geom, size, px, py, pz, dx, dy, dz, t_max, h_min):
     # t at which the ray crosses the next cell boundary in x and in y
     if ux != 0.0:
         bx = i + 1.0 if ux > 0.0 else float(i)
-        tx = (bx - gx) / ux
-        dtx = abs(1.0 / ux)
+        tx = (bx - gx) * rx
+        dtx = abs(rx)
     else:
         tx, dtx = math.inf, math.inf
     if uy != 0.0:
         by = j + 1.0 if uy > 0.0 else float(j)
-        ty = (by - gy) / uy
-        dty = abs(1.0 / uy)
+        ty = (by - gy) * ry
+        dty = abs(ry)
     else:
         ty, dty = math.inf, math.inf
     ta = t0
@@ -444,7 +448,7 @@ def cast_terrain_ray(h, geom, size, px, py, pz, dx, dy, dz, t_max, h_min):
         tb = min(tx, ty, t1)
         h00, h10, h01, h11 = h[i, j], h[i + 1, j], h[i, j + 1], h[i + 1, j + 1]
         shallow = min(min(h00, h10), min(h01, h11))
-        if pz + dz * max(ta, tb) >= shallow:  # the ray may reach the surface in this cell
+        if pz + max(dz * ta, dz * tb) >= shallow:  # its deepest point here may reach the floor
             # Cell coordinates at ta and their rates; f(s) = a + b s + c s^2, s = t - ta
             u0, v0 = gx + ux * ta - i, gy + uy * ta - j
             ca, cb, cc = h10 - h00, h01 - h00, h00 - h10 - h01 + h11
