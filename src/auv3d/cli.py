@@ -427,7 +427,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "new plan around what the sonar has mapped")  # fmt: skip
     ev.add_argument("--terminal", action="store_true",
                     help="the autopilot flies the policy's last 40 m to the goal while the "
-                    "sonar shows nothing within 5 m (terminal guidance)")  # fmt: skip
+                    "sonar shows nothing within 5 m and nothing approaching (time to contact "
+                    ">= 10 s; terminal guidance)")  # fmt: skip
     ev.add_argument("--scenario", nargs="+", default=["advanced"],
                     help="names or TOML files (default: advanced)")  # fmt: skip
     ev.add_argument("--episodes", type=int, default=100,

@@ -3,11 +3,13 @@ the agent's own until the hand-over and the autopilot's after it."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from auv3d.analysis.evaluate import AutopilotPolicy, evaluate, load_controller
-from auv3d.analysis.terminal import TerminalConfig, TerminalPolicy
+from auv3d.analysis.terminal import TERMINAL, TerminalConfig, TerminalPolicy
 from auv3d.control.autopilot import LOSAutopilot
 
 AGENT = "agents/v1/lambda0.5"
@@ -114,3 +116,121 @@ def test_bad_rules_and_policies_are_refused():
         TerminalPolicy(load_controller("agents/v0/lambda0.5"))
     with pytest.raises(ValueError, match="--terminal hands a policy's last metres"):
         load_controller("autopilot", terminal=True)
+
+
+# --------------------------------------------------------------------------------------------
+# The time-to-contact gate: what approaches is the agent's, what stays (the seabed) is not
+# --------------------------------------------------------------------------------------------
+
+
+def _sonar_obs(policy, ranges_m, distance_m=35.0, cells=(27, 28, 35, 36)):
+    """One observation per entry of `ranges_m`: the distance to the end and the given range
+    [m] (None: nothing) in the sonar `cells`, nothing elsewhere."""
+    names = policy.meta["obs_names"]
+    sonar = [k for k, n in enumerate(names) if n.startswith("sonar_")]
+    obs = np.zeros((len(ranges_m), len(names)), dtype=np.float32)
+    obs[:, names.index("distance_to_end")] = distance_m / 50.0
+    for i, d in enumerate(ranges_m):
+        if d is not None:
+            obs[i, [sonar[c] for c in cells]] = 1.0 - d / 25.0
+    return obs
+
+
+def _fly(term, ranges_m, **kw):
+    """Who acts at each decision (True: the autopilot) on a stream whose sonar scans at 1 Hz,
+    every other decision of 0.5 s: each range is held for two decisions."""
+    taken = []
+    for k, obs in enumerate(_sonar_obs(term.follower, [d for d in ranges_m for _ in (0, 1)], **kw)):
+        term.predict(obs[None], episode_start=np.array([k == 0]))
+        taken.append(bool(term.taken[0]))
+    return taken[::2]  # one per scan (both decisions of a scan agree)
+
+
+def test_time_to_contact_is_the_nearest_returns_range_over_its_closing_speed():
+    agent = load_controller(AGENT)
+    term = TerminalPolicy(agent, TerminalConfig(time_to_contact_s=6.0))
+    assert term._lag == 2 and term._decision_s == 0.5  # 1 Hz sonar, 0.5 s decisions
+    before, now = np.zeros((4, 64)), np.zeros((4, 64))
+    before[0, 10], now[0, 10] = 1 - 20 / 25, 1 - 17 / 25  # 20 m -> 17 m in 1 s: 17 / 3 s
+    before[1, 10] = now[1, 10] = 0.6  # still: never
+    before[2, 10], now[2, 10] = 0.6, 0.5  # going away: never
+    now[3, 11] = 0.9  # a return in a cell empty a scan before (clutter, or it came in): not read
+    before[3, 10], now[3, 10] = 1 - 12 / 25, 1 - 11 / 25  # the nearest seen in both: 11 / 1 s
+    np.testing.assert_allclose(term.time_to_contact(now, before), [17 / 3, np.inf, np.inf, 11.0])
+    # the nearest now and the nearest before, over the cells seen in both
+    before[0, 20], now[0, 20] = 1 - 18 / 25, 1 - 18 / 25
+    np.testing.assert_allclose(term.time_to_contact(now[:1], before[:1]), [17 / 1])
+
+
+def test_the_gate_hands_back_what_closes_fast_and_keeps_the_autopilot_over_the_seabed():
+    agent = load_controller(AGENT)
+    term = TerminalPolicy(agent, TerminalConfig(time_to_contact_s=6.0, confirm_scans=1))
+    # a head-on mover closing at 2.5 m/s from 24 m: tau = d / 2.5 < 6 s from d < 15 m, while
+    # the static 5 m gate would wait until 5 m
+    closing = [24.0 - 2.5 * k for k in range(8)]  # 24, 21.5, ..., 6.5 m
+    taken = _fly(term, closing)
+    tau = [closing[k] / 2.5 if k else np.inf for k in range(8)]
+    assert taken == [t >= 6.0 for t in tau] and not all(taken) and taken[0]
+    # the seabed at a constant 10 m, and rising slowly (0.5 m/s from 12 m: tau >= 12 s): the
+    # autopilot flies throughout
+    assert all(_fly(term, [10.0] * 12))
+    assert all(_fly(term, [12.0 - 0.5 * k for k in range(12)]))
+    # without the gate (0), the fast approach stays the autopilot's down to 5 m
+    assert all(_fly(TerminalPolicy(agent, TerminalConfig(time_to_contact_s=0.0)), closing))
+
+
+def test_after_an_approach_the_agent_keeps_control_for_the_hold_and_a_new_episode_resets():
+    agent = load_controller(AGENT)
+    term = TerminalPolicy(agent, TerminalConfig(time_to_contact_s=6.0, hold_s=3.0, confirm_scans=1))
+    # an approach (20 -> 12 m in 1 s), then clear: the agent holds 3 s (6 decisions) after the
+    # last alarm, then the autopilot
+    seq = [20.0, 20.0, 12.0, 12.0, None, None, None, None, None, None]
+    taken = []
+    for k, obs in enumerate(_sonar_obs(agent, [d for d in seq for _ in (0, 1)])):
+        term.predict(obs[None], episode_start=np.array([k == 0]))
+        taken.append(bool(term.taken[0]))
+    # scan 2 (decisions 4, 5) alarms; the hold covers the 3 s after decision 5 (decisions 6
+    # to 10), and the autopilot flies again from decision 11, 3 s after the last alarm
+    assert taken == [True] * 4 + [False] * 7 + [True] * 9
+    # a held stream that starts a new episode is the autopilot's at once (history reset too)
+    term.predict(_sonar_obs(agent, [20.0]), episode_start=np.array([True]))
+    term.predict(_sonar_obs(agent, [12.0]), episode_start=np.array([False]))
+    assert not term.taken[0]
+    term.predict(_sonar_obs(agent, [12.0]), episode_start=np.array([True]))
+    assert term.taken[0]
+    # streams are kept apart: an alarm in one leaves the other to the autopilot
+    term.predict(_sonar_obs(agent, [20.0, 20.0]), episode_start=np.array([True, True]))
+    term.predict(_sonar_obs(agent, [12.0, 20.0]), episode_start=np.array([False, False]))
+    assert term.taken.tolist() == [False, True]
+
+
+def test_the_default_gate_wants_two_periods_of_approach_in_a_row():
+    """TERMINAL: tau < 10 s over the last 2 sonar periods. A one-scan jump (a transient, or
+    clutter in a cell that returns) does not hand back; a steady approach does, one period
+    after a single-period gate would."""
+    agent = load_controller(AGENT)
+    assert (TERMINAL.distance_m, TERMINAL.closeness) == (40.0, 0.8)
+    assert (TERMINAL.time_to_contact_s, TERMINAL.confirm_scans, TERMINAL.hold_s) == (10, 2, 0)
+    term = TerminalPolicy(agent)
+    assert term.cfg is TERMINAL
+    assert all(_fly(term, [20.0, 20.0, 12.0, 20.0, 20.0, 20.0]))
+    # 2.3 m/s from 24 m (head_on: 0.8 m/s against ~1.5 m/s): tau < 10 s from d < 23 m
+    closing = [24.0 - 2.3 * k for k in range(8)]
+    one = _fly(TerminalPolicy(agent, TerminalConfig(confirm_scans=1)), closing)
+    two = _fly(term, closing)
+    assert one == [True, False, False, False, False, False, False, False]
+    assert two == [True, True, False, False, False, False, False, False]
+    # a seabed 8 m ahead that the vehicle closes at 0.5 m/s (tau 16 s): the autopilot flies
+    assert all(_fly(term, [8.0 - 0.5 * k for k in range(6)]))
+
+
+def test_bad_gate_settings_are_refused_in_one_line():
+    for name in ("time_to_contact_s", "hold_s"):
+        for bad in (-1.0, math.inf, math.nan, True, "6"):
+            with pytest.raises(ValueError, match=f"terminal {name} must be a finite number") as e:
+                TerminalConfig(**{name: bad})
+            assert "\n" not in str(e.value)
+    for bad in (0, 9, 1.5, True):
+        with pytest.raises(ValueError, match="confirm_scans must be an integer in") as e:
+            TerminalConfig(confirm_scans=bad)
+        assert "\n" not in str(e.value)
