@@ -169,6 +169,26 @@ def test_terrain_level_starts_clear_and_keeps_its_path_above_the_floor():
     assert len({b.scenarios[i].altitude for i in range(8)}) == 8  # a new world per episode
 
 
+def test_terrainmix_mixes_seabed_and_obstacle_episodes_in_one_batch():
+    from auv3d.world.terrain_scenarios import MIX_LEVELS
+
+    b = _batch("terrainmix", 24)
+    kinds = [b.scenarios[i].name.split("/")[1] for i in range(24)]
+    assert "terrain" in kinds and set(kinds) - {"terrain"} <= set(MIX_LEVELS)
+    assert 6 <= kinds.count("terrain") <= 18  # about half (24 draws of p = 0.5)
+    for i, kind in enumerate(kinds):
+        sc = b.scenarios[i]
+        assert (sc.terrain is not None) == (kind == "terrain")
+        assert (b.obstacles.ter_id[i] >= 0) == (kind == "terrain")
+        if kind != "terrain":  # an open-water level's spheres, none of a seabed episode
+            assert len(sc.obstacle_radii) >= 1
+    # an env slot that held a seabed episode flies open water after the next draw, and back
+    for _ in range(6):
+        for i in range(24):
+            b.reset_env(i)
+            assert (b.obstacles.ter_id[i] >= 0) == (b.scenarios[i].terrain is not None)
+
+
 def test_traffic_level_moves_and_is_seeded():
     a, b = _batch("traffic", 4), _batch("traffic", 4)
     assert a.obstacles.moving.all()

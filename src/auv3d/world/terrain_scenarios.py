@@ -13,6 +13,9 @@ Training level ``terrain`` (seeded, one draw per episode):
   and raised wherever the smooth path between waypoints comes within 0.75 a of the floor;
 * the start 0-10 m behind the first waypoint along x and 0-2 m above it.
 
+Training level ``terrainmix``: half the episodes ``terrain``, half an open-water level with
+obstacles (`TerrainMix`).
+
 Tests (fixed): ``terrain_following`` (a generated seabed, the path at 6 m altitude; its
 metric is the altitude error), ``canyon`` (a winding canyon, walls 28 m above the path) and
 ``seamount`` (a seamount whose summit rises 10 m above a straight path).
@@ -20,6 +23,7 @@ metric is the altitude error), ``canyon`` (a winding canyon, walls 28 m above th
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -27,7 +31,13 @@ from functools import lru_cache
 import numpy as np
 
 from auv3d.world.path import QPMIPath, random_waypoints
-from auv3d.world.scenarios import Scenario, ScenarioConfig, start_state
+from auv3d.world.scenarios import (
+    Scenario,
+    ScenarioConfig,
+    ScenarioSource,
+    random_scenario,
+    start_state,
+)
 from auv3d.world.terrain import (
     Terrain,
     TerrainConfig,
@@ -37,7 +47,7 @@ from auv3d.world.terrain import (
     shallowest_near,
 )
 
-__all__ = ["LEVELS", "TESTS", "TerrainLevel", "follow_waypoints"]
+__all__ = ["LEVELS", "MIX_LEVELS", "TESTS", "TerrainLevel", "TerrainMix", "follow_waypoints"]
 
 MAX_CLIMB_DEG = 20.0  # steepest climb or dive between waypoints of a terrain-following path
 
@@ -159,7 +169,46 @@ def _base_map(level: TerrainLevel, k: int) -> np.ndarray:
     return h
 
 
-LEVELS = {"terrain": TerrainLevel()}
+MIX_LEVELS = ("intermediate", "proficient", "advanced")
+"""The open-water levels ``terrainmix`` mixes in (not expert: its Gauss-Markov current needs
+noise drawn for the whole batch, which a seabed level does not have)."""
+
+
+@dataclass(frozen=True)
+class TerrainMix:
+    """The ``terrainmix`` training level: with probability `terrain_fraction` an episode of
+    ``terrain``, else one of `MIX_LEVELS` in open water (uniformly), so that every batch asks
+    for flying near the floor and for avoiding obstacles at once. Trained on one level after
+    the other, an agent learns only the last: flown over terrain first it followed the floor
+    and then met every sphere of the next level (100 % collisions), and with open water first
+    it kept the floor at the edge of the sonar's reach (experiments/seabed.md)."""
+
+    terrain_fraction: float = 0.5
+    level: TerrainLevel = TerrainLevel()
+    terrain: bool = True
+
+    def max_spheres(self, config: ScenarioConfig) -> int:
+        return max(ScenarioSource(name, config).max_obstacles for name in MIX_LEVELS)
+
+    def max_cylinders(self, config: ScenarioConfig) -> int:
+        return 0
+
+    def max_waypoints(self, config: ScenarioConfig) -> int:
+        return max(self.level.n_waypoints, config.n_waypoints)
+
+    def terrain_shape(self) -> tuple[int, int]:
+        return self.level.terrain_shape()
+
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig) -> Scenario:
+        if rng.random() < self.terrain_fraction:
+            sc, name = self.level.sample(rng, config), "terrain"
+        else:
+            name = MIX_LEVELS[int(rng.integers(len(MIX_LEVELS)))]
+            sc = random_scenario(name, rng, config)
+        return dataclasses.replace(sc, name=f"terrainmix/{name}")
+
+
+LEVELS = {"terrain": TerrainLevel(), "terrainmix": TerrainMix()}
 """The seabed training levels (`auv3d.world.scenarios.ScenarioSource` names them)."""
 
 
