@@ -127,7 +127,6 @@ class EnvConfig:
                 "reward.c_miss": r.c_miss != 0.0,
                 "reward.lambda_r_range": bool(r.lambda_r_range),
                 "reward.path_on_estimate": r.path_on_estimate,
-                "reward.seabed_range_m": r.seabed_range_m != 0.0,
                 "observation (extras)": self.observation.any_extra,
                 "observation.frame_stack": self.observation.frame_stack != 1,
                 "action.residual": self.action.residual,
@@ -147,10 +146,6 @@ class EnvConfig:
                              f"time limit lose their meaning), got {self.h}")  # fmt: skip
         if not (math.isfinite(self.lookahead) and self.lookahead > 0):
             raise ValueError(f"lookahead must be > 0, got {self.lookahead}")
-        if self.reward.seabed_range_m > self.sonar.range_m:
-            raise ValueError(f"reward.seabed_range_m = {self.reward.seabed_range_m:g} m is beyond "
-                             f"the sonar's range_m = {self.sonar.range_m:g} m: it shortens the "
-                             "seabed's range in the obstacle term")  # fmt: skip
         # Collisions are sampled: the clearance is computed at each step's position. Between
         # two samples the vehicle covers at most d = h * ground_speed_bound (0.6 m at h = 0.1 s
         # for the default vehicle), so every point it passes is within d/2 of a sample; the

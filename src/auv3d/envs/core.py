@@ -46,7 +46,6 @@ from auv3d.envs.reward import (
     cross_track_reward,
     obstacle_reward,
     reward_terms_one,
-    seabed_discount,
 )
 from auv3d.sensors.altimeter import ALT_CHUNK, AltimeterArrays, altimeter_one
 from auv3d.sensors.navigation import (
@@ -58,13 +57,7 @@ from auv3d.sensors.navigation import (
     navigate_arrays,
     noise_row,
 )
-from auv3d.sensors.sonar import (
-    pool_closeness_kernel,
-    ray_directions,
-    scan_apart_kernel,
-    scan_kernel,
-    sector_weights,
-)
+from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
 from auv3d.sensors.sonar_noise import corrupt_scan, persistent_scan
 from auv3d.sim import guidance as gd
 from auv3d.sim.episode import (
@@ -116,7 +109,6 @@ class EnvConsts(NamedTuple):
     success_bonus: float
     c_miss: float  # per metre of final miss distance
     path_on_estimate: bool  # path-following reward terms on the estimate (RewardConfig)
-    seabed_scale: float  # sonar range / reward.seabed_range_m; 0: the seabed counts as any obstacle
     n_sonar: int  # pooled sonar values in the observation (they follow the 14 states)
     n_extra: int  # v1 observation values after the sonar
     alt_on: bool  # the altimeter runs (v1 observation "altitude")
@@ -135,7 +127,6 @@ class SonarArrays(NamedTuple):
     dist: np.ndarray  # (N, R, C) ray distances [m]
     pooled: np.ndarray  # (N, R', C') pooled closeness image [-]
     r_oa: np.ndarray  # (N,) obstacle-avoidance reward, held between scans
-    objects: np.ndarray  # (N, R, C) [m]: the scan without the seabed (reward.seabed_range_m)
 
 
 class EnvArrays(NamedTuple):
@@ -176,12 +167,7 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
     observation's image the measured ones (sensors.sonar_noise; then the vehicle's
     despeckling, if on; latency: the previous scan)."""
     x = s.x
-    apart = c.seabed_scale > 0.0 and ob.ter_id[n] >= 0  # the seabed's returns discounted in r_oa
-    if apart:
-        scan_apart_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.objects[n],
-                          sn.dist[n])  # fmt: skip
-    else:
-        scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
+    scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
     if nc.sonar_on or nc.latency or nc.persistence > 0.0:
         img = nv.dist_meas[n]
         if nc.sonar_on:
@@ -202,11 +188,7 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
             pool_closeness_kernel(img, c.range_m, c.pool, sn.pooled[n])
     else:
         pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
-    seen = sn.dist[n]
-    if apart:
-        seen = sn.objects[n]
-        seabed_discount(sn.dist[n], seen, c.seabed_scale)
-    sn.r_oa[n] = obstacle_reward(seen, sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
+    sn.r_oa[n] = obstacle_reward(sn.dist[n], sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 
 @njit(cache=True, inline="always")
@@ -521,7 +503,6 @@ class AUVBatch:
             success_bonus=r.success_bonus,
             c_miss=r.c_miss,
             path_on_estimate=r.path_on_estimate,
-            seabed_scale=s.range_m / r.seabed_range_m if r.seabed_range_m > 0 else 0.0,
             n_sonar=pr * pc,
             n_extra=len(ob.extra_names()),
             alt_on=ob.altitude,
@@ -538,8 +519,7 @@ class AUVBatch:
         self.altimeter = AltimeterArrays.empty(N, self.consts.alt_noisy, cfg.altimeter.range_m)
         self._alt_rngs: list[np.random.Generator | None] = [None] * N
         self.sonar = SonarArrays(self.rays, self.beta, np.full((N, s.n_rows, s.n_cols), s.range_m),
-                                 np.zeros((N, pr, pc)), np.zeros(N),
-                                 np.full((N, s.n_rows, s.n_cols), s.range_m))  # fmt: skip
+                                 np.zeros((N, pr, pc)), np.zeros(N))  # fmt: skip
         self.obs_dim = len(self.obs_names)
         # Current-speed noise from the env's generator, one column per step, drawn in chunks
         # of at most XI_CHUNK steps (a long time limit does not pre-allocate its whole noise).

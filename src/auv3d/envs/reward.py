@@ -16,10 +16,6 @@ Two terms are zero in the paper's task (v0) and belong to `PathColav3d-v1`:
     arrival     = success_bonus at success, c_miss * (distance to the last waypoint [m]) when
                   the path ends without success
 
-v1's `RewardConfig.seabed_range_m` (off by default) makes r_oa read the seabed's returns
-over a shorter range than the sonar's: over terrain the floor fills the lower rows of every
-scan, and at the sonar's 25 m it is an obstacle that is never passed (docs/decisions.md).
-
 The cross-track term is sharp at zero (slope c_track / sigma per metre), where the paper's
 (chi_err / pi)^2 is flat, and saturates far from the path, so an avoidance manoeuvre costs at
 most c_track per step (after Meyer et al. 2020's exp(-gamma |e|) in gym-auv).
@@ -40,7 +36,6 @@ __all__ = [
     "cross_track_reward",
     "obstacle_reward",
     "reward_terms_one",
-    "seabed_discount",
 ]
 
 REWARD_TERMS = ("path_following", "obstacle_avoidance", "roll", "roll_rate", "rudder",
@@ -84,11 +79,6 @@ class RewardConfig:
     lambda_r_range: tuple[float, ...] = ()
     """v1: empty (lambda_r fixed), or [low, high]: lambda_r drawn per episode, U(low, high),
     from the env's generator (a lambda-conditioned policy observes it)."""
-    seabed_range_m: float = 0.0
-    """v1: the range [m] over which the seabed's returns enter the obstacle term: a ray whose
-    first return is the seabed, at d, counts as closeness 1 - d / seabed_range_m instead of
-    1 - d / (sonar range). 0: the sonar's range, as for any obstacle (the paper's rule, v0).
-    Spheres and cylinders always count over the full range (docs/decisions.md)."""
     path_on_estimate: bool = False
     """With sensor noise on: the path-following terms (course and elevation errors, v1's
     cross-track term) read the guidance errors of the navigation estimate, which the agent
@@ -117,8 +107,6 @@ class RewardConfig:
         for name in ("c_chi", "c_upsilon", "c_phi", "c_p", "c_delta_r", "c_delta_s"):
             if getattr(self, name) > 0:
                 raise ValueError(f"{name} must be <= 0 (a penalty), got {getattr(self, name)}")
-        if self.seabed_range_m < 0:
-            raise ValueError(f"seabed_range_m must be >= 0 [m] (0: off), got {self.seabed_range_m}")
         if self.gamma_c <= 0 or self.eps_c <= 0 or self.eps_oa < 0:
             raise ValueError("gamma_c > 0, eps_c > 0 and eps_oa >= 0 required")
 
@@ -132,18 +120,6 @@ def obstacle_reward(dist, beta, beta_sum, range_m, gamma_c, eps_c):
             c = closeness_kernel(dist[i, j], range_m)
             acc += beta[i, j] / (gamma_c * max((1.0 - c) ** 2, eps_c))
     return -acc / beta_sum
-
-
-@njit(cache=True)
-def seabed_discount(dist, objects, scale):
-    """The distances the obstacle term reads with the seabed's returns stretched by `scale`
-    (sonar range / `RewardConfig.seabed_range_m`, >= 1), into objects (R, C): per ray
-    min(objects, scale * dist), where dist (R, C) is the full scan and objects the scan
-    without the seabed. A ray that meets an obstacle first reads it as it is; one that meets
-    the floor first reads scale times farther."""
-    for i in range(dist.shape[0]):
-        for j in range(dist.shape[1]):
-            objects[i, j] = min(objects[i, j], scale * dist[i, j])
 
 
 @njit(cache=True)

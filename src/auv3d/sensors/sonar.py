@@ -41,7 +41,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit, prange
 
-from auv3d.world.obstacles import all_finite, cast_rays, cast_rays_apart, pad_obstacles
+from auv3d.world.obstacles import all_finite, cast_rays, pad_obstacles
 
 __all__ = [
     "SonarConfig",
@@ -54,7 +54,6 @@ __all__ = [
     "ray_angles",
     "ray_directions",
     "scan",
-    "scan_apart_kernel",
     "scan_batch",
     "scan_kernel",
     "sector_weights",
@@ -177,13 +176,6 @@ def scan_kernel(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
     unit body-frame directions whose x components are positive (true for any `SonarConfig`).
     """
     cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out)
-
-
-@njit(cache=True)
-def scan_apart_kernel(ob, n, p_n, attitude, ray_dirs_b, range_m, objects, out):
-    """`scan_kernel`, and into objects (R, C) the same rays without the seabed
-    (`obstacles.cast_rays_apart`)."""
-    cast_rays_apart(ob, n, p_n, attitude, ray_dirs_b, range_m, objects, out)
 
 
 @njit(cache=True, parallel=True)

@@ -64,7 +64,6 @@ __all__ = [
     "Tracks",
     "advance_obstacles",
     "cast_rays",
-    "cast_rays_apart",
     "check_cylinders",
     "check_spheres",
     "check_tracks",
@@ -529,31 +528,12 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
     Obstacle vectors are turned into {b} once (d_n . v = d_b . R^T v) instead of rotating every
     ray: the same number.
     """
-    rot = rzyx_entries(attitude[0], attitude[1], attitude[2])
-    if not _cast_objects(ob, n, p_n, rot, ray_dirs_b, range_m, out):
-        _cast_seabed(ob, n, p_n, rot, ray_dirs_b, range_m, out)
-
-
-@njit(cache=True)
-def cast_rays_apart(ob, n, p_n, attitude, ray_dirs_b, range_m, objects, out):
-    """`cast_rays` into out (R, C), and into objects (R, C) the same rays against everything
-    but the seabed (the seabed-aware obstacle reward, `auv3d.envs.reward`)."""
-    rot = rzyx_entries(attitude[0], attitude[1], attitude[2])
-    inside = _cast_objects(ob, n, p_n, rot, ray_dirs_b, range_m, objects)
-    out[:, :] = objects
-    if not inside:
-        _cast_seabed(ob, n, p_n, rot, ray_dirs_b, range_m, out)
-
-
-@njit(cache=True, inline="always")
-def _cast_objects(ob, n, p_n, rot, ray_dirs_b, range_m, out):
-    """Spheres and cylinders of `cast_rays` into out; True (and all zeros) when p_n lies
-    inside one. rot: the 9 entries of R_zyx, row by row."""
     n_rows, n_cols = out.shape[0], out.shape[1]
     for j in range(n_rows):
         for i in range(n_cols):
             out[j, i] = range_m
-    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rot
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(attitude[0], attitude[1],
+                                                               attitude[2])  # fmt: skip
     # Broad phase over rows: the band [lo, hi] of the sines of the elevations (-d_z) of each
     # image row's rays (one elevation for `ray_directions`' rays, a band for any others).
     row_lo, row_hi = np.empty(n_rows), np.empty(n_rows)
@@ -576,7 +556,7 @@ def _cast_objects(ob, n, p_n, rot, ray_dirs_b, range_m, out):
             for j in range(n_rows):
                 for i in range(n_cols):
                     out[j, i] = 0.0
-            return True
+            return
         # Cull: the nearest surface point (at L - r) lies beyond range.
         reach = range_m + r
         if L2 > reach * reach:
@@ -624,7 +604,7 @@ def _cast_objects(ob, n, p_n, rot, ray_dirs_b, range_m, out):
             for j in range(n_rows):
                 for i in range(n_cols):
                     out[j, i] = 0.0
-            return True
+            return
         # Cull: the bounding sphere (radius sqrt(r^2 + h^2)) lies beyond range.
         L2 = ox * ox + oy * oy + oz * oz
         reach = range_m + math.sqrt(r * r + h * h)
@@ -666,14 +646,6 @@ def _cast_objects(ob, n, p_n, rot, ray_dirs_b, range_m, out):
                     if t < best and qa * t * t + 2.0 * qb * t + c2 <= 0.0:
                         best = t
                 out[j, i] = best
-    return False
-
-
-@njit(cache=True, inline="always")
-def _cast_seabed(ob, n, p_n, rot, ray_dirs_b, range_m, out):
-    """The seabed of `cast_rays`, over what out (R, C) already holds."""
-    n_rows, n_cols = out.shape[0], out.shape[1]
-    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rot
     slot = ob.ter_id[n]
     if slot >= 0:
         # Seabed: each ray in NED (d_n = R d_b) through the height map, up to the nearest hit
