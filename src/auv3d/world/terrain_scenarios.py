@@ -179,9 +179,9 @@ class TerrainMix:
     """The ``terrainmix`` training level: with probability `terrain_fraction` an episode of
     ``terrain``, else one of `MIX_LEVELS` in open water (uniformly), so that every batch asks
     for flying near the floor and for avoiding obstacles at once. Trained on one level after
-    the other, an agent learns only the last: flown over terrain first it followed the floor
-    and then met every sphere of the next level (100 % collisions), and with open water first
-    it kept the floor at the edge of the sonar's reach (experiments/seabed.md)."""
+    the other, an agent kept what it learned first: flown over terrain first it followed the
+    floor and then met every sphere of the next level (99-100 % collisions), and with open
+    water first it kept the floor at the edge of the sonar's reach (experiments/seabed.md)."""
 
     terrain_fraction: float = 0.5
     level: TerrainLevel = TerrainLevel()
