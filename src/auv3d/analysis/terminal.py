@@ -79,7 +79,7 @@ import numpy as np
 from auv3d.analysis.layered import OverFollower, follower_name
 from auv3d.envs.stacking import FrameStack
 
-__all__ = ["TERMINAL", "TerminalConfig", "TerminalPolicy", "terminal_name"]
+__all__ = ["TERMINAL", "TerminalConfig", "TerminalPolicy", "can_fly", "terminal_name"]
 
 
 def terminal_name(name: str) -> str:
@@ -127,6 +127,21 @@ class TerminalConfig:
 TERMINAL = TerminalConfig()
 
 
+def _frame_names(policy) -> list[str]:
+    """One frame's observation names (a frame-stacking policy is handed the environment's
+    observation)."""
+    return list(getattr(policy, "frame_names", None)
+                or (getattr(policy, "meta", None) or {}).get("obs_names", ()))  # fmt: skip
+
+
+def can_fly(policy) -> bool:
+    """Whether terminal guidance can fly over `policy`: it has an environment and observes the
+    distance to the end of the path (v1's ``observation.distance_to_end``)."""
+    return getattr(policy, "env_config", None) is not None and "distance_to_end" in _frame_names(
+        policy
+    )
+
+
 class TerminalPolicy(OverFollower):
     """`follower` (SB3's `predict`, an `env_config` and `meta["obs_names"]`, as a loaded
     policy has) with the autopilot over its last metres; actions (N, 2) float32."""
@@ -136,10 +151,8 @@ class TerminalPolicy(OverFollower):
         from auv3d.control.autopilot import LOSAutopilot
 
         env = getattr(follower, "env_config", None)
-        # one frame's names: a frame-stacking policy is handed the environment's observation
-        names = list(getattr(follower, "frame_names", None)
-                     or getattr(follower, "meta", {}).get("obs_names", ()))  # fmt: skip
-        if env is None or "distance_to_end" not in names:
+        names = _frame_names(follower)
+        if not can_fly(follower):
             raise ValueError("terminal guidance needs a policy that observes the distance to "
                              "the end of the path (v1: observation.distance_to_end)")  # fmt: skip
         self.follower, self.cfg = follower, cfg or TERMINAL

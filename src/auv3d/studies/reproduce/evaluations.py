@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from auv3d.analysis.evaluate import AutopilotPolicy, evaluate
-from auv3d.analysis.terminal import TerminalPolicy, terminal_name
+from auv3d.analysis.terminal import TerminalPolicy, can_fly, terminal_name
 from auv3d.studies.reproduce.agents import Agent
 from auv3d.studies.reproduce.paper import (
     FRONT_LAMBDAS,
@@ -149,7 +149,7 @@ def seabed(controllers: list[Agent], episodes: int, seed: int, progress: bool,
     flyers = []
     for c in controllers:
         flyers.append((c.label, c.policy))
-        if "distance_to_end" in _obs_names(c.policy):
+        if can_fly(c.policy):
             flyers.append((terminal_name(c.label), TerminalPolicy(c.policy)))
     jobs = [(label, p, sc, episodes if sc in SEABED_LEVELS else 1)
             for label, p in flyers for sc in (*SEABED_LEVELS, *SEABED_TESTS)]  # fmt: skip
@@ -195,10 +195,6 @@ def _agent_info(a: Agent) -> dict:
             "trained_noise": _trained_noise(a.policy)}  # fmt: skip
 
 
-def _obs_names(policy) -> tuple:
-    return tuple(getattr(policy, "meta", None) and policy.meta.get("obs_names") or ())
-
-
 def _trained_noise(policy) -> float:
     cfg = getattr(policy, "env_config", None)
     return float(cfg.sensors.noise) if cfg is not None else 0.0
@@ -236,7 +232,7 @@ def evaluate_all(agents: list[Agent], episodes: int, seed: int, heldout_files: l
     robust = [c for c in controllers if c.name == "autopilot"
               or (not c.conditioned and c.lambda_r == ROBUST_LAMBDA)]  # fmt: skip
     robust += [c._replace(label=terminal_name(c.label), policy=TerminalPolicy(c.policy), seeds=())
-               for c in robust if "distance_to_end" in _obs_names(c.policy)]  # fmt: skip
+               for c in robust if can_fly(c.policy)]  # fmt: skip
     ev.run(seed, progress, workers)
 
     results: dict = {"agents": [_agent_info(a) for a in agents], "retrain": None,
