@@ -189,6 +189,31 @@ def test_terrainmix_mixes_seabed_and_obstacle_episodes_in_one_batch():
             assert (b.obstacles.ter_id[i] >= 0) == (b.scenarios[i].terrain is not None)
 
 
+def test_oceanmix_holds_seabed_noisy_current_and_traffic_episodes_in_one_batch():
+    from auv3d.world.terrain_scenarios import OCEAN_LEVELS
+
+    n = 60
+    b = _batch("oceanmix", n)
+    assert b.source.has_noisy_current and b.xi.shape[1] > 1
+    kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
+    assert {"terrain", "expert", "traffic"} <= set(kinds) <= {"terrain", *OCEAN_LEVELS}
+    assert 12 <= kinds.count("terrain") <= 36  # about 40 % (60 draws of p = 0.4)
+    # each slot carries its own episode's world: its seabed, its current noise, its movers
+    for _ in range(3):
+        for i, kind in enumerate(kinds):
+            sc = b.scenarios[i]
+            assert (b.obstacles.ter_id[i] >= 0) == (kind == "terrain")
+            assert b._noisy_current[i] == (kind == "expert")
+            assert b.obstacles.moving[i] == (kind == "traffic")
+            assert (sc.current_params is not None) == (kind == "expert")
+        for _ in range(5):
+            b.step(np.zeros((n, 2)))
+        for i in range(n):
+            b.reset_env(i)
+        kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
+    assert np.isfinite(b.obs).all()
+
+
 def test_traffic_level_moves_and_is_seeded():
     a, b = _batch("traffic", 4), _batch("traffic", 4)
     assert a.obstacles.moving.all()

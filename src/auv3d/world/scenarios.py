@@ -833,12 +833,12 @@ class ScenarioSource:
         if self._fixed is not None:
             cp = self._fixed.current_params
             return cp is not None and cp.sigma > 0
-        if self._extra is not None:
+        if self._extra is not None and not self._extra.noisy_current:
             return False
         if self._trap is not None and not self._trap.noisy_current:
             return False
         cp = self.current_params or CurrentParams()
-        return self.name in ("expert", "trapmix") and cp.sigma > 0
+        return (self.name in ("expert", "trapmix") or self._extra is not None) and cp.sigma > 0
 
     @property
     def max_waypoints(self) -> int:
@@ -861,15 +861,16 @@ class ScenarioSource:
         if self._fixed is not None:
             return self._fixed
         if self._extra is not None:
-            return self._extra.sample(rng, self.config)
+            return self._extra.sample(rng, self.config, self.current_params)
         if self._trap is not None:
             return self._trap.sample(rng, self.config, self.current_params)
         return random_scenario(self.name, rng, self.config, self.current_params)
 
 
 def _extra() -> tuple[dict, dict]:
-    """The seabed and traffic levels (name -> an object with ``sample(rng, config)``,
-    ``max_spheres(config)``, ``max_waypoints(config)``, ``terrain``) and tests (name -> a
+    """The seabed and traffic levels (name -> an object with ``sample(rng, config,
+    current_params)``, ``max_spheres(config)``, ``max_waypoints(config)``, ``terrain``,
+    ``noisy_current``) and tests (name -> a
     function giving the `Scenario`); imported here, on use, since those modules build on
     this one."""
     from auv3d.world import terrain_scenarios, traffic

@@ -14,7 +14,9 @@ Training level ``terrain`` (seeded, one draw per episode):
 * the start 0-10 m behind the first waypoint along x and 0-2 m above it.
 
 Training level ``terrainmix``: half the episodes ``terrain``, half an open-water level with
-obstacles (`TerrainMix`).
+obstacles (`TerrainMix`). Training level ``oceanmix``: 40 % ``terrain``, the rest spread evenly
+over ``intermediate``, ``proficient``, ``advanced``, ``expert`` (with its noisy current) and
+``traffic``, so that one batch holds every kind of episode an agent is asked to fly.
 
 Tests (fixed): ``terrain_following`` (a generated seabed, the path at 6 m altitude; its
 metric is the altitude error), ``canyon`` (a winding canyon, walls 28 m above the path) and
@@ -30,6 +32,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from auv3d.vehicle.current import CurrentParams
 from auv3d.world.path import QPMIPath, random_waypoints
 from auv3d.world.scenarios import (
     Scenario,
@@ -46,8 +49,17 @@ from auv3d.world.terrain import (
     heights_along,
     shallowest_near,
 )
+from auv3d.world.traffic import LEVELS as TRAFFIC_LEVELS
 
-__all__ = ["LEVELS", "MIX_LEVELS", "TESTS", "TerrainLevel", "TerrainMix", "follow_waypoints"]
+__all__ = [
+    "LEVELS",
+    "MIX_LEVELS",
+    "OCEAN_LEVELS",
+    "TESTS",
+    "TerrainLevel",
+    "TerrainMix",
+    "follow_waypoints",
+]
 
 MAX_CLIMB_DEG = 20.0  # steepest climb or dive between waypoints of a terrain-following path
 
@@ -109,6 +121,7 @@ class TerrainLevel:
     """Seabed beyond the path's horizontal extent [m] (> the sonar's 25 m range)."""
     ridge_height: tuple[float, float] = (10.0, 20.0)
     terrain: bool = True
+    noisy_current: bool = False
     generator: TerrainConfig = TerrainConfig()
     pool: int = 256
     """Base maps the episodes pick from (each generated once, from seed k, on first use)."""
@@ -130,7 +143,9 @@ class TerrainLevel:
         return (int(math.ceil((length + 2 * self.margin + 10) / s)) + 1,
                 int(math.ceil((spread + 2 * self.margin) / s)) + 1)  # fmt: skip
 
-    def sample(self, rng: np.random.Generator, config: ScenarioConfig) -> Scenario:
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
+               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
+        """One episode (in still water: `current_params` is not used)."""
         wp = random_waypoints(rng, self.n_waypoints, self.segment_length, self.max_azimuth_deg,
                               0.0)  # fmt: skip
         nx, ny = self.terrain_shape()
@@ -170,25 +185,35 @@ def _base_map(level: TerrainLevel, k: int) -> np.ndarray:
 
 
 MIX_LEVELS = ("intermediate", "proficient", "advanced")
-"""The open-water levels ``terrainmix`` mixes in (not expert: its Gauss-Markov current needs
-noise drawn for the whole batch, which a seabed level does not have)."""
+"""The open-water levels ``terrainmix`` mixes in."""
+
+OCEAN_LEVELS = ("intermediate", "proficient", "advanced", "expert", "traffic")
+"""The levels ``oceanmix`` mixes in: every obstacle level, the noisy current and traffic."""
 
 
 @dataclass(frozen=True)
 class TerrainMix:
-    """The ``terrainmix`` training level: with probability `terrain_fraction` an episode of
-    ``terrain``, else one of `MIX_LEVELS` in open water (uniformly), so that every batch asks
-    for flying near the floor and for avoiding obstacles at once. Trained on one level after
-    the other, an agent kept what it learned first: flown over terrain first it followed the
-    floor and then met every sphere of the next level (99-100 % collisions), and with open
-    water first it kept the floor at the edge of the sonar's reach (experiments/seabed.md)."""
+    """A training level that mixes the seabed into open water: with probability
+    `terrain_fraction` an episode of ``terrain``, else one of `levels` (uniformly), so that
+    every batch asks for flying near the floor and for avoiding obstacles at once. Trained on
+    one level after the other, an agent kept what it learned first: flown over terrain first
+    it followed the floor and then met every sphere of the next level (99-100 % collisions),
+    and with open water first it kept the floor at the edge of the sonar's reach
+    (experiments/seabed.md). ``terrainmix`` mixes `MIX_LEVELS`, ``oceanmix`` `OCEAN_LEVELS`."""
 
+    name: str = "terrainmix"
     terrain_fraction: float = 0.5
+    levels: tuple[str, ...] = MIX_LEVELS
     level: TerrainLevel = TerrainLevel()
     terrain: bool = True
 
+    @property
+    def noisy_current(self) -> bool:
+        """Whether some episodes carry expert's Gauss-Markov current."""
+        return "expert" in self.levels
+
     def max_spheres(self, config: ScenarioConfig) -> int:
-        return max(ScenarioSource(name, config).max_obstacles for name in MIX_LEVELS)
+        return max(ScenarioSource(name, config).max_obstacles for name in self.levels)
 
     def max_cylinders(self, config: ScenarioConfig) -> int:
         return 0
@@ -199,16 +224,24 @@ class TerrainMix:
     def terrain_shape(self) -> tuple[int, int]:
         return self.level.terrain_shape()
 
-    def sample(self, rng: np.random.Generator, config: ScenarioConfig) -> Scenario:
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
+               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
         if rng.random() < self.terrain_fraction:
             sc, name = self.level.sample(rng, config), "terrain"
         else:
-            name = MIX_LEVELS[int(rng.integers(len(MIX_LEVELS)))]
-            sc = random_scenario(name, rng, config)
-        return dataclasses.replace(sc, name=f"terrainmix/{name}")
+            name = self.levels[int(rng.integers(len(self.levels)))]
+            if name in TRAFFIC_LEVELS:
+                sc = TRAFFIC_LEVELS[name].sample(rng, config)
+            else:
+                sc = random_scenario(name, rng, config, current_params)
+        return dataclasses.replace(sc, name=f"{self.name}/{name}")
 
 
-LEVELS = {"terrain": TerrainLevel(), "terrainmix": TerrainMix()}
+LEVELS = {
+    "terrain": TerrainLevel(),
+    "terrainmix": TerrainMix(),
+    "oceanmix": TerrainMix("oceanmix", 0.4, OCEAN_LEVELS),
+}
 """The seabed training levels (`auv3d.world.scenarios.ScenarioSource` names them)."""
 
 

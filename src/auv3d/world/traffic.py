@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv3d.vehicle.current import CurrentParams
 from auv3d.world.obstacles import check_cylinders, check_tracks, track_velocity
 from auv3d.world.path import QPMIPath
 from auv3d.world.scenarios import Scenario, ScenarioConfig, random_scenario, start_state
@@ -59,6 +60,7 @@ class TrafficLevel:
     """The ``traffic`` training level (module docstring)."""
 
     terrain: bool = False
+    noisy_current: bool = False
 
     def max_spheres(self, config: ScenarioConfig) -> int:
         return 1 + 3 + SCHOOL
@@ -69,7 +71,9 @@ class TrafficLevel:
     def max_waypoints(self, config: ScenarioConfig) -> int:
         return config.n_waypoints
 
-    def sample(self, rng: np.random.Generator, config: ScenarioConfig) -> Scenario:
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
+               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
+        """One episode (in still water: `current_params` is not used)."""
         base = random_scenario("intermediate", rng, config)
         path, L = base.path, base.path.length
         centers, radii = list(base.obstacle_centers), list(base.obstacle_radii)
