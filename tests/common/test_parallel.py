@@ -64,8 +64,9 @@ def test_ctrl_c_stops_the_workers_and_raises_in_the_parent(tmp_path):
         "    raise SystemExit(130)\n"
     )
     default_sigint = lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)  # noqa: E731
-    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
-                         preexec_fn=default_sigint)  # (as in test_cli.py)
+    p = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )  # (as in test_cli.py)
     workers = [int(p.stdout.readline().split()[1]) for _ in range(2)]  # both have started
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)

@@ -29,8 +29,13 @@ import numpy as np
 
 from auv3d.world.path import QPMIPath
 
-__all__ = ["end_normal_error", "estimate_success", "evaluate_setting", "navigation_bound",
-           "navigation_summary"]
+__all__ = [
+    "end_normal_error",
+    "estimate_success",
+    "evaluate_setting",
+    "navigation_bound",
+    "navigation_summary",
+]
 
 
 def _estimate(ro) -> np.ndarray:

@@ -19,8 +19,14 @@ ROBUST_SCENARIO = "expert"
 ROBUST_LAMBDA = 0.5
 # The seabed and traffic study (issue 25): levels (episodes each) and fixed tests (one episode)
 SEABED_LEVELS = ("terrain", "traffic")
-SEABED_TESTS = ("terrain_following", "canyon", "seamount", "crossing_traffic", "head_on",
-                "turning_traffic")
+SEABED_TESTS = (
+    "terrain_following",
+    "canyon",
+    "seamount",
+    "crossing_traffic",
+    "head_on",
+    "turning_traffic",
+)
 METRICS = (("success_rate", "success"), ("collision_rate", "collision"),
            ("mean_tracking_error_m", "error"))  # fmt: skip
 
