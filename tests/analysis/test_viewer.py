@@ -232,6 +232,7 @@ def test_viewer_page_in_a_browser(browser, tmp_path):
     _check_page(browser, viewer.write_viewer(rollouts, tmp_path / "view.html", max_frames=30))
 
 
+@pytest.mark.slow  # two more page loads (~15 s): `make test-slow`
 def test_browser_check_fails_on_a_broken_viewer(browser, tmp_path, monkeypatch):
     """The checks above can fail: a slider that moves nothing, and a script error."""
     rollouts = [_rollout("first")]

@@ -216,24 +216,29 @@ def test_make_vec_without_a_mode_gives_the_batched_env():
 
 # -- the thread rule ---------------------------------------------------------------------------
 def _threads_after(code: str, env: dict | None = None) -> str:
+    """numba's thread count printed after each line of `code`, run in a fresh interpreter (one
+    line per printed count, then the end of stderr)."""
     import os
 
     e = {**os.environ, "NUMBA_NUM_THREADS": "2", **(env or {})}
     e.pop("AUV3D_THREADS", None) if env is None or "AUV3D_THREADS" not in env else None
-    out = subprocess.run([sys.executable, "-c", "import numba, auv3d\n" + code
-                          + "\nprint(numba.get_num_threads())"],
+    prog = "".join(f"{line}\nprint(numba.get_num_threads())\n" for line in code.splitlines())
+    out = subprocess.run([sys.executable, "-c", "import numba, auv3d\n" + prog],
                          capture_output=True, text=True, env=e, timeout=120)  # fmt: skip
-    return (out.stdout.strip().splitlines() or [""])[-1] + out.stderr.strip()[-300:]
+    return " ".join(out.stdout.split()) + out.stderr.strip()[-300:]
 
 
 @pytest.mark.skipif(len(__import__("os").sched_getaffinity(0)) < 2, reason="needs 2 CPUs")
 def test_library_applies_the_cli_thread_rule_and_can_be_overridden():
-    set_one = "numba.set_num_threads(1)\n"
-    assert _threads_after(set_one + "auv3d.make_vec(2)") == "2"  # the rule: the CPUs
-    assert _threads_after(set_one + "auv3d.make()") == "2"
-    assert _threads_after(set_one + "import gymnasium as g; g.make_vec('auv3d/PathColav3d-v0', 2)"
-                          ) == "2"  # fmt: skip
-    assert _threads_after("auv3d.make_vec(2, threads=1)") == "1"
+    # One interpreter for the calls without an environment variable: each call applies the
+    # rule again (the CPUs: 2) after numba was set to 1, and `threads=` overrides it
+    set_one = "numba.set_num_threads(1); "
+    assert _threads_after(
+        set_one + "auv3d.make_vec(2)\n"
+        + set_one + "auv3d.make()\n"
+        + set_one + "import gymnasium as g; g.make_vec('auv3d/PathColav3d-v0', 2)\n"
+        + "auv3d.make_vec(2, threads=1)"
+    ) == "2 2 2 1"  # fmt: skip
     assert _threads_after("auv3d.make_vec(2)", {"AUV3D_THREADS": "1"}) == "1"
     err = _threads_after("auv3d.make_vec(2)", {"AUV3D_THREADS": "many"})
     assert "AUV3D_THREADS must be an integer" in err
