@@ -5,6 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TORCH  ?= torch==2.13.0
+TEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
 
 .PHONY: venv demo test test-slow lint bench docs clean
 
@@ -22,19 +23,23 @@ demo: venv
 	$(BIN)/auv3d demo --out results
 	$(BIN)/auv3d reproduce --agents agents --out report
 
-# The docs build first, warnings as errors: a docstring that no longer renders or a broken
+# numba's cache compiled first, one part per core (tests/warm_numba_cache.py); the docs
+# build on the core whose part ends first (the serial part takes ~45 s, the parallel one
+# ~80 s on a fresh clone), warnings as errors: a docstring that no longer renders or a broken
 # link or anchor fails `make test`. No --quiet: with it mkdocs 1.6 drops warnings before
 # --strict counts them, and a broken build passes.
-# numba's cache compiled first, one part per core (tests/warm_numba_cache.py); then the
-# suite on both cores (pytest-xdist), then the timing checks alone (marker `alone`).
+# Then the suite with one pytest-xdist worker more than the CPUs (TEST_WORKERS): the
+# subprocess, signal and browser tests wait on other processes for a good part of their
+# time, and a third worker fills it (2 cores, idle: 164 s with 2 workers, 128 s with 3,
+# 126 s with 4). Then the timing checks alone (marker `alone`).
 # The 3D viewer's browser test drives Debian's chromium through Playwright: .ci/run installs
 # chromium and sets CI (without it the test fails there); elsewhere it skips, saying so, until
 # `apt-get install -y chromium`.
 test: venv
-	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
-	$(BIN)/python tests/warm_numba_cache.py serial & pid=$$!; \
+	( $(BIN)/python tests/warm_numba_cache.py serial && \
+	  NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site ) & pid=$$!; \
 	  $(BIN)/python tests/warm_numba_cache.py parallel && wait $$pid
-	$(BIN)/python -m pytest -q -n 2 -m "not slow and not alone"
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) -m "not slow and not alone"
 	sync  # the suite's written files flushed first: the timing checks want an idle machine
 	$(BIN)/python -m pytest -q -m "alone and not slow"
 
