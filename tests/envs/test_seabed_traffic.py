@@ -91,6 +91,70 @@ def test_seabed_collision_and_sonar_in_the_env(tmp_path):
     assert 8.5 < b.sim.x[0, 2] < 9.5  # within the 1 m safety radius of the floor
 
 
+def test_seabed_removal_takes_the_floor_out_of_the_observed_image_and_keeps_what_rises(tmp_path):
+    # A flat floor 10 m below the path, a sphere of r = 5 m standing on it 15 m ahead
+    np.save(tmp_path / "floor.npy", np.full((50, 20), 10.0))
+    f = _file(tmp_path, "floor_sphere", {
+        "waypoints": [[0, 0, 0], [100, 0, 0], [200, 0, 0]],
+        "terrain": {"file": "floor.npy", "spacing": [5.0, 5.0], "origin": [-20.0, -50.0]},
+        "obstacles": [{"center": [15.0, 0.0, 5.0], "radius": 5.0}],
+    })  # fmt: skip
+    v1 = default_env_config("v1")
+    b0 = _batch(f, config=v1)
+    b1 = _batch(f, config=v1.replace(sensors={"sonar_floor_m": 1.0}))
+    assert b1.altimeter.altitude[0] == pytest.approx(10.0)  # the filter turned the altimeter on
+    R, d = b0.config.sonar.range_m, b0.dist[0]
+    only = pad_obstacles([(np.array([[15.0, 0.0, 5.0]]), np.array([5.0]))])
+    d_sphere = np.empty_like(d)
+    cast_rays(only, 0, b0.sim.x[0, :3], b0.sim.x[0, 3:6], ray_directions(b0.config.sonar), R,
+              d_sphere)  # fmt: skip
+    sphere = (d_sphere < R) & (d_sphere <= d)
+    floor = (d < R) & ~sphere
+    assert floor.sum() > 20 and sphere.sum() > 3
+    seen = b1.nav.dist_meas[0]  # the observed image, filtered
+    assert (seen[floor] == R).all()  # every floor return is gone
+    # of the sphere, what stands more than the 1 m margin above the floor along its ray stays
+    kept = sphere & (seen < R)
+    np.testing.assert_array_equal(seen[kept], d[kept])
+    assert kept.sum() >= 0.7 * sphere.sum()
+    assert 0 < b1.pooled[0].sum() < b0.pooled[0].sum()
+    # the reward's truth is untouched
+    assert b1.r_oa[0] == b0.r_oa[0]
+    np.testing.assert_array_equal(b1.dist, b0.dist)
+    with pytest.raises(ValueError, match="sensors.sonar_floor_m: v1 options"):
+        EnvConfig().replace(sensors={"sonar_floor_m": 1.0})
+
+
+def test_floor_filter_removes_a_flat_floor_within_its_margin_only():
+    from auv3d.sensors.sonar_noise import floor_filter
+
+    rays = ray_directions()
+    R, alt = 25.0, 8.0
+    att = np.array([0.05, -0.1, 0.7])  # rolled and pitched: d_z from the third row of R_zyx
+    c = np.cos
+    s = np.sin
+    row = np.array([-s(att[1]), c(att[1]) * s(att[0]), c(att[1]) * c(att[0])])
+    dz = rays @ row
+    t_floor = np.where(dz > 0, alt / np.where(dz > 0, dz, 1.0), np.inf)
+    img = np.where(t_floor < R, t_floor, R)
+    hits = img < R
+    img[hits] -= 0.4  # 0.4 m short of the flat floor: floor within a 0.5 m margin
+    near = np.flatnonzero(hits.ravel())[::5]
+    img.ravel()[near] = t_floor.ravel()[near] - 2.0  # 2 m above the floor: an object
+    out = img.copy()
+    floor_filter(out, att, rays, alt, R, 30.0, 0.5)
+    keep = np.zeros(img.shape, dtype=bool)
+    keep.ravel()[near] = True
+    np.testing.assert_array_equal(out[keep], img[keep])
+    assert (out[hits & ~keep] == R).all()
+    tight = img.copy()
+    floor_filter(tight, att, rays, alt, R, 30.0, 0.3)  # a margin below the 0.4 m: all stay
+    np.testing.assert_array_equal(tight, img)
+    none = img.copy()
+    floor_filter(none, att, rays, 30.0, R, 30.0, 0.5)  # no floor reading: nothing removed
+    np.testing.assert_array_equal(none, img)
+
+
 def test_scenario_files_name_terrain_files_and_bad_ones_are_one_line_errors(tmp_path):
     sc = terrain_following()
     save_terrain(sc.terrain, tmp_path / "floor.csv")

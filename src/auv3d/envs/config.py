@@ -131,6 +131,7 @@ class EnvConfig:
                 "observation.frame_stack": self.observation.frame_stack != 1,
                 "action.residual": self.action.residual,
                 "action.repeat": self.action.repeat != 1,
+                "sensors.sonar_floor_m": self.sensors.sonar_floor_m != 0.0,
             }
             used = [k for k, on in v1_only.items() if on]
             if used:

@@ -58,7 +58,7 @@ from auv3d.sensors.navigation import (
     noise_row,
 )
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
-from auv3d.sensors.sonar_noise import corrupt_scan, persistent_scan
+from auv3d.sensors.sonar_noise import corrupt_scan, floor_filter, persistent_scan
 from auv3d.sim import guidance as gd
 from auv3d.sim.episode import (
     DIVERGED,
@@ -111,7 +111,7 @@ class EnvConsts(NamedTuple):
     path_on_estimate: bool  # path-following reward terms on the estimate (RewardConfig)
     n_sonar: int  # pooled sonar values in the observation (they follow the 14 states)
     n_extra: int  # v1 observation values after the sonar
-    alt_on: bool  # the altimeter runs (v1 observation "altitude")
+    alt_on: bool  # the altimeter runs (v1 observation "altitude", or the seabed removal)
     alt_range: float  # its range [m] and noise (already scaled by sensors.noise)
     alt_s0: float
     alt_frac: float
@@ -161,14 +161,16 @@ COLLIDED, SUCCESS, TERMINATED, TRUNCATED = range(4)
 
 
 @njit(cache=True)
-def _sense(n, s, ob, sn, c, nv, nc, step):
+def _sense(n, s, ob, sn, c, nv, nc, al, step):
     """Sonar scan of vehicle n, its pooled closeness image and r_oa. The scan is cast from
     the true pose (the sensor is on the vehicle); r_oa reads the true distances sn.dist, the
     observation's image the measured ones (sensors.sonar_noise; then the vehicle's
-    despeckling, if on; latency: the previous scan)."""
+    despeckling and seabed removal, if on, the latter with the altimeter's last reading al
+    and the true roll and pitch, whose AHRS errors of 0.2 deg are small beside its margin;
+    latency: the previous scan)."""
     x = s.x
     scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
-    if nc.sonar_on or nc.latency or nc.persistence > 0.0:
+    if nc.sonar_on or nc.latency or nc.persistence > 0.0 or nc.floor > 0.0:
         img = nv.dist_meas[n]
         if nc.sonar_on:
             js = noise_row(step, nc.chunk) // nc.period  # this scan's row of draws
@@ -178,6 +180,9 @@ def _sense(n, s, ob, sn, c, nv, nc, step):
             img[:, :] = sn.dist[n]
         if nc.persistence > 0.0:  # the vehicle's despeckling, before the latency
             persistent_scan(img, nv.dist_hist[n], step == 0, c.range_m, nc.persistence)
+        if nc.floor > 0.0:  # the vehicle's seabed removal
+            floor_filter(img, x[n, 3:6], sn.rays, al.altitude[n], c.range_m, c.alt_range,
+                         nc.floor)  # fmt: skip
         if nc.latency:  # the observation shows the previous scan (the first: itself)
             prev = nv.dist_prev[n]
             if step == 0:
@@ -310,7 +315,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
         advance_obstacles(ob, n, vc.h)
         clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
         if steps[n] % c.period == 0:
-            _sense(n, s, ob, sn, c, nv, nc, steps[n])
+            _sense(n, s, ob, sn, c, nv, nc, al, steps[n])
         if c.alt_on:
             altimeter_one(n, ob, x[n, :3], x[n, 3:6], al, c.alt_range, c.alt_s0, c.alt_frac,
                           c.alt_drop, c.alt_noisy, steps[n])  # fmt: skip
@@ -409,7 +414,7 @@ def _refresh(n, s, vc, pa, g, ob, sn, e, c, nv, nc, al):
         nav_reset(n, x, nv, nc)
         for j in range(s.track.shape[1]):
             nv.track[n, j] = s.track[n, j]
-    _sense(n, s, ob, sn, c, nv, nc, 0)
+    _sense(n, s, ob, sn, c, nv, nc, al, 0)
     if nc.nav_on:
         navigate(n, 0, x, s.v_n, nv, nc, e.meas)
     else:
@@ -505,7 +510,7 @@ class AUVBatch:
             path_on_estimate=r.path_on_estimate,
             n_sonar=pr * pc,
             n_extra=len(ob.extra_names()),
-            alt_on=ob.altitude,
+            alt_on=ob.altitude or cfg.sensors.sonar_floor_m > 0,
             alt_range=cfg.altimeter.range_m,
             alt_s0=cfg.sensors.noise * cfg.altimeter.sigma_m,
             alt_frac=cfg.sensors.noise * cfg.altimeter.sigma_frac,

@@ -198,6 +198,12 @@ class SensorConfig:
     agrees within this distance [m] with the same ray's reading in one of the two scans
     before, else the ray holds its last reading if the two before agree, else reads nothing
     (`sonar_noise.persistent_scan`). At any noise: it is processing, not a sensor model."""
+    sonar_floor_m: float = 0.0
+    """The vehicle's seabed removal (v1 option; 0: off): a ray pointing down whose reading
+    lies no nearer than this margin [m] short of where a flat floor at the altimeter's
+    altitude would put it reads nothing (`sonar_noise.floor_filter`); returns from what
+    rises from the floor stay. Turns the altimeter on (`auv3d.sensors.altimeter`). At any
+    noise: processing, not a sensor model."""
 
     def __post_init__(self) -> None:
         pos = self.usbl_position
@@ -250,7 +256,7 @@ class SensorConfig:
     def exact(self) -> bool:
         """True: the observation is the truth (no model on, no latency)."""
         return not (self.navigation_on or self.sonar_noise_on or self.sonar_latency
-                    or self.sonar_persistence_m > 0)
+                    or self.sonar_persistence_m > 0 or self.sonar_floor_m > 0)
 
     def consts(self, h: float, period: int) -> NavConsts:
         """The compiled step's scalars at this noise level, for step h [s] and sonar update
@@ -264,6 +270,7 @@ class SensorConfig:
             sonar_on=self.sonar_noise_on,
             latency=self.sonar_latency,
             persistence=self.sonar_persistence_m,
+            floor=self.sonar_floor_m,
             h=float(h),
             dvl_frac=k * self.dvl_sigma_frac,
             dvl_floor=k * self.dvl_sigma_m_s,
@@ -354,6 +361,7 @@ class NavConsts(NamedTuple):
     sonar_on: bool  # sonar range noise, dropout, clutter
     latency: bool  # one scan of sonar latency
     persistence: float  # sonar persistence tolerance [m] (0: off)
+    floor: float  # sonar seabed-removal margin [m] (0: off)
     h: float  # step [s]
     dvl_frac: float  # bottom-track sigma = frac |v| + floor [m/s]
     dvl_floor: float
@@ -409,7 +417,7 @@ class NavArrays(NamedTuple):
         K = nc.chunk if nc.nav_on else 0
         S = nc.scans if nc.sonar_on else 0
         filtering = nc.persistence > 0
-        R, C = shape if (nc.sonar_on or nc.latency or filtering) else (1, 1)
+        R, C = shape if (nc.sonar_on or nc.latency or filtering or nc.floor > 0) else (1, 1)
         Rh, Ch = shape if filtering else (1, 1)
         white, bias0, walk = sensors.sigma_arrays()
         return NavArrays(

@@ -16,6 +16,9 @@ draw per ray serves all three models (the sonar's share of the noise draws halve
 Phi^-1 is Acklam's rational approximation (relative error below 1.2e-9), v clipped to
 [1e-12, 1 - 1e-12] (|w| <= 7).
 
+Two kinds of the vehicle's own processing of the measured image follow (v1 options, at any
+noise): `persistent_scan` (despeckling) and `floor_filter` (seabed removal).
+
 The obstacle-avoidance reward r_oa keeps the *true* distances (the reward is the designer's,
 not the vehicle's); only the observation sees the measured image (`auv3d.envs.core`).
 """
@@ -26,7 +29,7 @@ import math
 
 from numba import njit
 
-__all__ = ["corrupt_scan", "normal_ppf", "persistent_scan"]
+__all__ = ["corrupt_scan", "floor_filter", "normal_ppf", "persistent_scan"]
 
 _A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
       1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)  # fmt: skip
@@ -104,3 +107,32 @@ def persistent_scan(img, hist, first, range_m, tol):
             if abs(d - p) <= tol or abs(d - q) <= tol:
                 continue
             img[a, b] = p if abs(p - q) <= tol else range_m
+
+
+@njit(cache=True)
+def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin):
+    """The vehicle's seabed removal (`SensorConfig.sonar_floor_m`), ray by ray, in place.
+
+    A ray pointing down, whose unit direction has NED down component d_z > 0, would meet a
+    flat floor `altitude` [m] below the vehicle at t_f = altitude / d_z. A reading d (img
+    (R, C) [m]) with d >= t_f - `margin` [m] is taken for the floor and reads nothing
+    (range_m). Nearer returns stay: whatever rises from the floor by more than the margin
+    along the ray. Nothing is removed without a floor reading (altitude >= alt_range).
+
+    attitude (3,) = [phi, theta, psi] [rad] (d_z needs only roll and pitch: the third row
+    of R_zyx, Fossen 2021 eq. 2.18, is [-s(theta), c(theta) s(phi), c(theta) c(phi)]);
+    rays_b (R, C, 3) unit body-frame directions. Standard practice in forward-looking sonar
+    processing is to mask the seabed band with the measured altitude; this is its flat-floor
+    form."""
+    if altitude >= alt_range:
+        return
+    st, ct = math.sin(attitude[1]), math.cos(attitude[1])
+    a, b, c = -st, ct * math.sin(attitude[0]), ct * math.cos(attitude[0])
+    for j in range(img.shape[0]):
+        for i in range(img.shape[1]):
+            d = img[j, i]
+            if d >= range_m:
+                continue
+            dz = a * rays_b[j, i, 0] + b * rays_b[j, i, 1] + c * rays_b[j, i, 2]
+            if dz > 0.0 and d >= altitude / dz - margin:
+                img[j, i] = range_m
