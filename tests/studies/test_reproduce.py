@@ -350,8 +350,9 @@ def test_reproduce_end_to_end(tmp_path, templates):
     # setting 0 is the exact env: the same numbers as the quantitative table's expert column
     exact = rb["results"]["v0 λ_r=0.5"][0]
     assert exact["success_rate"] == q["v0 λ_r=0.5"]["expert"]["success_rate"]
-    assert exact["navigation_bound"] == 1.0 and exact["estimate_success_rate"] == exact[
-        "success_rate"]  # exact sensing: the estimate is the truth
+    assert (
+        exact["navigation_bound"] == 1.0 and exact["estimate_success_rate"] == exact["success_rate"]
+    )  # exact sensing: the estimate is the truth
     assert rb["results"]["autopilot"][1]["noise"] == 1.0
     for ms in rb["results"].values():
         assert all(0.0 <= m["navigation_bound"] <= 1.0 for m in ms)

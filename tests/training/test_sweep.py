@@ -109,8 +109,13 @@ def test_interrupted_sweep_resumes_unfinished_trials(tmp_path):
            "--cpus-per-trial", "2", "--num-envs", "8", "--episodes", "2", "--storage",
            str(tmp_path), "--name", "intr"] + [a for o in TINY for a in ("--set", o)]  # fmt: skip
     env = {**os.environ, "RAY_DEDUP_LOGS": "0"}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     # (Ctrl-C's default in the child even when the suite runs in the background, test_cli.py)
     deadline = time.time() + 600
     finished = []

@@ -207,9 +207,17 @@ class SensorConfig:
 
     def __post_init__(self) -> None:
         pos = self.usbl_position
-        if not (isinstance(pos, tuple) and len(pos) in (0, 3)
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                        and math.isfinite(v) and abs(v) <= MAX_EXTENT_M for v in pos)):
+        if not (
+            isinstance(pos, tuple)
+            and len(pos) in (0, 3)
+            and all(
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and abs(v) <= MAX_EXTENT_M
+                for v in pos
+            )
+        ):
             raise ValueError(f"sensors.usbl_position must be [] or [x, y, z] with finite "
                              f"|values| <= {MAX_EXTENT_M:g} m, got {pos!r}")  # fmt: skip
         for name, value in self.__dict__.items():
@@ -255,8 +263,13 @@ class SensorConfig:
     @property
     def exact(self) -> bool:
         """True: the observation is the truth (no model on, no latency)."""
-        return not (self.navigation_on or self.sonar_noise_on or self.sonar_latency
-                    or self.sonar_persistence_m > 0 or self.sonar_floor_m > 0)
+        return not (
+            self.navigation_on
+            or self.sonar_noise_on
+            or self.sonar_latency
+            or self.sonar_persistence_m > 0
+            or self.sonar_floor_m > 0
+        )
 
     def consts(self, h: float, period: int) -> NavConsts:
         """The compiled step's scalars at this noise level, for step h [s] and sonar update
@@ -643,8 +656,9 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
             if fix_age[n] * h >= 2.0 * rho / SOUND_SPEED:
                 fix_age[n] = 0
                 if un[n, j, 1] >= nc.p_fix_drop:
-                    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], depth,
-                                                       usbl[n], w[FIX], w[FIX + 1], nc)
+                    z_N, z_E, r00, r01, r11 = usbl_fix(
+                        x[n, 0], x[n, 1], x[n, 2], depth, usbl[n], w[FIX], w[FIX + 1], nc
+                    )
                     _fix_update(P_nav[n], p, psi_bias, n, z_N, z_E, r00, r01, r11)
                     fix_count[n] += 1
         # Current: random-walk prediction, then the DVL's two modes as its measurement
