@@ -119,7 +119,7 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin):
     (range_m). Nearer returns stay: whatever rises from the floor by more than the margin
     along the ray. Nothing is removed without a floor reading (altitude >= alt_range).
 
-    attitude (3,) = [phi, theta, psi] [rad] (d_z needs only roll and pitch: the third row
+    attitude (3,) = `[phi, theta, psi]` [rad] (d_z needs only roll and pitch: the third row
     of R_zyx, Fossen 2021 eq. 2.18, is [-s(theta), c(theta) s(phi), c(theta) c(phi)]);
     rays_b (R, C, 3) unit body-frame directions. Standard practice in forward-looking sonar
     processing is to mask the seabed band with the measured altitude; this is its flat-floor
