@@ -125,6 +125,19 @@ def test_seabed_removal_takes_the_floor_out_of_the_observed_image_and_keeps_what
         EnvConfig().replace(sensors={"sonar_floor_m": 1.0})
 
 
+def test_seabed_removal_leaves_a_sphere_the_altimeter_reads_below_the_vehicle(tmp_path):
+    # Open water; a sphere 3 m under the vehicle's start, which the altimeter reads as a floor
+    f = _file(tmp_path, "sphere_below", {
+        "waypoints": [[0, 0, 0], [100, 0, 0], [200, 0, 0]],
+        "obstacles": [{"center": [0.0, 0.0, 7.0], "radius": 4.0}],
+    })  # fmt: skip
+    b = _batch(f, config=default_env_config("v1").replace(sensors={"sonar_floor_m": 2.0}))
+    assert b.altimeter.altitude[0] == pytest.approx(3.0)
+    assert (b.dist[0] < b.config.sonar.range_m).sum() >= 5  # the sonar sees the sphere
+    # most downward rays pass the sphere and read nothing: no floor, nothing removed
+    np.testing.assert_array_equal(b.nav.dist_meas[0], b.dist[0])
+
+
 def test_floor_filter_removes_a_flat_floor_within_its_margin_only():
     from auv3d.sensors.sonar_noise import floor_filter
 

@@ -29,7 +29,14 @@ import math
 
 from numba import njit
 
-__all__ = ["corrupt_scan", "floor_filter", "normal_ppf", "persistent_scan"]
+__all__ = [
+    "FLOOR_LOCK",
+    "FLOOR_LOCK_M",
+    "corrupt_scan",
+    "floor_filter",
+    "normal_ppf",
+    "persistent_scan",
+]
 
 _A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
       1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)  # fmt: skip
@@ -109,6 +116,19 @@ def persistent_scan(img, hist, first, range_m, tol):
             img[a, b] = p if abs(p - q) <= tol else range_m
 
 
+FLOOR_LOCK = 0.6
+"""Share [-] of the downward rays a flat floor at the measured altitude would put in range
+that must read a return no nearer than `FLOOR_LOCK_M` short of it before `floor_filter`
+removes anything: the floor fills the image's lower rows, a sphere under the vehicle (which
+the altimeter reads as well) only a few of them. Over the `terrain` level (the autopilot
+flying it, 1,254 scans) that share has median 0.88 and 5th percentile 0.57; over the
+spheres of expert and advanced that the altimeter read, at most 0.56."""
+
+FLOOR_LOCK_M = 2.0
+"""[m] How far short of the flat floor a return counts for `FLOOR_LOCK`, whatever the
+removal margin: a wide margin would count a sphere's returns as floor."""
+
+
 @njit(cache=True)
 def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin):
     """The vehicle's seabed removal (`SensorConfig.sonar_floor_m`), ray by ray, in place.
@@ -117,7 +137,10 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin):
     flat floor `altitude` [m] below the vehicle at t_f = altitude / d_z. A reading d (img
     (R, C) [m]) with d >= t_f - `margin` [m] is taken for the floor and reads nothing
     (range_m). Nearer returns stay: whatever rises from the floor by more than the margin
-    along the ray. Nothing is removed without a floor reading (altitude >= alt_range).
+    along the ray. Nothing is removed without a floor reading (altitude >= alt_range), nor
+    unless the image confirms the floor: at least `FLOOR_LOCK` of the rays with t_f within
+    range read a return no nearer than `FLOOR_LOCK_M` short of it (over a sphere, which the
+    altimeter also reads, most of them pass it and read nothing).
 
     attitude (3,) = `[phi, theta, psi]` [rad] (d_z needs only roll and pitch: the third row
     of R_zyx, Fossen 2021 eq. 2.18, is [-s(theta), c(theta) s(phi), c(theta) c(phi)]);
@@ -128,6 +151,16 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin):
         return
     st, ct = math.sin(attitude[1]), math.cos(attitude[1])
     a, b, c = -st, ct * math.sin(attitude[0]), ct * math.cos(attitude[0])
+    expected, floor = 0, 0
+    for j in range(img.shape[0]):
+        for i in range(img.shape[1]):
+            dz = a * rays_b[j, i, 0] + b * rays_b[j, i, 1] + c * rays_b[j, i, 2]
+            if dz > 0.0 and altitude < range_m * dz:  # t_f within range
+                expected += 1
+                if range_m > img[j, i] >= altitude / dz - FLOOR_LOCK_M:
+                    floor += 1
+    if expected == 0 or floor < FLOOR_LOCK * expected:
+        return
     for j in range(img.shape[0]):
         for i in range(img.shape[1]):
             d = img[j, i]
