@@ -19,6 +19,10 @@ from pathlib import Path
 
 from auv3d.analysis.evaluate import evaluate
 from auv3d.policies.policy import load_policy
+from auv3d.sensors.sonar_noise import FLOOR_LOCK, FLOOR_LOCK_M
+
+FLOOR_CHECK = (f"{FLOOR_LOCK * 100:g} % of the downward rays within {FLOOR_LOCK_M:g} m "
+               "(FLOOR_LOCK, FLOOR_LOCK_M)")
 
 
 def main() -> None:
@@ -42,7 +46,8 @@ def main() -> None:
                 rec = {"agent": args.agent, "seed": name, "margin_m": margin, "level": level,
                        "episode_seed": args.seed, "episodes": args.episodes,
                        "success": m["success_rate"], "collision": m["collision_rate"],
-                       "end_reasons": m.get("end_reasons"), "wall_s": round(time.time() - t0, 1)}  # fmt: skip
+                       "end_reasons": m.get("end_reasons"), "wall_s": round(time.time() - t0, 1),
+                       "floor_check": FLOOR_CHECK}  # fmt: skip
                 print(f"{name} margin {margin:g} m {level}: {100 * rec['success']:.0f} % / "
                       f"{100 * rec['collision']:.0f} %", flush=True)  # fmt: skip
                 with args.log.open("a") as f:
