@@ -833,12 +833,12 @@ class ScenarioSource:
         if self._fixed is not None:
             cp = self._fixed.current_params
             return cp is not None and cp.sigma > 0
-        if self._extra is not None and not self._extra.noisy_current:
-            return False
+        cp = self.current_params or CurrentParams()
+        if self._extra is not None:
+            return self._extra.noisy_current and cp.sigma > 0
         if self._trap is not None and not self._trap.noisy_current:
             return False
-        cp = self.current_params or CurrentParams()
-        return (self.name in ("expert", "trapmix") or self._extra is not None) and cp.sigma > 0
+        return self.name in ("expert", "trapmix") and cp.sigma > 0
 
     @property
     def max_waypoints(self) -> int:
