@@ -3,11 +3,15 @@
     PYTHONPATH=src python experiments/seabed_removal.py --agent agents/traffic/lambda0.5 \
         --seeds seed0 seed1 seed2 --margins 0 8 12 --levels terrain expert advanced traffic \
         [--seed 5000] [--episodes 100] [--log experiments/seabed_removal.jsonl]
+    PYTHONPATH=src python experiments/seabed_removal.py --policies RUN/policy ... \
+        --levels terrain --terminal
 
 Each (seed folder, margin, level) is one evaluation of ``AGENT/seeds/SEED`` in its own
-environment with ``sensors.sonar_floor_m`` set to the margin (0: off); each appends one JSON
-line to `--log` (success and collision rates, end reasons, wall time). The default seed 5000
-is the validation set.
+environment with ``sensors.sonar_floor_m`` set to the margin (0: off). With `--policies`,
+each policy flies its own environment as trained (its margin), and with `--terminal` also
+under terminal guidance (`auv3d.analysis.terminal`). Each evaluation appends one JSON line
+to `--log` (success and collision rates, end reasons, wall time). The default seed 5000 is
+the validation set.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import time
 from pathlib import Path
 
 from auv3d.analysis.evaluate import evaluate
+from auv3d.analysis.terminal import TerminalPolicy
 from auv3d.policies.policy import load_policy
 from auv3d.sensors.sonar_noise import FLOOR_LOCK, FLOOR_LOCK_M
 
@@ -27,32 +32,48 @@ FLOOR_CHECK = (f"{FLOOR_LOCK * 100:g} % of the downward rays within {FLOOR_LOCK_
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--agent", required=True, help="an agent folder with seeds/<name>/")
+    ap.add_argument("--agent", help="an agent folder with seeds/<name>/")
     ap.add_argument("--seeds", nargs="+", default=["seed0", "seed1", "seed2"])
     ap.add_argument("--margins", nargs="+", type=float, default=[0.0, 8.0])
+    ap.add_argument("--policies", nargs="+", help="policy folders, each in its own environment")
+    ap.add_argument("--terminal", action="store_true", help="also under terminal guidance")
     ap.add_argument("--levels", nargs="+", default=["terrain", "expert", "advanced", "traffic"])
     ap.add_argument("--seed", type=int, default=5000, help="first episode seed (validation)")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--log", type=Path, default=Path("experiments/seabed_removal.jsonl"))
     args = ap.parse_args()
-    for name in args.seeds:
-        policy = load_policy(Path(args.agent) / "seeds" / name)
-        for margin in args.margins:
-            config = policy.env_config.replace(sensors={"sonar_floor_m": margin})
-            for level in args.levels:
+    if (args.agent is None) == (args.policies is None):
+        ap.error("give either --agent (with --seeds and --margins) or --policies")
+    jobs = []  # (name, policy, margin or None: as trained)
+    if args.agent:
+        for name in args.seeds:
+            policy = load_policy(Path(args.agent) / "seeds" / name)
+            jobs += [(name, policy, margin) for margin in args.margins]
+    else:
+        jobs = [(path, load_policy(path), None) for path in args.policies]
+    for name, policy, margin in jobs:
+        config = policy.env_config
+        if margin is not None:
+            config = config.replace(sensors={"sonar_floor_m": margin})
+        controllers = [("alone", policy)]
+        if args.terminal:
+            controllers.append(("terminal guidance", TerminalPolicy(policy)))
+        for level in args.levels:
+            for how, controller in controllers:
                 t0 = time.time()
-                m, _ = evaluate(policy, level, episodes=args.episodes, seed=args.seed,
+                m, _ = evaluate(controller, level, episodes=args.episodes, seed=args.seed,
                                 config=config, record=False)  # fmt: skip
-                rec = {"agent": args.agent, "seed": name, "margin_m": margin, "level": level,
-                       "episode_seed": args.seed, "episodes": args.episodes,
+                rec = {"agent": args.agent, "seed": name,
+                       "margin_m": config.sensors.sonar_floor_m, "controller": how,
+                       "level": level, "episode_seed": args.seed, "episodes": args.episodes,
                        "success": m["success_rate"], "collision": m["collision_rate"],
                        "end_reasons": m.get("end_reasons"), "wall_s": round(time.time() - t0, 1),
                        "floor_check": FLOOR_CHECK}  # fmt: skip
-                print(f"{name} margin {margin:g} m {level}: {100 * rec['success']:.0f} % / "
-                      f"{100 * rec['collision']:.0f} %", flush=True)  # fmt: skip
+                print(f"{name} margin {rec['margin_m']:g} m {level} {how}: "
+                      f"{100 * rec['success']:.0f} % / {100 * rec['collision']:.0f} %",
+                      flush=True)  # fmt: skip
                 with args.log.open("a") as f:
                     f.write(json.dumps(rec) + "\n")
-
 
 if __name__ == "__main__":
     main()
