@@ -24,8 +24,8 @@ demo: venv
 	$(BIN)/auv3d reproduce --agents agents --out report
 
 # numba's cache compiled first, one part per core (tests/warm_numba_cache.py); the docs
-# build on the core whose part ends first (the serial part takes ~45 s, the parallel one
-# ~80 s on a fresh clone), warnings as errors: a docstring that no longer renders or a broken
+# build on the core whose part ends first (on a fresh clone the serial part takes ~70 s, the
+# parallel one, nearly all of it the parallel step kernel, 80-100 s), warnings as errors: a docstring that no longer renders or a broken
 # link or anchor fails `make test`. No --quiet: with it mkdocs 1.6 drops warnings before
 # --strict counts them, and a broken build passes.
 # Then the suite with one pytest-xdist worker more than the CPUs (TEST_WORKERS): the
