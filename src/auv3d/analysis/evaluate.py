@@ -414,13 +414,14 @@ def summarise(summaries: list[dict], scenario: str) -> dict:
 
     clear = [s["min_clearance_m"] for s in summaries if math.isfinite(s["min_clearance_m"])]
     altitude = {}
-    if summaries and "mean_altitude_error_m" in summaries[0]:  # terrain following
-        worst = max(s["max_altitude_error_m"] for s in summaries)
-        lowest = min(s["min_altitude_m"] for s in summaries)
+    followed = [s for s in summaries if "mean_altitude_error_m" in s]  # a commanded altitude
+    if followed:  # (a level may mix episodes with and without one)
+        errors = [s["mean_altitude_error_m"] for s in followed
+                  if math.isfinite(s["mean_altitude_error_m"])]  # fmt: skip
         altitude = {
-            "mean_altitude_error_m": mean("mean_altitude_error_m"),
-            "max_altitude_error_m": float(worst),
-            "min_altitude_m": float(lowest),
+            "mean_altitude_error_m": float(np.mean(errors)) if errors else math.nan,
+            "max_altitude_error_m": float(max(s["max_altitude_error_m"] for s in followed)),
+            "min_altitude_m": float(min(s["min_altitude_m"] for s in followed)),
         }
     return {
         "scenario": scenario,
