@@ -291,6 +291,33 @@ def test_oceanmix_holds_seabed_noisy_current_and_traffic_episodes_in_one_batch()
     assert np.isfinite(b.obs).all()
 
 
+def test_canyons_seamounts_level_draws_both_and_puts_the_path_where_it_says():
+    b = _batch("canyons_seamounts", 16)
+    kinds = [b.scenarios[i].name.split("/")[1] for i in range(16)]
+    assert set(kinds) == {"canyon", "seamount"}
+    for i, kind in enumerate(kinds):
+        sc = b.scenarios[i]
+        pts = np.array([sc.path.position(u) for u in np.linspace(0, sc.path.length, 200)])
+        floor = height_at(sc.terrain, pts[:, 0], pts[:, 1])
+        assert np.isfinite(floor).all()  # the map covers the path
+        if kind == "canyon":  # the path runs along the canyon's flat floor at its altitude
+            assert 5.0 <= sc.altitude <= 9.0
+            assert np.median(floor - pts[:, 2]) == pytest.approx(sc.altitude, abs=0.05)
+        else:  # a straight level path that the summit rises 5-15 m above (the nodes of the
+            # 4 m grid miss the summit by at most 0.7 m for these heights and widths)
+            assert np.ptp(pts[:, 2]) < 1e-9
+            assert 4.3 <= pts[0, 2] - sc.terrain.heights.min() <= 15.0
+    for _ in range(20):
+        b.step(np.zeros((16, 2)))
+    assert np.isfinite(b.obs).all()
+    # an evaluation summarises the altitude error over the episodes that command one
+    from auv3d.analysis.evaluate import AutopilotPolicy, evaluate
+
+    m, ros = evaluate(AutopilotPolicy(), "canyons_seamounts", episodes=6, seed=0)
+    assert 0 < sum("altitude" in r.meta for r in ros) < 6 and m["episodes"] == 6
+    assert 0 <= m["mean_altitude_error_m"] <= m["max_altitude_error_m"] < 50
+
+
 def test_traffic_level_moves_and_is_seeded():
     a, b = _batch("traffic", 4), _batch("traffic", 4)
     assert a.obstacles.moving.all()

@@ -17,6 +17,9 @@ Training level ``terrainmix``: half the episodes ``terrain``, half an open-water
 obstacles (`TerrainMix`). Training level ``oceanmix``: 40 % ``terrain``, the rest spread evenly
 over ``intermediate``, ``proficient``, ``advanced``, ``expert`` (with its noisy current) and
 ``traffic``, so that one batch holds every kind of episode an agent is asked to fly.
+Level ``canyons_seamounts`` (`TerrainFeatures`): canyon transits and seamount crossings like the
+fixed tests, their numbers drawn per episode, to choose on (validation) what must fly over walls
+and flanks.
 
 Tests (fixed): ``terrain_following`` (a generated seabed, the path at 6 m altitude; its
 metric is the altitude error), ``canyon`` (a winding canyon, walls 28 m above the path) and
@@ -56,6 +59,7 @@ __all__ = [
     "MIX_LEVELS",
     "OCEAN_LEVELS",
     "TESTS",
+    "TerrainFeatures",
     "TerrainLevel",
     "TerrainMix",
     "follow_waypoints",
@@ -237,14 +241,6 @@ class TerrainMix:
         return dataclasses.replace(sc, name=f"{self.name}/{name}")
 
 
-LEVELS = {
-    "terrain": TerrainLevel(),
-    "terrainmix": TerrainMix(),
-    "oceanmix": TerrainMix("oceanmix", 0.4, OCEAN_LEVELS),
-}
-"""The seabed training levels (`auv3d.world.scenarios.ScenarioSource` names them)."""
-
-
 # --------------------------------------------------------------------------------------------
 # Fixed tests
 # --------------------------------------------------------------------------------------------
@@ -261,34 +257,101 @@ def terrain_following() -> Scenario:
     return Scenario("terrain_following", path, start_state(path), terrain=ter, altitude=6.0)
 
 
+def _canyon(x, y, amplitude: float, wavelength: float, depth: float, half_width: float,
+            slope: float, altitude: float, name: str) -> Scenario:  # fmt: skip
+    """A canyon winding along x on the grid x, y [m] (centre y = amplitude sin(2 pi x /
+    wavelength)), its floor `depth` below the plateau and 2 `half_width` wide, walls sloping
+    over `slope` m; the path `altitude` above its floor, waypoints 25 m apart."""
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    off = np.abs(Y - amplitude * np.sin(2 * math.pi * X / wavelength))
+    wall = np.clip((off - half_width) / slope, 0.0, 1.0)
+    z = depth - depth * wall * wall * (3 - 2 * wall)  # smoothstep from floor to plateau
+    ter = check_terrain(z, (x[0], y[0]), (x[1] - x[0], y[1] - y[0]), name)
+    px = np.arange(11) * 25.0
+    wp = np.column_stack([px, amplitude * np.sin(2 * math.pi * px / wavelength),
+                          np.full(11, depth - altitude)])  # fmt: skip
+    path = QPMIPath(wp)
+    return Scenario(name, path, start_state(path), terrain=ter, altitude=altitude)
+
+
+def _seamount(x, y, height: float, sigma: float, rise: float, offset_y: float,
+              name: str) -> Scenario:  # fmt: skip
+    """A flat floor 40 m deep on the grid x, y [m] with a Gaussian seamount (`height`,
+    `sigma` [m]) at (100 m, `offset_y`), its summit `rise` [m] above a straight path at x from
+    0 to 200 m."""
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    z = 40.0 - height * np.exp(-((X - 100.0) ** 2 + (Y - offset_y) ** 2) / (2 * sigma**2))
+    ter = check_terrain(z, (x[0], y[0]), (x[1] - x[0], y[1] - y[0]), name)
+    d = 40.0 - height + rise  # the path's depth
+    path = QPMIPath([(0.0, 0.0, d), (100.0, 0.0, d), (200.0, 0.0, d)])
+    return Scenario(name, path, start_state(path), terrain=ter)
+
+
 def canyon() -> Scenario:
     """A canyon winding along x (centre y = 15 sin(2 pi x / 200) m), floor 35 m below the
     plateau and 20 m wide, walls sloping over 15 m; the path 7 m above its floor, the walls'
     tops 28 m above the path."""
-    x = np.arange(-60.0, 321.0, 2.0)
-    y = np.arange(-80.0, 81.0, 2.0)
-    X, Y = np.meshgrid(x, y, indexing="ij")
-    off = np.abs(Y - 15.0 * np.sin(2 * math.pi * X / 200.0))
-    wall = np.clip((off - 10.0) / 15.0, 0.0, 1.0)
-    z = 35.0 - 35.0 * wall * wall * (3 - 2 * wall)  # smoothstep from floor to plateau
-    ter = check_terrain(z, (x[0], y[0]), (2.0, 2.0), "canyon")
-    px = np.arange(11) * 25.0
-    wp = np.column_stack([px, 15.0 * np.sin(2 * math.pi * px / 200.0), np.full(11, 28.0)])
-    path = QPMIPath(wp)
-    return Scenario("canyon", path, start_state(path), terrain=ter, altitude=7.0)
+    return _canyon(np.arange(-60.0, 321.0, 2.0), np.arange(-80.0, 81.0, 2.0), 15.0, 200.0,
+                   35.0, 10.0, 15.0, 7.0, "canyon")  # fmt: skip
 
 
 def seamount() -> Scenario:
     """A flat floor 40 m deep with a seamount (35 m high, sigma 25 m) at x = 100 m: its
     summit rises 10 m above the straight path at 15 m depth."""
-    x = np.arange(-60.0, 261.0, 4.0)
-    y = np.arange(-100.0, 101.0, 4.0)
-    X, Y = np.meshgrid(x, y, indexing="ij")
-    z = 40.0 - 35.0 * np.exp(-((X - 100.0) ** 2 + Y**2) / (2 * 25.0**2))
-    ter = check_terrain(z, (x[0], y[0]), (4.0, 4.0), "seamount")
-    path = QPMIPath([(0.0, 0.0, 15.0), (100.0, 0.0, 15.0), (200.0, 0.0, 15.0)])
-    return Scenario("seamount", path, start_state(path), terrain=ter)
+    return _seamount(np.arange(-60.0, 261.0, 4.0), np.arange(-100.0, 101.0, 4.0), 35.0, 25.0,
+                     10.0, 0.0, "seamount")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TerrainFeatures:
+    """The ``canyons_seamounts`` level (seeded): in each episode, with even odds, a canyon or a
+    seamount crossing like the fixed tests, its numbers drawn: a canyon of centre amplitude
+    U(5, 20) m, wavelength U(150, 300) m, depth U(25, 40) m, floor 2 U(7, 13) m wide, walls
+    sloping over U(10, 20) m, the path U(5, 9) m above its floor; or a seamount U(25, 38) m
+    high, sigma U(15, 35) m, up to 10 m off the path's line, its summit U(5, 15) m above the
+    path. For choosing what flies over walls and flanks (validation) and for training; the
+    fixed `canyon` and `seamount` stay the tests."""
+
+    terrain: bool = True
+    noisy_current: bool = False
+    x: tuple[float, float, float] = (-60.0, 324.0, 4.0)
+    y: tuple[float, float, float] = (-100.0, 104.0, 4.0)
+
+    def _grid(self):
+        return np.arange(*self.x), np.arange(*self.y)
+
+    def max_spheres(self, config: ScenarioConfig) -> int:
+        return 0
+
+    def max_cylinders(self, config: ScenarioConfig) -> int:
+        return 0
+
+    def max_waypoints(self, config: ScenarioConfig) -> int:
+        return 11
+
+    def terrain_shape(self) -> tuple[int, int]:
+        x, y = self._grid()
+        return len(x), len(y)
+
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
+               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
+        """One episode (in still water: `current_params` is not used)."""
+        x, y = self._grid()
+        if rng.random() < 0.5:
+            return _canyon(x, y, rng.uniform(5, 20), rng.uniform(150, 300), rng.uniform(25, 40),
+                           rng.uniform(7, 13), rng.uniform(10, 20), rng.uniform(5, 9),
+                           "canyons_seamounts/canyon")  # fmt: skip
+        return _seamount(x, y, rng.uniform(25, 38), rng.uniform(15, 35), rng.uniform(5, 15),
+                         rng.uniform(-10, 10), "canyons_seamounts/seamount")  # fmt: skip
 
 
 TESTS = {f.__name__: f for f in (terrain_following, canyon, seamount)}
 """The seabed test scenarios."""
+
+LEVELS = {
+    "terrain": TerrainLevel(),
+    "terrainmix": TerrainMix(),
+    "oceanmix": TerrainMix("oceanmix", 0.4, OCEAN_LEVELS),
+    "canyons_seamounts": TerrainFeatures(),
+}
+"""The seabed training levels (`auv3d.world.scenarios.ScenarioSource` names them)."""
