@@ -41,10 +41,11 @@ as the vehicle pitches and yaws (a per-cell tau < 6 s in a quarter of the autopi
 decisions over `terrain`, against 1 % for the nearest return); two periods in a row because
 one alone is often a transient at sensor noise.
 
-How it was chosen (TERMINAL_GATE.md has every command, the grid and the test numbers): on
-validation episodes (seeds 5000 + i, 100 per level) of agents/v1/lambda0.5/seeds/seed{0,1,2}
-and agents/traffic/lambda0.5/seeds/seed{0,1,2}, keeping success on `terrain` (setting 0) and
-`expert` (setting 1) within ~2 points of the 40:0.8 rule and collisions as they were, with the
+How it was chosen (experiments/terminal_gate.md has every command, the grid and the test
+numbers): on validation episodes (seeds 5000 + i, 100 per level) of
+agents/v1/lambda0.5/seeds/seed{0,1,2} and agents/traffic/lambda0.5/seeds/seed{0,1,2},
+keeping success on `terrain` (setting 0) and `expert` (setting 1) within ~2 points of the
+40:0.8 rule and collisions as they were, with the
 fixed traffic tests (`head_on`, `crossing_traffic`, `turning_traffic`: test scenes, used as the
 design target) passed wherever the agent alone passes them. Single-period gates pass the
 tests from tau = 6 s up (crossing_traffic seed 2 fails at 5 s, head_on at 4 s) but, at 6-12 s,
