@@ -30,8 +30,9 @@ demo: venv
 # --strict counts them, and a broken build passes.
 # Then the suite with one pytest-xdist worker more than the CPUs (TEST_WORKERS): the
 # subprocess, signal and browser tests wait on other processes for a good part of their
-# time, and a third worker fills it (2 cores, idle: 164 s with 2 workers, 128 s with 3,
-# 126 s with 4). Then the timing checks alone (marker `alone`).
+# time, and a third worker fills it (2 cores, idle, numba's cache compiled: 164 s with 2
+# workers, 128 s with 3, 126 s with 4; on a fresh clone, where compiling dominates, the
+# difference is within the spread). Then the timing checks alone (marker `alone`).
 # The 3D viewer's browser test drives Debian's chromium through Playwright: .ci/run installs
 # chromium and sets CI (without it the test fails there); elsewhere it skips, saying so, until
 # `apt-get install -y chromium`.
