@@ -253,6 +253,39 @@ def test_row_cull_keeps_a_sphere_grazing_a_row(inside, side):
     assert (img[3, 9] < RANGE) == (inside < 1.0)
 
 
+@pytest.mark.parametrize("inside", [1.0 - 1e-6, 1.0 + 1e-6])
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_column_cull_keeps_a_sphere_grazing_a_column(inside, side):
+    """The column broad phase drops a column only when a sphere's centre lies farther than
+    its radius from the column's vertical plane: a sphere level with row 7 whose surface
+    reaches just over (or stops just short of) column 9's plane is hit (or missed) by the
+    ray of row 7, column 9."""
+    L, r = 15.0, 2.0
+    az = math.radians(AZIM_DEG[9]) + side * math.asin(r * inside / L)
+    c = L * np.array([math.cos(az), math.sin(az), 0.0])
+    img = scan(ZERO, ZERO, [c], [r])
+    np.testing.assert_allclose(img, reference_scan(ZERO, ZERO, [c], [r]), atol=1e-9)
+    assert (img[CENTRE, 9] < RANGE) == (inside < 1.0)
+
+
+def test_single_row_layout_keeps_every_column():
+    """A one-row ray set gives no column plane (its end rays coincide): nothing is culled
+    by column, and the readings match brute force."""
+    from auv3d.world.obstacles import cast_rays
+
+    rays = np.ascontiguousarray(BODY_RAYS[CENTRE : CENTRE + 1])
+    rng = np.random.default_rng(11)
+    for _ in range(30):
+        centers, radii = random_field(rng, int(rng.integers(1, 8)))
+        c2 = np.einsum("mk,mk->m", centers, centers) - radii**2
+        if np.any(c2 <= 0):
+            continue
+        out = np.empty((1, 15))
+        cast_rays(pad_obstacles([(centers, radii)]), 0, ZERO, ZERO, rays, RANGE, out)
+        ref = reference_scan(ZERO, ZERO, centers, radii)[CENTRE : CENTRE + 1]
+        np.testing.assert_allclose(out, ref, atol=1e-9)
+
+
 def test_row_cull_with_rays_of_varying_elevation_in_a_row():
     """Rays that do not share an elevation per row (any ray set cast_rays accepts): each
     row's band covers them all, so random scenes still match brute force."""

@@ -518,7 +518,47 @@ def _row_misses(s_lo, s_hi, upper, lower, L2):
     return s_lo * L2 > upper + m or s_hi * L2 < lower - m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _column_planes(ray_dirs_b, range_m, col_n, col_slack):
+    """Broad phase over columns: for each image column i, the unit normal col_n[i] (3,) of a
+    plane through the sonar that its rays lie in or near, and col_slack[i] [m] = `range_m`
+    times the largest |col_n[i] . d| over its rays. `ray_directions`' columns lie in
+    vertical planes (slack 0, up to rounding); any other layout gets the slack it needs, or
+    an infinite one (no culling) where a column's end rays are parallel."""
+    n_rows, n_cols = ray_dirs_b.shape[0], ray_dirs_b.shape[1]
+    for i in range(n_cols):
+        a, b = ray_dirs_b[0, i], ray_dirs_b[n_rows - 1, i]
+        nx = a[1] * b[2] - a[2] * b[1]
+        ny = a[2] * b[0] - a[0] * b[2]
+        nz = a[0] * b[1] - a[1] * b[0]
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if norm < 1e-9:  # one row, or (nearly) parallel end rays: every ray stays in
+            col_n[i, 0], col_n[i, 1], col_n[i, 2], col_slack[i] = 0.0, 0.0, 0.0, math.inf
+            continue
+        nx, ny, nz = nx / norm, ny / norm, nz / norm
+        worst = 0.0
+        for j in range(n_rows):
+            d = ray_dirs_b[j, i]
+            worst = max(worst, abs(nx * d[0] + ny * d[1] + nz * d[2]))
+        col_n[i, 0], col_n[i, 1], col_n[i, 2], col_slack[i] = nx, ny, nz, range_m * worst
+
+
+@njit(cache=True, inline="always")
+def _column_span(col_n, col_slack, xb, yb, zb, R, tol):
+    """The first and last image column whose rays can meet a sphere of radius R [m] centred
+    at (xb, yb, zb) ({b}); first > last where none can. A ray's points t d (t <= range) lie
+    within col_slack of its column's plane and a hit point within R of the centre, so a
+    column is in only where the centre lies within R + col_slack (+ `tol` for rounding) of
+    its plane. The columns between first and last are all kept: exact tests decide."""
+    first, last = col_n.shape[0], -1
+    for i in range(col_n.shape[0]):
+        dist = abs(col_n[i, 0] * xb + col_n[i, 1] * yb + col_n[i, 2] * zb)
+        if not dist > R + col_slack[i] + tol:
+            first, last = min(first, i), i
+    return first, last
+
+
+@njit(cache=True, error_model="numpy")
 def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
     """Distances [m] along body-frame rays ray_dirs_b (R, C, 3) (unit, x component > 0) from
     p_n (3,) [m] at `attitude` (3,) = `[phi, theta, psi]` [rad] to the nearest obstacle surface of
@@ -542,6 +582,8 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
         for i in range(n_cols):
             lo, hi = min(lo, -ray_dirs_b[j, i, 2]), max(hi, -ray_dirs_b[j, i, 2])
         row_lo[j], row_hi[j] = lo, hi
+    col_n, col_slack = np.empty((n_cols, 3)), np.empty(n_cols)
+    _column_planes(ray_dirs_b, range_m, col_n, col_slack)
     centers, radii = ob.sphere_center[n], ob.sphere_radius[n]
     for m in range(ob.n_spheres[n]):
         # Sphere |x - c| = r: the smaller root of t^2 - 2 b t + (|c - p|^2 - r^2) = 0 with
@@ -568,19 +610,24 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
             continue
         yb = R01 * ox + R11 * oy + R21 * oz
         zb = R02 * ox + R12 * oy + R22 * oz
+        first, last = _column_span(col_n, col_slack, xb, yb, zb, r, ROW_CULL_MARGIN * reach)
+        if first > last:
+            continue
         upper, lower = _disc_edges(xb, yb, zb, L2, r)
         for j in range(n_rows):
             if _row_misses(row_lo[j], row_hi[j], upper, lower, L2):
                 continue
-            for i in range(n_cols):
+            for i in range(first, last + 1):
                 b = ray_dirs_b[j, i, 0] * xb + ray_dirs_b[j, i, 1] * yb + ray_dirs_b[j, i, 2] * zb
-                if b > 0.0:  # outside the sphere both roots have the sign of b
-                    disc = b * b - c2
-                    if disc >= 0.0:
-                        # Near root b - sqrt(disc), written without cancellation for far spheres
-                        t = c2 / (b + math.sqrt(disc))
-                        if t < out[j, i]:
-                            out[j, i] = t
+                # Outside the sphere both roots have the sign of b: a hit needs b > 0 and a
+                # real root. Near root b - sqrt(disc), written without cancellation for far
+                # spheres; computed for every ray and then selected, without branches, which
+                # measured faster than branching on the rays' hits (error_model numpy: no
+                # division check; a 0 / 0 here is never selected).
+                disc = b * b - c2
+                t = c2 / (b + math.sqrt(max(disc, 0.0)))
+                cur = out[j, i]
+                out[j, i] = t if (b > 0.0) & (disc >= 0.0) & (t < cur) else cur
     cc, ca = ob.cyl_center[n], ob.cyl_axis[n]
     cr, ch = ob.cyl_radius[n], ob.cyl_half_length[n]
     for m in range(ob.n_cylinders[n]):
@@ -621,12 +668,17 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
         # about the centre is h |A_x| + r sqrt(1 - A_x^2) (the support function), exact.
         if -Px + h * abs(Ax) + r * math.sqrt(max(1.0 - Ax * Ax, 0.0)) < 0.0:
             continue
-        # Rows: the bounding sphere's angular disc (about P's opposite, the centre as seen)
-        upper, lower = _disc_edges(-Px, -Py, -Pz, L2, math.sqrt(r * r + h * h))
+        # Columns and rows: the bounding sphere's (about P's opposite, the centre as seen)
+        bound = math.sqrt(r * r + h * h)
+        first, last = _column_span(col_n, col_slack, -Px, -Py, -Pz, bound,
+                                   ROW_CULL_MARGIN * reach)  # fmt: skip
+        if first > last:
+            continue
+        upper, lower = _disc_edges(-Px, -Py, -Pz, L2, bound)
         for j in range(n_rows):
             if _row_misses(row_lo[j], row_hi[j], upper, lower, L2):
                 continue
-            for i in range(n_cols):
+            for i in range(first, last + 1):
                 dx, dy, dz = ray_dirs_b[j, i, 0], ray_dirs_b[j, i, 1], ray_dirs_b[j, i, 2]
                 k = dx * Ax + dy * Ay + dz * Az
                 qb = dx * Px + dy * Py + dz * Pz - s0n * k  # P_perp . d_perp
