@@ -168,6 +168,28 @@ def test_floor_filter_removes_a_flat_floor_within_its_margin_only():
     np.testing.assert_array_equal(none, img)
 
 
+def test_floor_filter_keeps_returns_that_reach_up_to_the_vehicles_depth():
+    """`clear`: a return whose point lies less than `clear` below the vehicle stays, however
+    well it fits the flat floor (a flank the altimeter's floor rises with); deeper ones go."""
+    from auv3d.sensors.sonar_noise import floor_filter
+
+    rays = ray_directions()
+    R, alt, att = 25.0, 8.0, np.zeros(3)
+    dz = rays[..., 2]  # level vehicle: the NED down component is the body one
+    t_floor = np.where(dz > 0, alt / np.where(dz > 0, dz, 1.0), np.inf)
+    img = np.where(t_floor < R, t_floor - 0.2, R)  # a flat floor, within a 1 m margin
+    hits = img < R
+    depth = img * dz  # how far below the vehicle each return's point lies
+    assert depth[hits].min() < 7.9  # (t_f - 0.2) d_z = 8 - 0.2 d_z
+    for clear in (0.0, 7.9, 7.95, 9.0):
+        out = img.copy()
+        floor_filter(out, att, rays, alt, R, 30.0, 1.0, clear)
+        shallow = hits & (depth < clear)
+        np.testing.assert_array_equal(out[shallow], img[shallow])
+        assert (out[hits & ~shallow] == R).all()
+    assert (hits & (depth < 7.95) & (depth >= 7.9)).any()  # the two clearances differ
+
+
 def test_scenario_files_name_terrain_files_and_bad_ones_are_one_line_errors(tmp_path):
     sc = terrain_following()
     save_terrain(sc.terrain, tmp_path / "floor.csv")

@@ -204,6 +204,11 @@ class SensorConfig:
     altitude would put it reads nothing (`sonar_noise.floor_filter`); returns from what
     rises from the floor stay. Turns the altimeter on (`auv3d.sensors.altimeter`). At any
     noise: processing, not a sensor model."""
+    sonar_floor_clear_m: float = 0.0
+    """With seabed removal on: a return whose point lies less than this depth [m] below the
+    vehicle always stays, however well it fits the flat floor. The altimeter reads the
+    ground below the vehicle, so on a rising flank the flat floor rises with it and the slope
+    ahead fits it; what reaches up towards the vehicle's own depth is in its way."""
 
     def __post_init__(self) -> None:
         pos = self.usbl_position
@@ -284,6 +289,7 @@ class SensorConfig:
             latency=self.sonar_latency,
             persistence=self.sonar_persistence_m,
             floor=self.sonar_floor_m,
+            floor_clear=self.sonar_floor_clear_m,
             h=float(h),
             dvl_frac=k * self.dvl_sigma_frac,
             dvl_floor=k * self.dvl_sigma_m_s,
@@ -375,6 +381,7 @@ class NavConsts(NamedTuple):
     latency: bool  # one scan of sonar latency
     persistence: float  # sonar persistence tolerance [m] (0: off)
     floor: float  # sonar seabed-removal margin [m] (0: off)
+    floor_clear: float  # ...and the depth below the vehicle [m] above which returns stay
     h: float  # step [s]
     dvl_frac: float  # bottom-track sigma = frac |v| + floor [m/s]
     dvl_floor: float

@@ -130,14 +130,16 @@ removal margin: a wide margin would count a sphere's returns as floor."""
 
 
 @njit(cache=True)
-def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin):
+def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, clear=0.0):
     """The vehicle's seabed removal (`SensorConfig.sonar_floor_m`), ray by ray, in place.
 
     A ray pointing down, whose unit direction has NED down component d_z > 0, would meet a
     flat floor `altitude` [m] below the vehicle at t_f = altitude / d_z. A reading d (img
     (R, C) [m]) with d >= t_f - `margin` [m] is taken for the floor and reads nothing
     (range_m). Nearer returns stay: whatever rises from the floor by more than the margin
-    along the ray. Nothing is removed without a floor reading (altitude >= alt_range), nor
+    along the ray, and returns whose point lies less than `clear` [m] below the vehicle
+    (d d_z < clear: what reaches up towards its depth, such as a flank the flat floor rises
+    with). Nothing is removed without a floor reading (altitude >= alt_range), nor
     unless the image confirms the floor: at least `FLOOR_LOCK` of the rays with t_f within
     range read a return no nearer than `FLOOR_LOCK_M` short of it (over a sphere, which the
     altimeter also reads, most of them pass it and read nothing).
@@ -167,5 +169,5 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin):
             if d >= range_m:
                 continue
             dz = a * rays_b[j, i, 0] + b * rays_b[j, i, 1] + c * rays_b[j, i, 2]
-            if dz > 0.0 and d >= altitude / dz - margin:
+            if dz > 0.0 and d >= altitude / dz - margin and d * dz >= clear:
                 img[j, i] = range_m
