@@ -11,6 +11,7 @@ from auv3d.analysis.navigation import (
     estimate_success,
     navigation_bound,
     navigation_summary,  # fmt: skip
+    setting_config,
 )
 from auv3d.analysis.rollout import Rollout
 
@@ -53,3 +54,22 @@ def test_success_on_the_estimate_between_samples_and_never_after_a_collision():
     s = navigation_summary([ro, rollout([0.0, 1.1, 0.0])], 1.0)
     assert s["estimate_success_rate"] == 0.5 and s["navigation_bound"] == 0.5
     assert s["final_nav_error_m"] == pytest.approx((np.hypot(0.85, 0.9) + 1.1) / 2)  # median
+
+
+def test_a_setting_keeps_the_vehicles_own_processing():
+    """The robustness study and terminal.py fly a policy at a setting's sensor models, but
+    with the sonar processing it was trained with (despeckling, seabed removal and its
+    clearance): a policy trained with seabed removal was flown without it before."""
+    from auv3d.envs.config import default_env_config
+    from auv3d.sensors.navigation import PROCESSING_FIELDS, SETTINGS
+
+    trained = default_env_config("v1").replace(
+        sensors={"sonar_persistence_m": 3.0, "sonar_floor_m": 16.0, "sonar_floor_clear_m": 4.0,
+                 "fix_period_s": 30.0})  # fmt: skip
+    for setting in SETTINGS:
+        cfg = setting_config(trained, setting)
+        for name in PROCESSING_FIELDS:
+            assert getattr(cfg.sensors, name) == getattr(trained.sensors, name), (setting, name)
+        assert cfg.sensors.noise == SETTINGS[setting]["noise"]
+    assert setting_config(trained, "1").sensors.fix_period_s != 30.0  # the models: the setting's
+    assert setting_config(None, "0").sensors.sonar_floor_m == 0.0

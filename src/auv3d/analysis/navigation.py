@@ -35,6 +35,7 @@ __all__ = [
     "evaluate_setting",
     "navigation_bound",
     "navigation_summary",
+    "setting_config",
 ]
 
 
@@ -100,12 +101,19 @@ def evaluate_setting(policy, setting: str, scenario: str | Path = "expert", epis
     for its sensors, which are the setting's, not the numbers it was trained with (the
     autopilot and other policies without one: the v0 defaults)."""
     from auv3d.analysis.evaluate import evaluate
-    from auv3d.envs.gym_env import as_config
-    from auv3d.sensors.navigation import sensor_setting
 
-    sensors = sensor_setting(setting)
-    cfg = getattr(policy, "env_config", None) or as_config(None)
-    keep = {"sonar_persistence_m": cfg.sensors.sonar_persistence_m}  # the vehicle's processing
-    cfg = cfg.replace(sensors=sensors.__dict__ | keep)
+    cfg = setting_config(getattr(policy, "env_config", None), setting)
     m, ros = evaluate(policy, scenario, episodes, seed, config=cfg, record=True)
     return m | navigation_summary(ros, cfg.episode.success_radius)
+
+
+def setting_config(config, setting: str):
+    """`config` (an `EnvConfig`; None: the v0 defaults) with its sensors at the named setting
+    (`auv3d.sensors.navigation.SETTINGS`), but for the vehicle's own processing of its
+    readings (`PROCESSING_FIELDS`: despeckling, seabed removal), which a policy keeps."""
+    from auv3d.envs.gym_env import as_config
+    from auv3d.sensors.navigation import PROCESSING_FIELDS, sensor_setting
+
+    cfg = config or as_config(None)
+    keep = {name: getattr(cfg.sensors, name) for name in PROCESSING_FIELDS}
+    return cfg.replace(sensors=sensor_setting(setting).__dict__ | keep)

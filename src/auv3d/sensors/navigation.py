@@ -338,6 +338,10 @@ STRESS_FIX = {"fix_period_s": 30.0, "fix_sigma_m": 1.0, "fix_range_frac": 0.0,
               "fix_dropout": 0.0}  # fmt: skip
 """The sparse-fix stress setting (with noise = 1): one fix every 30 s, 1 m per axis at every
 range, none lost (the realistic setting before the USBL model followed the geometry)."""
+PROCESSING_FIELDS = ("sonar_persistence_m", "sonar_floor_m", "sonar_floor_clear_m")
+"""`SensorConfig` fields that are the vehicle's own processing of its readings, not sensor
+models: a policy trained with them keeps them at every sensor setting."""
+
 SETTINGS = {"0": {"noise": 0.0}, "1": {"noise": 1.0}, "2": {"noise": 2.0},
             "stress30": {"noise": 1.0, **STRESS_FIX}}  # fmt: skip
 """The named sensor settings of the robustness study: 0 exact, 1 realistic, 2 every sigma and
