@@ -399,3 +399,35 @@ def test_evaluation_reports_the_altitude_error_of_terrain_following():
     s = ro.summary()
     assert s["mean_altitude_error_m"] == pytest.approx(m["mean_altitude_error_m"], rel=0.05)
     assert "altitude error mean / max [m]" in markdown_table({"terrain_following": m})
+
+
+def test_traffic_encounters_level_draws_the_fixed_tests_encounters_with_their_numbers():
+    from auv3d.world.traffic import CRUISE
+
+    b = _batch("traffic_encounters", 24)
+    kinds = [b.scenarios[i].name.split("/")[1] for i in range(24)]
+    assert set(kinds) == {"crossing", "head_on", "turning"}
+    assert b.obstacles.moving.all()
+    for i, kind in enumerate(kinds):
+        sc = b.scenarios[i]
+        assert sc.path.length == pytest.approx(100.0)
+        c, v = sc.obstacle_centers, sc.obstacle_velocities
+        gap = np.linalg.norm(c - sc.x0[:3], axis=1) - sc.obstacle_radii
+        assert (gap >= 20.0).all()  # every mover starts clear of the vehicle
+        if kind == "crossing":  # each crosser meets the path when the vehicle would, +-15 %
+            late = -c[:, 1] / v[:, 1] * CRUISE / c[:, 0]
+            assert ((0.85 <= late) & (late <= 1.15)).all()
+            assert sc.cylinders.count == 1 and np.ptp(late) < 1e-9  # one timing for both
+        elif kind == "head_on":  # down the path, the school beside it
+            assert (v[:, 0] < 0).all() and (v[:, 1:] == 0).all() and c[0, 1] == 0.0
+        else:  # a tracked turner reaching the path after running its two legs
+            assert sc.tracks.count == 1
+            turn, out = sc.tracks.points
+            legs = abs(c[0, 0] - turn[0]) + abs(turn[1])
+            late = legs / np.linalg.norm(v[0]) * CRUISE / turn[0]
+            assert 0.85 <= late <= 1.15 and np.sign(out[1]) == -np.sign(turn[1])
+    # real encounters: the autopilot, which ignores obstacles, meets most of them
+    from auv3d.analysis.evaluate import AutopilotPolicy, evaluate
+
+    m, _ = evaluate(AutopilotPolicy(), "traffic_encounters", episodes=30, seed=0, record=False)
+    assert m["collision_rate"] >= 0.6

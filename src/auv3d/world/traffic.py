@@ -34,7 +34,7 @@ from auv3d.world.obstacles import check_cylinders, check_tracks, track_velocity
 from auv3d.world.path import QPMIPath
 from auv3d.world.scenarios import Scenario, ScenarioConfig, random_scenario, start_state
 
-__all__ = ["LEVELS", "TESTS", "TrafficLevel"]
+__all__ = ["LEVELS", "TESTS", "TrafficEncounters", "TrafficLevel"]
 
 CRUISE = 1.5  # [m/s] the vehicle's commanded surge speed, for timing the encounters
 SCHOOL = 6  # fish in a school
@@ -105,15 +105,65 @@ class TrafficLevel:
                         dropped_obstacles=base.dropped_obstacles + int((~keep).sum()))  # fmt: skip
 
 
-LEVELS = {"traffic": TrafficLevel()}
-"""The traffic training levels."""
-
-
 # --------------------------------------------------------------------------------------------
-# Fixed tests: the straight 100 m path of the sphere-wall tests
+# Encounters on the straight 100 m path of the sphere-wall tests: the fixed tests are these
+# builders at fixed numbers, the ``traffic_encounters`` level draws them
 # --------------------------------------------------------------------------------------------
 
 _STRAIGHT = ((0.0, 0.0, 0.0), (50.0, 0.0, 0.0), (100.0, 0.0, 0.0))
+_FISH = np.array([(0, 0, 0), (2, 1, 0), (-2, 1, 1), (1, -2, -1), (-1, 2, -1), (2, -1, 1)],
+                 dtype=float)  # fmt: skip
+"""Offsets [m] of a school's six fish from its centre."""
+
+
+def _crossers(name: str, x1: float, x2: float, r: float, speed: float, keel_x: float,
+              keel_r: float, keel_length: float, keel_speed: float, keel_up: float,
+              side: float = 1.0, timing: float = 1.0) -> Scenario:  # fmt: skip
+    """Two spheres (radius r [m]) crossing the straight path at `speed` [m/s], the first from
+    port (side 1; starboard with side -1), the second the other way, timed to reach it at x1
+    and x2 [m] `timing` times as late as the vehicle at `CRUISE`; and a vessel's keel (a
+    horizontal cylinder along x) crossing from the first sphere's side at `keel_speed`,
+    meeting the path at keel_x, `keel_up` [m] above it."""
+    path = QPMIPath(_STRAIGHT)
+    t1, t2, t3 = (timing * x / CRUISE for x in (x1, x2, keel_x))
+    centers = np.array([(x1, -side * speed * t1, 0.0), (x2, side * speed * t2, 0.0)])
+    vel = np.array([(0.0, side * speed, 0.0), (0.0, -side * speed, 0.0)])
+    cyl = check_cylinders([(keel_x, -side * keel_speed * t3, -keel_up)], [(1.0, 0.0, 0.0)],
+                          [keel_r], [keel_length])  # fmt: skip
+    return Scenario(name, path, start_state(path), centers, np.array([r, r]), cylinders=cyl,
+                    obstacle_velocities=vel,
+                    cylinder_velocities=np.array([(0.0, side * keel_speed, 0.0)]))  # fmt: skip
+
+
+def _oncoming(name: str, x0: float, r: float, speed: float, fish_x: float, fish_y: float,
+              fish_r: float, fish_speed: float) -> Scenario:  # fmt: skip
+    """A sphere (radius r [m]) coming down the straight path at `speed` [m/s] from x0 [m], and
+    a school of six fish (radius fish_r) centred at (fish_x, fish_y) coming the same way at
+    `fish_speed`."""
+    path = QPMIPath(_STRAIGHT)
+    centers = np.vstack([[(x0, 0.0, 0.0)], np.array([(fish_x, fish_y, 0.0)]) + _FISH])
+    radii = np.array([r] + [fish_r] * len(_FISH))
+    vel = np.vstack([[(-speed, 0.0, 0.0)], np.tile((-fish_speed, 0.0, 0.0), (len(_FISH), 1))])
+    return Scenario(name, path, start_state(path), centers, radii,
+                    obstacle_velocities=vel)  # fmt: skip
+
+
+def _turner(name: str, x_turn: float, lateral: float, lead: float, r: float,
+            timing: float = 1.0) -> Scenario:  # fmt: skip
+    """Another vehicle (a sphere, radius r [m]) on a survey track: `lead` [m] towards the
+    vehicle on a line `lateral` [m] to starboard (port if negative), then a turn across the
+    path at x_turn [m], at the speed that brings it onto the path `timing` times as late as
+    the vehicle at `CRUISE`."""
+    path = QPMIPath(_STRAIGHT)
+    out = -math.copysign(40.0, lateral)
+    center = np.array([x_turn + lead, lateral, 0.0])
+    track = np.array([(x_turn, lateral, 0.0), (x_turn, out, 0.0)])
+    speed = (lead + abs(lateral)) * CRUISE / (timing * x_turn)
+    v = track_velocity(center, track, speed)[None]
+    centers, radii = center[None], np.array([r])
+    tracks = check_tracks({0: track}, {}, centers, v, np.zeros((0, 3)), None)
+    return Scenario(name, path, start_state(path), centers, radii, obstacle_velocities=v,
+                    tracks=tracks)  # fmt: skip
 
 
 def crossing_traffic() -> Scenario:
@@ -121,29 +171,13 @@ def crossing_traffic() -> Scenario:
     to reach it at x = 40 m and x = 70 m when the vehicle does, and a vessel's keel (a
     horizontal cylinder, r = 2 m, 20 m long, along x) crossing at 0.5 m/s at x = 55 m, 3 m
     above the path."""
-    path = QPMIPath(_STRAIGHT)
-    t1, t2 = 40.0 / CRUISE, 70.0 / CRUISE
-    centers = np.array([(40.0, -1.0 * t1, 0.0), (70.0, 1.0 * t2, 0.0)])
-    vel = np.array([(0.0, 1.0, 0.0), (0.0, -1.0, 0.0)])
-    t3 = 55.0 / CRUISE
-    cyl = check_cylinders([(55.0, -0.5 * t3, -3.0)], [(1.0, 0.0, 0.0)], [2.0], [20.0])
-    return Scenario("crossing_traffic", path, start_state(path), centers, np.array([4.0, 4.0]),
-                    cylinders=cyl, obstacle_velocities=vel,
-                    cylinder_velocities=np.array([(0.0, 0.5, 0.0)]))  # fmt: skip
+    return _crossers("crossing_traffic", 40.0, 70.0, 4.0, 1.0, 55.0, 2.0, 20.0, 0.5, 3.0)
 
 
 def head_on() -> Scenario:
     """A sphere (r = 5 m) coming down the path at 0.8 m/s from x = 125 m (past the goal), and
     a school of six 1 m fish from x = 80 m, 2 m to starboard, at 0.5 m/s."""
-    path = QPMIPath(_STRAIGHT)
-    fish = np.array([(80.0, 2.0, 0.0)]) + np.array(
-        [(0, 0, 0), (2, 1, 0), (-2, 1, 1), (1, -2, -1), (-1, 2, -1), (2, -1, 1)], dtype=float
-    )
-    centers = np.vstack([[(125.0, 0.0, 0.0)], fish])
-    radii = np.array([5.0] + [1.0] * 6)
-    vel = np.vstack([[(-0.8, 0.0, 0.0)], np.tile((-0.5, 0.0, 0.0), (6, 1))])
-    return Scenario("head_on", path, start_state(path), centers, radii,
-                    obstacle_velocities=vel)  # fmt: skip
+    return _oncoming("head_on", 125.0, 5.0, 0.8, 80.0, 2.0, 1.0, 0.5)
 
 
 def turning_traffic() -> Scenario:
@@ -152,13 +186,63 @@ def turning_traffic() -> Scenario:
     path at x = 50 m, at 1.5 m/s, timed to reach the path when the vehicle does (the
     autopilot, which ignores it, collides). Only the turn brings it onto the path: a
     controller that extrapolates its first leg sees it pass by."""
-    path = QPMIPath(_STRAIGHT)
-    center, track, speed = np.array([75.0, 25.0, 0.0]), np.array([(50, 25, 0), (50, -40, 0)]), 1.5
-    v = track_velocity(center, track, speed)[None]
-    centers, radii = center[None], np.array([3.0])
-    tracks = check_tracks({0: track}, {}, centers, v, np.zeros((0, 3)), None)
-    return Scenario("turning_traffic", path, start_state(path), centers, radii,
-                    obstacle_velocities=v, tracks=tracks)  # fmt: skip
+    return _turner("turning_traffic", 50.0, 25.0, 25.0, 3.0)
+
+
+@dataclass(frozen=True)
+class TrafficEncounters:
+    """The ``traffic_encounters`` level (seeded): in each episode, with even odds, one of the
+    fixed tests' encounters with its numbers drawn, to choose traffic agents on (validation)
+    what the fixed tests ask:
+
+    * crossers: spheres of r U(3, 5) m at U(0.7, 1.3) m/s meeting the path at x U(30, 50) and
+      U(60, 80) m, the first from either side, and a keel (r U(1.5, 2.5) m, U(15, 25) m long)
+      at U(0.3, 0.7) m/s meeting it at x U(45, 65) m, U(2, 4) m above it;
+    * oncoming: a sphere of r U(4, 6) m coming down the path at U(0.5, 1.0) m/s from x
+      U(110, 140) m, and a school of fish (r U(0.8, 1.2) m) centred U(-3, 3) m to one side at
+      x U(70, 90) m, at U(0.3, 0.7) m/s;
+    * a turner: a sphere of r U(2.5, 3.5) m running U(15, 35) m towards the vehicle on a line
+      U(15, 35) m to either side, then turning across the path at x U(40, 60) m;
+
+    the crossers and the turner timed U(0.85, 1.15) times as late as the vehicle at
+    `CRUISE`."""
+
+    terrain: bool = False
+    noisy_current: bool = False
+
+    def max_spheres(self, config: ScenarioConfig) -> int:
+        return 1 + len(_FISH)
+
+    def max_cylinders(self, config: ScenarioConfig) -> int:
+        return 1
+
+    def max_waypoints(self, config: ScenarioConfig) -> int:
+        return len(_STRAIGHT)
+
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
+               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
+        """One episode (in still water: `current_params` is not used)."""
+        kind = int(rng.integers(3))
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        timing = rng.uniform(0.85, 1.15)
+        if kind == 0:
+            return _crossers("traffic_encounters/crossing", rng.uniform(30, 50),
+                             rng.uniform(60, 80), rng.uniform(3, 5), rng.uniform(0.7, 1.3),
+                             rng.uniform(45, 65), rng.uniform(1.5, 2.5), rng.uniform(15, 25),
+                             rng.uniform(0.3, 0.7), rng.uniform(2, 4), side,
+                             timing)  # fmt: skip
+        if kind == 1:
+            return _oncoming("traffic_encounters/head_on", rng.uniform(110, 140),
+                             rng.uniform(4, 6), rng.uniform(0.5, 1.0),
+                             rng.uniform(70, 90), rng.uniform(-3, 3), rng.uniform(0.8, 1.2),
+                             rng.uniform(0.3, 0.7))  # fmt: skip
+        return _turner("traffic_encounters/turning", rng.uniform(40, 60),
+                       side * rng.uniform(15, 35), rng.uniform(15, 35), rng.uniform(2.5, 3.5),
+                       timing)  # fmt: skip
+
+
+LEVELS = {"traffic": TrafficLevel(), "traffic_encounters": TrafficEncounters()}
+"""The traffic training levels."""
 
 
 TESTS = {f.__name__: f for f in (crossing_traffic, head_on, turning_traffic)}
