@@ -1,4 +1,4 @@
-"""Moving obstacles: a traffic training level and crossing and head-on tests.
+"""Moving obstacles: traffic training levels and crossing, head-on and turning tests.
 
 Spheres and cylinders move in straight lines at constant NED velocities
 (`Scenario.obstacle_velocities`, `Scenario.cylinder_velocities`; in files, an obstacle's
@@ -20,6 +20,10 @@ plus
   together at U(0.3, 0.8) m/s, timed like the crossers.
 
 Movers start at least 20 m from the vehicle.
+
+Level ``traffic_encounters`` (`TrafficEncounters`): the fixed tests' encounters, crossers, an
+oncoming sphere with a school of fish, a turner on a track, with their numbers drawn, one per
+episode; the fixed tests are the same builders at fixed numbers.
 """
 
 from __future__ import annotations
