@@ -338,6 +338,7 @@ def test_reproduce_end_to_end(tmp_path, templates):
     assert list(sb["results"]) == ["v1 λ_r=0.5", "v1 λ_r=0.5 + terminal", "autopilot"]
     for res in sb["results"].values():
         assert res["terrain"]["episodes"] == 2 and res["canyon"]["episodes"] == 1
+        assert res["traffic_encounters"]["episodes"] == 2  # the drawn encounters, a level
         assert res["terrain"]["mean_altitude_error_m"] >= 0  # the seabed is followed
         assert "mean_altitude_error_m" not in res["traffic"]
     seabed = report.split("## Seabed and traffic")[1].split("\n## ")[0]

@@ -18,7 +18,7 @@ ROBUST_SETTINGS = ("0", "1", "2", "stress30")
 ROBUST_SCENARIO = "expert"
 ROBUST_LAMBDA = 0.5
 # The seabed and traffic study (issue 25): levels (episodes each) and fixed tests (one episode)
-SEABED_LEVELS = ("terrain", "traffic")
+SEABED_LEVELS = ("terrain", "traffic", "traffic_encounters")
 SEABED_TESTS = (
     "terrain_following",
     "canyon",
