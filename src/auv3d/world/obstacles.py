@@ -582,8 +582,11 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
         for i in range(n_cols):
             lo, hi = min(lo, -ray_dirs_b[j, i, 2]), max(hi, -ray_dirs_b[j, i, 2])
         row_lo[j], row_hi[j] = lo, hi
+    # ...and over columns (`_column_planes`): filled at the first obstacle that gets past the
+    # cheap culls, since over the seabed, in open water and for the altimeter's beam most
+    # scans have none, and the planes cost as much as the rest of an empty scan
     col_n, col_slack = np.empty((n_cols, 3)), np.empty(n_cols)
-    _column_planes(ray_dirs_b, range_m, col_n, col_slack)
+    planes = False
     centers, radii = ob.sphere_center[n], ob.sphere_radius[n]
     for m in range(ob.n_spheres[n]):
         # Sphere |x - c| = r: the smaller root of t^2 - 2 b t + (|c - p|^2 - r^2) = 0 with
@@ -610,6 +613,9 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
             continue
         yb = R01 * ox + R11 * oy + R21 * oz
         zb = R02 * ox + R12 * oy + R22 * oz
+        if not planes:
+            _column_planes(ray_dirs_b, range_m, col_n, col_slack)
+            planes = True
         first, last = _column_span(col_n, col_slack, xb, yb, zb, r, ROW_CULL_MARGIN * reach)
         if first > last:
             continue
@@ -670,6 +676,9 @@ def cast_rays(ob, n, p_n, attitude, ray_dirs_b, range_m, out):
             continue
         # Columns and rows: the bounding sphere's (about P's opposite, the centre as seen)
         bound = math.sqrt(r * r + h * h)
+        if not planes:
+            _column_planes(ray_dirs_b, range_m, col_n, col_slack)
+            planes = True
         first, last = _column_span(col_n, col_slack, -Px, -Py, -Pz, bound,
                                    ROW_CULL_MARGIN * reach)  # fmt: skip
         if first > last:
