@@ -234,3 +234,57 @@ def test_bad_gate_settings_are_refused_in_one_line():
         with pytest.raises(ValueError, match="confirm_scans must be an integer in") as e:
             TerminalConfig(confirm_scans=bad)
         assert "\n" not in str(e.value)
+
+
+def test_the_elevation_cap_limits_the_dive_from_above_the_path_and_nothing_near_it():
+    agent = load_controller(AGENT)
+    names, env = agent.meta["obs_names"], agent.env_config
+    term = TerminalPolicy(agent, TerminalConfig(max_elevation_deg=20.0))
+    obs = _obs(agent, 30.0, n=3)
+    ups, e, h = (names.index(k) for k in ("upsilon_err", "e", "h"))
+    scale = env.observation.track_error_scale
+    obs[:, e] = 0.0
+    h_m = np.array([-4.0, -0.1, 4.0])  # 4 m above the path, 0.1 m above, 4 m below
+    obs[:, h] = h_m / scale
+    # level flight along a level path: the elevation error is the LOS correction, no pitch rate
+    obs[:, ups] = np.arctan(h_m / env.lookahead) / math.pi
+    obs[:, names.index("q")] = 0.0
+    view = term.autopilot_view(obs)
+    # 4 m off: the 3 m lookahead's atan(4 / 3) = 53 deg correction becomes 20 deg
+    corr = math.atan(4.0 / env.lookahead)
+    lowered = (corr - math.radians(20.0)) / math.pi
+    np.testing.assert_allclose(view[[0, 2], ups], obs[[0, 2], ups] + [lowered, -lowered], atol=1e-6)
+    np.testing.assert_array_equal(view[1], obs[1].astype(np.float64))  # atan(0.1 / 3) < 20 deg
+    others = np.ones(len(names), dtype=bool)
+    others[ups] = False
+    np.testing.assert_array_equal(view[:, others], obs[:, others].astype(np.float64))
+    # where it acts, the autopilot flies the view: less nose-down elevator from above
+    ref = AutopilotPolicy().for_env(env)
+    ref.autopilot = LOSAutopilot(3, ref.autopilot.gains, env.h * env.action.repeat)
+    start = np.ones(3, dtype=bool)
+    a, _ = term.predict(obs, episode_start=start)
+    assert term.taken.all()
+    np.testing.assert_array_equal(a, ref.predict(view, episode_start=start)[0])
+    plain, _ = ref.__class__().for_env(env).predict(obs, episode_start=start)
+    assert a[0, 1] < plain[0, 1] and a[2, 1] > plain[2, 1]  # positive elevator: nose down
+    # off by default: the autopilot reads the observation as it is
+    np.testing.assert_array_equal(TerminalPolicy(agent).autopilot_view(obs), obs.astype(np.float64))
+
+
+def test_the_elevation_cap_refuses_bad_angles_and_policies_without_track_errors():
+    for bad in (-1.0, 90.0, math.nan, math.inf, True, "20"):
+        with pytest.raises(ValueError, match="max_elevation_deg must be in") as e:
+            TerminalConfig(max_elevation_deg=bad)
+        assert "\n" not in str(e.value)
+    agent = load_controller(AGENT)
+
+    class NoTrackErrors:  # the shipped agent without e, h in its observation
+        env_config = agent.env_config
+        meta = {"obs_names": [n for n in agent.meta["obs_names"] if n not in ("e", "h")]}
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros((len(obs), 2), np.float32), state
+
+    with pytest.raises(ValueError, match="observes the track errors"):
+        TerminalPolicy(NoTrackErrors(), TerminalConfig(max_elevation_deg=20.0))
+    TerminalPolicy(NoTrackErrors())  # without the cap it needs no track errors

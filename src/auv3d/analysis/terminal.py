@@ -109,6 +109,11 @@ class TerminalConfig:
     hold_s: float = 0.0
     """Hysteresis: after such an approach the agent keeps control until none has been seen
     for this long [s] (0: none; measured worse over the seabed, module docstring)."""
+    max_elevation_deg: float = 0.0
+    """Re-capture from off the path: the autopilot's LOS elevation correction
+    atan(h / sqrt(e^2 + Delta^2)) (`auv3d.sim.guidance`, Delta the environment's 3 m
+    lookahead) is limited to this angle [deg], with e, h the observed track errors (0: not
+    limited; module docstring)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.distance_m) and self.distance_m > 0):
@@ -118,6 +123,9 @@ class TerminalConfig:
         c = self.confirm_scans
         if isinstance(c, bool) or not isinstance(c, int) or not 1 <= c <= 8:
             raise ValueError(f"terminal confirm_scans must be an integer in [1, 8], got {c!r}")
+        m = self.max_elevation_deg
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0 <= m < 90:
+            raise ValueError(f"terminal max_elevation_deg must be in [0, 90) [deg], got {m!r}")
         for name in ("time_to_contact_s", "hold_s"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
@@ -172,6 +180,14 @@ class TerminalPolicy(OverFollower):
         self._frames: FrameStack | None = None  # the sonar closeness of the last decisions
         self._hold = np.zeros(0)  # [s] left of the agent's hold after an approach
         self.taken = np.zeros(0, dtype=bool)  # where the autopilot acted at the last decision
+        self._recapture = None  # (upsilon_err, e, h) columns where the correction is limited
+        if self.cfg.max_elevation_deg > 0:
+            if "e" not in names or "h" not in names:
+                raise ValueError("terminal max_elevation_deg needs a policy that observes the "
+                                 "track errors (v1: observation.track_errors)")  # fmt: skip
+            self._recapture = (names.index("upsilon_err"), names.index("e"), names.index("h"))
+            self._track_scale = env.observation.track_error_scale
+            self._lookahead = env.lookahead
         ap = AutopilotPolicy().for_env(env)
         # it acts once per decision: its integrators step over the held action's duration
         ap.autopilot = LOSAutopilot(1, ap.autopilot.gains, env.h * env.action.repeat)
@@ -237,9 +253,25 @@ class TerminalPolicy(OverFollower):
         self._hold = np.where(alarm, self.cfg.hold_s, np.maximum(self._hold - self._decision_s, 0))
         return alarm | (self._hold > 0)
 
+    def autopilot_view(self, obs) -> np.ndarray:
+        """The observations as the autopilot reads them: (N, obs) float64, the elevation error
+        with its LOS correction limited to `TerminalConfig.max_elevation_deg` (where set).
+        The correction is recomputed from the observed e, h, which saturate at the
+        observation's track_error_scale: beyond it the part above the scale is left in."""
+        obs = np.array(np.atleast_2d(obs), dtype=np.float64)
+        if self._recapture is None:
+            return obs
+        ups, e, h = self._recapture
+        e_m, h_m = obs[:, e] * self._track_scale, obs[:, h] * self._track_scale
+        corr = np.arctan(h_m / np.sqrt(e_m**2 + self._lookahead**2))  # [rad]
+        cap = math.radians(self.cfg.max_elevation_deg)
+        obs[:, ups] += (np.clip(corr, -cap, cap) - corr) / math.pi  # ups_err is observed / pi
+        return obs
+
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
         action, state = self.follower.predict(obs, state, episode_start, deterministic)
-        auto, _ = self.autopilot.predict(obs, None, episode_start)  # always: it stays settled
+        # the autopilot acts at every decision, so its integrators stay settled
+        auto, _ = self.autopilot.predict(self.autopilot_view(obs), None, episode_start)
         take = self.handed_over(obs) & ~self.approaching(obs, episode_start)
         self.taken = take
         out = np.array(action, dtype=np.float32, copy=True)
