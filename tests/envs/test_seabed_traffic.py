@@ -125,6 +125,41 @@ def test_seabed_removal_takes_the_floor_out_of_the_observed_image_and_keeps_what
         EnvConfig().replace(sensors={"sonar_floor_m": 1.0})
 
 
+def test_the_avoidance_reward_can_read_the_scan_after_seabed_removal(tmp_path):
+    """`reward.oa_floor_removed`: r_oa is paid on the true scan with the floor taken out as
+    the vehicle's processing takes it out; the sphere still costs, the observation is as
+    without the option, and without seabed removal (or with no floor) nothing changes."""
+    from auv3d.envs.reward import RewardConfig, obstacle_reward
+
+    np.save(tmp_path / "floor.npy", np.full((50, 20), 10.0))  # as above: floor 10 m below
+    f = _file(tmp_path, "floor_sphere", {
+        "waypoints": [[0, 0, 0], [100, 0, 0], [200, 0, 0]],
+        "terrain": {"file": "floor.npy", "spacing": [5.0, 5.0], "origin": [-20.0, -50.0]},
+        "obstacles": [{"center": [15.0, 0.0, 5.0], "radius": 5.0}],
+    })  # fmt: skip
+    v1 = default_env_config("v1").replace(sensors={"sonar_floor_m": 1.0})
+    plain = _batch(f, config=v1)
+    oa = _batch(f, config=v1.replace(reward={"oa_floor_removed": True}))
+    np.testing.assert_array_equal(oa.dist, plain.dist)  # the same scene, the same scan
+    np.testing.assert_array_equal(oa.pooled, plain.pooled)  # and the same observed image
+    seen = plain.nav.dist_meas[0]  # the filtered image (exact sensing: the truth filtered)
+    assert (seen < plain.dist[0]).sum() == 0 and (seen > plain.dist[0]).sum() > 20
+    c, R = oa.consts, oa.config.sonar.range_m
+    want = obstacle_reward(seen, oa.sonar.beta, c.beta_sum, R, c.gamma_c, c.eps_c)
+    assert oa.r_oa[0] == pytest.approx(want, rel=1e-12)
+    assert plain.r_oa[0] < oa.r_oa[0] < 0.0  # the floor no longer costs, the sphere does
+    # no seabed removal: the option does nothing
+    off = default_env_config("v1")
+    np.testing.assert_array_equal(_batch(f, config=off.replace(reward={"oa_floor_removed": True})
+                                         ).r_oa, _batch(f, config=off).r_oa)  # fmt: skip
+    with pytest.raises(ValueError, match="reward.oa_floor_removed: v1 options"):
+        EnvConfig().replace(reward={"oa_floor_removed": True})
+    with pytest.raises(ValueError, match="oa_floor_removed: expected true or false"):
+        v1.replace(reward={"oa_floor_removed": 1})
+    with pytest.raises(ValueError, match="oa_floor_removed must be true or false"):
+        RewardConfig(oa_floor_removed=1)
+
+
 def test_seabed_removal_leaves_a_sphere_the_altimeter_reads_below_the_vehicle(tmp_path):
     # Open water; a sphere 3 m under the vehicle's start, which the altimeter reads as a floor
     f = _file(tmp_path, "sphere_below", {

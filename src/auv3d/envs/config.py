@@ -127,6 +127,7 @@ class EnvConfig:
                 "reward.c_miss": r.c_miss != 0.0,
                 "reward.lambda_r_range": bool(r.lambda_r_range),
                 "reward.path_on_estimate": r.path_on_estimate,
+                "reward.oa_floor_removed": r.oa_floor_removed,
                 "observation (extras)": self.observation.any_extra,
                 "observation.frame_stack": self.observation.frame_stack != 1,
                 "action.residual": self.action.residual,

@@ -109,6 +109,7 @@ class EnvConsts(NamedTuple):
     success_bonus: float
     c_miss: float  # per metre of final miss distance
     path_on_estimate: bool  # path-following reward terms on the estimate (RewardConfig)
+    oa_floor: bool  # r_oa reads the true scan after the seabed removal (RewardConfig)
     n_sonar: int  # pooled sonar values in the observation (they follow the 14 states)
     n_extra: int  # v1 observation values after the sonar
     alt_on: bool  # the altimeter runs (v1 observation "altitude", or the seabed removal)
@@ -127,6 +128,7 @@ class SonarArrays(NamedTuple):
     dist: np.ndarray  # (N, R, C) ray distances [m]
     pooled: np.ndarray  # (N, R', C') pooled closeness image [-]
     r_oa: np.ndarray  # (N,) obstacle-avoidance reward, held between scans
+    dist_oa: np.ndarray  # (N, R, C) what r_oa reads with oa_floor ((N, 0, 0) without) [m]
 
 
 class EnvArrays(NamedTuple):
@@ -167,7 +169,8 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
     observation's image the measured ones (sensors.sonar_noise; then the vehicle's
     despeckling and seabed removal, if on, the latter with the altimeter's last reading al
     and the true roll and pitch, whose AHRS errors of 0.2 deg are small beside its margin;
-    latency: the previous scan)."""
+    latency: the previous scan). With `RewardConfig.oa_floor_removed`, r_oa reads the true
+    distances after the same seabed removal."""
     x = s.x
     scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
     if nc.sonar_on or nc.latency or nc.persistence > 0.0 or nc.floor > 0.0:
@@ -193,7 +196,13 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
             pool_closeness_kernel(img, c.range_m, c.pool, sn.pooled[n])
     else:
         pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
-    sn.r_oa[n] = obstacle_reward(sn.dist[n], sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
+    dist = sn.dist[n]
+    if c.oa_floor:  # the avoidance reward sees what the vehicle keeps as obstacles
+        dist = sn.dist_oa[n]
+        dist[:, :] = sn.dist[n]
+        floor_filter(dist, x[n, 3:6], sn.rays, al.altitude[n], c.range_m, c.alt_range, nc.floor,
+                     nc.floor_clear)  # fmt: skip
+    sn.r_oa[n] = obstacle_reward(dist, sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 
 @njit(cache=True, inline="always")
@@ -508,6 +517,7 @@ class AUVBatch:
             success_bonus=r.success_bonus,
             c_miss=r.c_miss,
             path_on_estimate=r.path_on_estimate,
+            oa_floor=r.oa_floor_removed and cfg.sensors.sonar_floor_m > 0,
             n_sonar=pr * pc,
             n_extra=len(ob.extra_names()),
             alt_on=ob.altitude or cfg.sensors.sonar_floor_m > 0,
@@ -523,8 +533,10 @@ class AUVBatch:
                                              self.source.terrain_bank(N))  # fmt: skip
         self.altimeter = AltimeterArrays.empty(N, self.consts.alt_noisy, cfg.altimeter.range_m)
         self._alt_rngs: list[np.random.Generator | None] = [None] * N
+        oa_shape = (N, s.n_rows, s.n_cols) if self.consts.oa_floor else (N, 0, 0)
         self.sonar = SonarArrays(self.rays, self.beta, np.full((N, s.n_rows, s.n_cols), s.range_m),
-                                 np.zeros((N, pr, pc)), np.zeros(N))  # fmt: skip
+                                 np.zeros((N, pr, pc)), np.zeros(N),
+                                 np.zeros(oa_shape))  # fmt: skip
         self.obs_dim = len(self.obs_names)
         # Current-speed noise from the env's generator, one column per step, drawn in chunks
         # of at most XI_CHUNK steps (a long time limit does not pre-allocate its whole noise).

@@ -84,13 +84,20 @@ class RewardConfig:
     cross-track term) read the guidance errors of the navigation estimate, which the agent
     observes, instead of the truth's. Everything else (obstacles, roll, fins, arrival) and the
     episode rules keep the truth. No effect under exact sensing (docs/decisions.md)."""
+    oa_floor_removed: bool = False
+    """v1, with seabed removal on (`sensors.sonar_floor_m` > 0): the obstacle term reads the
+    true scan after the vehicle's own seabed removal (`sonar_noise.floor_filter`, with the
+    altimeter's reading), so the flat floor that the path is commanded above costs nothing;
+    what stands up from it, or lies less than `sensors.sonar_floor_clear_m` below the vehicle,
+    still costs, and touching the seabed is still a collision. No effect without seabed
+    removal (experiments/seabed.md, "The avoidance reward over the seabed")."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.path_on_estimate, bool):
-            raise ValueError(f"path_on_estimate must be true or false, got "
-                             f"{self.path_on_estimate!r}")  # fmt: skip
+        for name in ("path_on_estimate", "oa_floor_removed"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         for name, value in self.__dict__.items():
-            if name in ("lambda_r_range", "path_on_estimate"):
+            if name in ("lambda_r_range", "path_on_estimate", "oa_floor_removed"):
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
