@@ -166,11 +166,13 @@ def test_seabed_removal_leaves_a_sphere_the_altimeter_reads_below_the_vehicle(tm
         "waypoints": [[0, 0, 0], [100, 0, 0], [200, 0, 0]],
         "obstacles": [{"center": [0.0, 0.0, 7.0], "radius": 4.0}],
     })  # fmt: skip
-    b = _batch(f, config=default_env_config("v1").replace(sensors={"sonar_floor_m": 2.0}))
-    assert b.altimeter.altitude[0] == pytest.approx(3.0)
-    assert (b.dist[0] < b.config.sonar.range_m).sum() >= 5  # the sonar sees the sphere
-    # most downward rays pass the sphere and read nothing: no floor, nothing removed
-    np.testing.assert_array_equal(b.nav.dist_meas[0], b.dist[0])
+    for slope in (0.0, 30.0):  # flat, or a plane fitted up to 30 deg
+        b = _batch(f, config=default_env_config("v1").replace(
+            sensors={"sonar_floor_m": 2.0, "sonar_floor_slope_deg": slope}))  # fmt: skip
+        assert b.altimeter.altitude[0] == pytest.approx(3.0)
+        assert (b.dist[0] < b.config.sonar.range_m).sum() >= 5  # the sonar sees the sphere
+        # most downward rays pass the sphere and read nothing: no floor, nothing removed
+        np.testing.assert_array_equal(b.nav.dist_meas[0], b.dist[0])
 
 
 def test_floor_filter_removes_a_flat_floor_within_its_margin_only():
@@ -223,6 +225,56 @@ def test_floor_filter_keeps_returns_that_reach_up_to_the_vehicles_depth():
         np.testing.assert_array_equal(out[shallow], img[shallow])
         assert (out[hits & ~shallow] == R).all()
     assert (hits & (depth < 7.95) & (depth >= 7.9)).any()  # the two clearances differ
+
+
+def _plane_scan(rays, att, alt, slope, R):
+    """Ranges to the floor plane z = alt - slope x (rising ahead, yaw-free axes) from a
+    vehicle at roll, pitch `att`; R where a ray does not meet it within range."""
+    sp, cp, st, ct = np.sin(att[0]), np.cos(att[0]), np.sin(att[1]), np.cos(att[1])
+    bx, by, bz = rays[..., 0], rays[..., 1], rays[..., 2]
+    ux = ct * bx + st * sp * by + st * cp * bz
+    uz = -st * bx + ct * sp * by + ct * cp * bz
+    den = uz + slope * ux
+    t = np.where(den > 0, alt / np.where(den > 0, den, 1.0), np.inf)
+    return np.where(t < R, t, R), uz
+
+
+def test_a_floor_rising_ahead_stays_whole_as_flat_and_goes_with_the_fitted_plane():
+    """`max_slope`: the flat floor's check fails on a 15 deg rise (every return nearer than
+    the flat floor puts it), so nothing is removed; the fitted plane (up to 30 deg) takes the
+    whole floor out, and keeps what stands proud of it and what reaches up within `clear`
+    (a sphere under the vehicle: the next test)."""
+    from auv3d.sensors.sonar_noise import floor_filter
+
+    rays = ray_directions()
+    R, alt, att = 25.0, 8.0, np.array([0.03, -0.05, 1.1])  # heading does not matter
+    img, uz = _plane_scan(rays, att, alt, math.tan(math.radians(15.0)), R)
+    hits = img < R
+    assert hits.sum() > 40
+    flat = img.copy()
+    floor_filter(flat, att, rays, alt, R, 30.0, 16.0, 0.0, 0.0)
+    np.testing.assert_array_equal(flat, img)  # the flat floor's check failed, even at 16 m
+    tilted = img.copy()
+    floor_filter(tilted, att, rays, alt, R, 30.0, 2.0, 0.0, math.tan(math.radians(30.0)))
+    assert (tilted == R).all()  # the whole floor went
+    # something 3 m proud of the floor (nearer along its rays) stays, and so do returns
+    # whose point lies less than 4 m below the vehicle
+    proud = img.copy()
+    obj = np.flatnonzero(hits.ravel())[::7]
+    proud.ravel()[obj] -= 3.0 / np.maximum(uz.ravel()[obj], 0.2)
+    out = proud.copy()
+    floor_filter(out, att, rays, alt, R, 30.0, 2.0, 4.0, math.tan(math.radians(30.0)))
+    keep = np.zeros(img.shape, dtype=bool)
+    keep.ravel()[obj] = True
+    keep |= hits & (proud * uz < 4.0)
+    np.testing.assert_array_equal(out[keep], proud[keep])
+    assert (out[hits & ~keep] == R).all()
+    # a flat floor: the fitted plane is level and removes what the flat one does
+    level, _ = _plane_scan(rays, att, alt, 0.0, R)
+    a, b = level.copy(), level.copy()
+    floor_filter(a, att, rays, alt, R, 30.0, 2.0, 0.0, 0.0)
+    floor_filter(b, att, rays, alt, R, 30.0, 2.0, 0.0, math.tan(math.radians(30.0)))
+    assert (a == R).all() and (b == R).all()
 
 
 def test_scenario_files_name_terrain_files_and_bad_ones_are_one_line_errors(tmp_path):

@@ -185,7 +185,7 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
             persistent_scan(img, nv.dist_hist[n], step == 0, c.range_m, nc.persistence)
         if nc.floor > 0.0:  # the vehicle's seabed removal
             floor_filter(img, x[n, 3:6], sn.rays, al.altitude[n], c.range_m, c.alt_range,
-                         nc.floor, nc.floor_clear)  # fmt: skip
+                         nc.floor, nc.floor_clear, nc.floor_slope)  # fmt: skip
         if nc.latency:  # the observation shows the previous scan (the first: itself)
             prev = nv.dist_prev[n]
             if step == 0:
@@ -201,7 +201,7 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
         dist = sn.dist_oa[n]
         dist[:, :] = sn.dist[n]
         floor_filter(dist, x[n, 3:6], sn.rays, al.altitude[n], c.range_m, c.alt_range, nc.floor,
-                     nc.floor_clear)  # fmt: skip
+                     nc.floor_clear, nc.floor_slope)  # fmt: skip
     sn.r_oa[n] = obstacle_reward(dist, sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 

@@ -209,6 +209,11 @@ class SensorConfig:
     vehicle always stays, however well it fits the flat floor. The altimeter reads the
     ground below the vehicle, so on a rising flank the flat floor rises with it and the slope
     ahead fits it; what reaches up towards the vehicle's own depth is in its way."""
+    sonar_floor_slope_deg: float = 0.0
+    """With seabed removal on: the floor is a plane through the altimeter's point, tilted
+    by the least-squares slope of the scan's downward returns up to this angle [deg], instead
+    of flat (0). A floor rising ahead reads nearer than a flat one, fails the flat floor's
+    check and stays whole in the image (`sonar_noise.floor_filter`)."""
 
     def __post_init__(self) -> None:
         pos = self.usbl_position
@@ -250,6 +255,9 @@ class SensorConfig:
             if getattr(self, name) > 1.0:
                 raise ValueError(f"sensors.{name} is a probability in [0, 1], got "
                                  f"{getattr(self, name)!r}")  # fmt: skip
+        if self.sonar_floor_slope_deg >= 60.0:
+            raise ValueError(f"sensors.sonar_floor_slope_deg must be < 60 deg, got "
+                             f"{self.sonar_floor_slope_deg!r}")  # fmt: skip
         if self.fix_period_s <= 0:
             raise ValueError(f"sensors.fix_period_s must be > 0 s, got {self.fix_period_s!r}")
 
@@ -290,6 +298,7 @@ class SensorConfig:
             persistence=self.sonar_persistence_m,
             floor=self.sonar_floor_m,
             floor_clear=self.sonar_floor_clear_m,
+            floor_slope=math.tan(math.radians(self.sonar_floor_slope_deg)),
             h=float(h),
             dvl_frac=k * self.dvl_sigma_frac,
             dvl_floor=k * self.dvl_sigma_m_s,
@@ -338,7 +347,8 @@ STRESS_FIX = {"fix_period_s": 30.0, "fix_sigma_m": 1.0, "fix_range_frac": 0.0,
               "fix_dropout": 0.0}  # fmt: skip
 """The sparse-fix stress setting (with noise = 1): one fix every 30 s, 1 m per axis at every
 range, none lost (the realistic setting before the USBL model followed the geometry)."""
-PROCESSING_FIELDS = ("sonar_persistence_m", "sonar_floor_m", "sonar_floor_clear_m")
+PROCESSING_FIELDS = ("sonar_persistence_m", "sonar_floor_m", "sonar_floor_clear_m",
+                     "sonar_floor_slope_deg")  # fmt: skip
 """`SensorConfig` fields that are the vehicle's own processing of its readings, not sensor
 models: a policy trained with them keeps them at every sensor setting."""
 
@@ -386,6 +396,7 @@ class NavConsts(NamedTuple):
     persistence: float  # sonar persistence tolerance [m] (0: off)
     floor: float  # sonar seabed-removal margin [m] (0: off)
     floor_clear: float  # ...and the depth below the vehicle [m] above which returns stay
+    floor_slope: float  # ...and the largest slope of the fitted floor, tan [-] (0: flat)
     h: float  # step [s]
     dvl_frac: float  # bottom-track sigma = frac |v| + floor [m/s]
     dvl_floor: float

@@ -130,7 +130,8 @@ removal margin: a wide margin would count a sphere's returns as floor."""
 
 
 @njit(cache=True)
-def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, clear=0.0):
+def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, clear=0.0,
+                 max_slope=0.0):  # fmt: skip
     """The vehicle's seabed removal (`SensorConfig.sonar_floor_m`), ray by ray, in place.
 
     A ray pointing down, whose unit direction has NED down component d_z > 0, would meet a
@@ -144,22 +145,61 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, cl
     range read a return no nearer than `FLOOR_LOCK_M` short of it (over a sphere, which the
     altimeter also reads, most of them pass it and read nothing).
 
-    attitude (3,) = `[phi, theta, psi]` [rad] (d_z needs only roll and pitch: the third row
-    of R_zyx, Fossen 2021 eq. 2.18, is [-s(theta), c(theta) s(phi), c(theta) c(phi)]);
-    rays_b (R, C, 3) unit body-frame directions. Standard practice in forward-looking sonar
-    processing is to mask the seabed band with the measured altitude; this is its flat-floor
-    form."""
+    `max_slope` > 0 (tan of `SensorConfig.sonar_floor_slope_deg`): the floor is the plane
+    through the altimeter's point z = altitude - g . (x, y) (vehicle-relative, yaw-free axes),
+    its gradient g the least-squares fit to the downward returns, limited to |g| <=
+    max_slope; then t_f = altitude / (d_z + g . (d_x, d_y)). On a floor rising ahead the
+    returns read nearer than the flat floor's t_f, so the flat floor's check fails and the
+    whole floor stays; the fitted plane passes it. Over a sphere under the vehicle the
+    returns from the floor beyond it lie far below the sphere's top, no plane within the
+    slope limit fits them, and the check still fails.
+
+    attitude (3,) = `[phi, theta, psi]` [rad] (only roll and pitch matter: the directions
+    are taken in axes turned with the vehicle's heading, R_y(theta) R_x(phi), whose third
+    row is R_zyx's, Fossen 2021 eq. 2.18); rays_b (R, C, 3) unit body-frame directions.
+    Standard practice in forward-looking sonar processing is to mask the seabed band with the
+    measured altitude; this is its flat- or planar-floor form."""
     if altitude >= alt_range:
         return
+    sp, cp = math.sin(attitude[0]), math.cos(attitude[0])
     st, ct = math.sin(attitude[1]), math.cos(attitude[1])
-    a, b, c = -st, ct * math.sin(attitude[0]), ct * math.cos(attitude[0])
+    gx, gy = 0.0, 0.0
+    if max_slope > 0.0:  # least squares: g . (x, y) = altitude - z over the downward returns
+        sxx, sxy, syy, sxr, syr = 0.0, 0.0, 0.0, 0.0, 0.0
+        for j in range(img.shape[0]):
+            for i in range(img.shape[1]):
+                d = img[j, i]
+                bx, by, bz = rays_b[j, i, 0], rays_b[j, i, 1], rays_b[j, i, 2]
+                uz = -st * bx + ct * sp * by + ct * cp * bz
+                if d >= range_m or uz <= 0.0:
+                    continue
+                x = d * (ct * bx + st * sp * by + st * cp * bz)
+                y = d * (cp * by - sp * bz)
+                r = altitude - d * uz
+                sxx += x * x
+                sxy += x * y
+                syy += y * y
+                sxr += x * r
+                syr += y * r
+        det = sxx * syy - sxy * sxy
+        if det > 1e-9 * (sxx + syy) ** 2 and det > 0.0:
+            gx = (syy * sxr - sxy * syr) / det
+            gy = (sxx * syr - sxy * sxr) / det
+        else:  # returns along one line (or none): the slope along it only
+            gx = sxr / sxx if sxx > 0.0 else 0.0
+        g = math.sqrt(gx * gx + gy * gy)
+        if g > max_slope:
+            gx *= max_slope / g
+            gy *= max_slope / g
     expected, floor = 0, 0
     for j in range(img.shape[0]):
         for i in range(img.shape[1]):
-            dz = a * rays_b[j, i, 0] + b * rays_b[j, i, 1] + c * rays_b[j, i, 2]
-            if dz > 0.0 and altitude < range_m * dz:  # t_f within range
+            bx, by, bz = rays_b[j, i, 0], rays_b[j, i, 1], rays_b[j, i, 2]
+            uz = -st * bx + ct * sp * by + ct * cp * bz
+            den = uz + gx * (ct * bx + st * sp * by + st * cp * bz) + gy * (cp * by - sp * bz)
+            if uz > 0.0 and altitude < range_m * den:  # t_f within range
                 expected += 1
-                if range_m > img[j, i] >= altitude / dz - FLOOR_LOCK_M:
+                if range_m > img[j, i] >= altitude / den - FLOOR_LOCK_M:
                     floor += 1
     if expected == 0 or floor < FLOOR_LOCK * expected:
         return
@@ -168,6 +208,8 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, cl
             d = img[j, i]
             if d >= range_m:
                 continue
-            dz = a * rays_b[j, i, 0] + b * rays_b[j, i, 1] + c * rays_b[j, i, 2]
-            if dz > 0.0 and d >= altitude / dz - margin and d * dz >= clear:
+            bx, by, bz = rays_b[j, i, 0], rays_b[j, i, 1], rays_b[j, i, 2]
+            uz = -st * bx + ct * sp * by + ct * cp * bz
+            den = uz + gx * (ct * bx + st * sp * by + st * cp * bz) + gy * (cp * by - sp * bz)
+            if uz > 0.0 and den > 0.0 and d >= altitude / den - margin and d * uz >= clear:
                 img[j, i] = range_m
