@@ -28,9 +28,10 @@ def main() -> int:
     ap.add_argument(
         "--version",
         required=True,
-        choices=("v0", "v1", "robust", "traffic"),
-        help="the agents/ folder: the task version, robust (v1 on noisy sensing) or traffic "
-        "(v1 fine-tuned among moving obstacles)",
+        choices=("v0", "v1", "robust", "traffic", "seabed"),
+        help="the agents/ folder: the task version, robust (v1 on noisy sensing), traffic "
+        "(v1 fine-tuned among moving obstacles) or seabed (and over terrain, with seabed "
+        "removal)",
     )
     ap.add_argument("--levels", nargs="+", default=list(LEVELS),
                     help="validation levels the shipped seed is chosen on (default: the four)")
