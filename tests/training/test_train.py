@@ -655,10 +655,29 @@ def test_init_policy_starts_from_the_shipped_actor(tmp_path):
     assert not np.allclose(fresh["W0"], src["W0"], atol=1e-3)
 
 
+def test_init_policy_into_a_wider_observation_matches_columns_by_name(tmp_path):
+    """A run that observes more than the source (here the altimeter's altitude) starts as the
+    source's actor: its columns where the names match, zero weight on the new value."""
+    extra = [*V1_TINY, "ppo.learning_rate=1e-12", "env.observation.altitude=true",
+             f'init_policy="{V1_AGENT}"']  # fmt: skip
+    cfg = tiny(("beginner",), (ROLLOUT,), extra, threads=1)
+    state, _ = run(cfg, tmp_path / "ft")
+    assert state["finished"]
+    src, out = npz_arrays(V1_AGENT), npz_arrays(tmp_path / "ft" / "policy")
+    names = json.loads((tmp_path / "ft" / "policy" / "policy.json").read_text())["obs_names"]
+    src_names = json.loads((V1_AGENT / "policy.json").read_text())["obs_names"]
+    assert names == [*src_names, "altitude"]
+    np.testing.assert_allclose(out["W0"][:, :-1], src["W0"], atol=1e-6)
+    np.testing.assert_allclose(out["W0"][:, -1], 0.0, atol=1e-6)
+    for k in src:
+        if k != "W0":
+            np.testing.assert_allclose(out[k], src[k], atol=1e-6, err_msg=k)
+
+
 @pytest.mark.parametrize(
     "extra, pattern",
     [
-        ([], r"init_policy: .* observes 87 values, this run's environment"),  # a v0 run
+        ([], r"init_policy: .* observes 87 values, 9 of them not in this run's"),  # a v0 run
         (['env.version="v1"', "ppo.net_arch=[32]"], r"init_policy: .* has layers"),
         ([*V1_TINY[:2], 'ppo.activation="relu"'], r"init_policy: .* uses tanh, this run relu"),
     ],

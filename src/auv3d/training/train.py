@@ -700,20 +700,23 @@ def _init_actor(model, folder: str, env_config) -> None:
         raise ConfigError(f"init_policy: {folder} normalises its observation; fine-tuning "
                           "starts only from policies without normalisation")  # fmt: skip
     names = list(policy_obs_names(env_config))
-    # a one-frame actor starts a frame-stacking run: it reads the newest frame (the last
-    # columns of the first layer), the older frames start at zero weight
-    widen = env_config.observation.frame_stack > 1 and list(src.meta["obs_names"]) == list(
-        obs_names(env_config)
-    )
-    if not widen and list(src.meta["obs_names"]) != names:
-        raise ConfigError(f"init_policy: {folder} observes {len(src.meta['obs_names'])} values, "
-                          f"this run's environment {len(names)} (or in another order)")  # fmt: skip
+    # The first layer's columns are matched by observation name, so the run may observe more
+    # than the source: what the source did not see starts at zero weight and the actor starts
+    # as the source's function. A one-frame actor starting a frame-stacking run reads the
+    # newest frame (its names are the plain ones), the older frames start at zero; a value
+    # added to the observation (e.g. observation.altitude) likewise.
+    src_names = list(src.meta["obs_names"])
+    missing = [n for n in src_names if n not in names]
+    if missing:
+        raise ConfigError(f"init_policy: {folder} observes {len(src_names)} values, "
+                          f"{len(missing)} of them not in this run's observation (e.g. "
+                          f"{missing[0]!r}; {obs_names(env_config)[:3]}...)")  # fmt: skip
     layers, act = actor_layers(model)
     want = [tuple(lin.weight.shape) for lin in layers]
     weights = [(W.copy(), b) for W, b in src.weights]
-    if widen:
+    if src_names != names and weights[0][0].shape[1] == len(src_names):
         W0 = np.zeros((weights[0][0].shape[0], len(names)), dtype=np.float32)
-        W0[:, len(names) - src.obs_dim :] = weights[0][0]
+        W0[:, [names.index(n) for n in src_names]] = weights[0][0]
         weights[0] = (W0, weights[0][1])
     have = [tuple(W.shape) for W, _ in weights]
     if want != have:
