@@ -129,6 +129,15 @@ FLOOR_LOCK_M = 2.0
 removal margin: a wide margin would count a sphere's returns as floor."""
 
 
+@njit(cache=True, inline="always")
+def _floor_ray(rays_b, j, i, st, ct, sp, cp):
+    """Ray (j, i) in the yaw-free axes R_y(theta) R_x(phi) (`floor_filter`): (d_x, d_y, d_z),
+    d_z down."""
+    bx, by, bz = rays_b[j, i, 0], rays_b[j, i, 1], rays_b[j, i, 2]
+    return (ct * bx + st * sp * by + st * cp * bz, cp * by - sp * bz,
+            -st * bx + ct * sp * by + ct * cp * bz)  # fmt: skip
+
+
 @njit(cache=True)
 def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, clear=0.0,
                  max_slope=0.0):  # fmt: skip
@@ -169,24 +178,19 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, cl
         for j in range(img.shape[0]):
             for i in range(img.shape[1]):
                 d = img[j, i]
-                bx, by, bz = rays_b[j, i, 0], rays_b[j, i, 1], rays_b[j, i, 2]
-                uz = -st * bx + ct * sp * by + ct * cp * bz
+                ux, uy, uz = _floor_ray(rays_b, j, i, st, ct, sp, cp)
                 if d >= range_m or uz <= 0.0:
                     continue
-                x = d * (ct * bx + st * sp * by + st * cp * bz)
-                y = d * (cp * by - sp * bz)
-                r = altitude - d * uz
+                x, y, r = d * ux, d * uy, altitude - d * uz
                 sxx += x * x
                 sxy += x * y
                 syy += y * y
                 sxr += x * r
                 syr += y * r
         det = sxx * syy - sxy * sxy
-        if det > 1e-9 * (sxx + syy) ** 2 and det > 0.0:
+        if det > 1e-9 * (sxx + syy) ** 2 and det > 0.0:  # else (returns along a line): flat
             gx = (syy * sxr - sxy * syr) / det
             gy = (sxx * syr - sxy * sxr) / det
-        else:  # returns along one line (or none): the slope along it only
-            gx = sxr / sxx if sxx > 0.0 else 0.0
         g = math.sqrt(gx * gx + gy * gy)
         if g > max_slope:
             gx *= max_slope / g
@@ -194,9 +198,8 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, cl
     expected, floor = 0, 0
     for j in range(img.shape[0]):
         for i in range(img.shape[1]):
-            bx, by, bz = rays_b[j, i, 0], rays_b[j, i, 1], rays_b[j, i, 2]
-            uz = -st * bx + ct * sp * by + ct * cp * bz
-            den = uz + gx * (ct * bx + st * sp * by + st * cp * bz) + gy * (cp * by - sp * bz)
+            ux, uy, uz = _floor_ray(rays_b, j, i, st, ct, sp, cp)
+            den = uz + gx * ux + gy * uy  # the rate at which the ray closes on the floor
             if uz > 0.0 and altitude < range_m * den:  # t_f within range
                 expected += 1
                 if range_m > img[j, i] >= altitude / den - FLOOR_LOCK_M:
@@ -208,8 +211,7 @@ def floor_filter(img, attitude, rays_b, altitude, range_m, alt_range, margin, cl
             d = img[j, i]
             if d >= range_m:
                 continue
-            bx, by, bz = rays_b[j, i, 0], rays_b[j, i, 1], rays_b[j, i, 2]
-            uz = -st * bx + ct * sp * by + ct * cp * bz
-            den = uz + gx * (ct * bx + st * sp * by + st * cp * bz) + gy * (cp * by - sp * bz)
+            ux, uy, uz = _floor_ray(rays_b, j, i, st, ct, sp, cp)
+            den = uz + gx * ux + gy * uy
             if uz > 0.0 and den > 0.0 and d >= altitude / den - margin and d * uz >= clear:
                 img[j, i] = range_m

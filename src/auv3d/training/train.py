@@ -689,7 +689,7 @@ def _init_actor(model, folder: str, env_config) -> None:
     that the two networks have the same shape, activation and observation."""
     import torch
 
-    from auv3d.envs.observation import obs_names, policy_obs_names
+    from auv3d.envs.observation import policy_obs_names
     from auv3d.policies.policy import actor_layers, load_policy
 
     try:
@@ -709,12 +709,12 @@ def _init_actor(model, folder: str, env_config) -> None:
     missing = [n for n in src_names if n not in names]
     if missing:
         raise ConfigError(f"init_policy: {folder} observes {len(src_names)} values, "
-                          f"{len(missing)} of them not in this run's observation (e.g. "
-                          f"{missing[0]!r}; {obs_names(env_config)[:3]}...)")  # fmt: skip
+                          f"{len(missing)} of them not in this run's observation (first: "
+                          f"{missing[0]!r})")  # fmt: skip
     layers, act = actor_layers(model)
     want = [tuple(lin.weight.shape) for lin in layers]
     weights = [(W.copy(), b) for W, b in src.weights]
-    if src_names != names and weights[0][0].shape[1] == len(src_names):
+    if src_names != names:
         W0 = np.zeros((weights[0][0].shape[0], len(names)), dtype=np.float32)
         W0[:, [names.index(n) for n in src_names]] = weights[0][0]
         weights[0] = (W0, weights[0][1])
