@@ -65,7 +65,7 @@ def test_a_setting_keeps_the_vehicles_own_processing():
 
     trained = default_env_config("v1").replace(
         sensors={"sonar_persistence_m": 3.0, "sonar_floor_m": 16.0, "sonar_floor_clear_m": 4.0,
-                 "fix_period_s": 30.0})  # fmt: skip
+                 "sonar_floor_slope_deg": 30.0, "fix_period_s": 30.0})  # fmt: skip
     for setting in SETTINGS:
         cfg = setting_config(trained, setting)
         for name in PROCESSING_FIELDS:

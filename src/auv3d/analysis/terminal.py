@@ -68,6 +68,14 @@ handed back only at 5 m; the nearest return stands for the whole image, so a mov
 nearer still thing (the seabed) is not timed until it is the nearest; over the seabed at sensor
 noise it still hands back now and then (validation `terrain` at setting 1: the v1 seeds 1
 point below 40:0.8 on average, seed 1 3 points; the traffic seeds 1 point above).
+
+Re-capture from far off the path (`TerminalConfig.max_elevation_deg`, off): with the
+environment's 3 m lookahead the LOS elevation reference asks for a 69 degree dive 8 m above
+the path, and an agent handed over that high in a canyon overshot into the floor. Limiting
+the correction, recomputed from the observed e and h, took away every such collision on
+validation but cost the traffic encounters 2-4 points of success (a slower re-capture
+arrives too late after giving way), so by the rule written before the run it stays off
+(experiments/seabed.md, "Re-capture from above the path under terminal guidance").
 """
 
 from __future__ import annotations
@@ -113,7 +121,7 @@ class TerminalConfig:
     """Re-capture from off the path: the autopilot's LOS elevation correction
     atan(h / sqrt(e^2 + Delta^2)) (`auv3d.sim.guidance`, Delta the environment's 3 m
     lookahead) is limited to this angle [deg], with e, h the observed track errors (0: not
-    limited; module docstring)."""
+    limited, the default; module docstring)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.distance_m) and self.distance_m > 0):
@@ -254,13 +262,14 @@ class TerminalPolicy(OverFollower):
         return alarm | (self._hold > 0)
 
     def autopilot_view(self, obs) -> np.ndarray:
-        """The observations as the autopilot reads them: (N, obs) float64, the elevation error
-        with its LOS correction limited to `TerminalConfig.max_elevation_deg` (where set).
-        The correction is recomputed from the observed e, h, which saturate at the
-        observation's track_error_scale: beyond it the part above the scale is left in."""
-        obs = np.array(np.atleast_2d(obs), dtype=np.float64)
+        """The observations as the autopilot reads them, (N, obs): as given, or, with
+        `TerminalConfig.max_elevation_deg` set, a float64 copy whose elevation error has its
+        LOS correction limited. The correction is recomputed from the observed e, h, which
+        saturate at the observation's track_error_scale: beyond it the part above the scale
+        is left in."""
         if self._recapture is None:
-            return obs
+            return np.atleast_2d(obs)
+        obs = np.array(np.atleast_2d(obs), dtype=np.float64)
         ups, e, h = self._recapture
         e_m, h_m = obs[:, e] * self._track_scale, obs[:, h] * self._track_scale
         corr = np.arctan(h_m / np.sqrt(e_m**2 + self._lookahead**2))  # [rad]
