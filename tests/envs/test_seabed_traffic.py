@@ -400,6 +400,32 @@ def test_oceanmix_holds_seabed_noisy_current_and_traffic_episodes_in_one_batch()
     assert np.isfinite(b.obs).all()
 
 
+def test_seabedmix_holds_every_kind_of_episode_and_grows_its_map_bank_for_a_canyon():
+    n = 60
+    b = _batch("seabedmix", n)
+    seabed = {"terrain", "canyons_seamounts"}
+    kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
+    assert {"terrain", "canyons_seamounts", "traffic_encounters"} <= set(kinds)
+    assert 4 <= kinds.count("canyons_seamounts") <= 24  # about 20 % (60 draws of p = 0.2)
+    for _ in range(3):
+        for i, kind in enumerate(kinds):
+            sc = b.scenarios[i]
+            assert (b.obstacles.ter_id[i] >= 0) == (kind in seabed) == (sc.terrain is not None)
+            if sc.terrain is not None:  # the map the env flies over is this episode's
+                nx, ny = sc.terrain.heights.shape
+                slot = b.obstacles.ter_id[i]
+                assert tuple(b.obstacles.ter_size[slot]) == (nx, ny)
+                np.testing.assert_array_equal(b.obstacles.ter_h[slot, :nx, :ny],
+                                              sc.terrain.heights)  # fmt: skip
+            assert b.obstacles.moving[i] == kind.startswith("traffic")
+        for _ in range(5):
+            b.step(np.zeros((n, 2)))
+        for i in range(n):
+            b.reset_env(i)
+        kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
+    assert np.isfinite(b.obs).all()
+
+
 def test_canyons_seamounts_level_draws_both_and_puts_the_path_where_it_says():
     b = _batch("canyons_seamounts", 16)
     kinds = [b.scenarios[i].name.split("/")[1] for i in range(16)]

@@ -17,6 +17,9 @@ Training level ``terrainmix``: half the episodes ``terrain``, half an open-water
 obstacles (`TerrainMix`). Training level ``oceanmix``: 40 % ``terrain``, the rest spread evenly
 over ``intermediate``, ``proficient``, ``advanced``, ``expert`` (with its noisy current) and
 ``traffic``, so that one batch holds every kind of episode an agent is asked to fly.
+Training level ``seabedmix``: 25 % ``terrain``, 20 % ``canyons_seamounts``, the rest over
+``oceanmix``'s open-water levels and ``traffic_encounters`` at twice their share (15.7 %), so
+that no kind of episode is left to an earlier stage of the curriculum.
 Level ``canyons_seamounts`` (`TerrainFeatures`): canyon transits and seamount crossings like the
 fixed tests, their numbers drawn per episode, to choose on (validation) what must fly over walls
 and flanks.
@@ -58,6 +61,7 @@ __all__ = [
     "LEVELS",
     "MIX_LEVELS",
     "OCEAN_LEVELS",
+    "SEABED_MIX_LEVELS",
     "TESTS",
     "TerrainFeatures",
     "TerrainLevel",
@@ -188,59 +192,6 @@ def _base_map(level: TerrainLevel, k: int) -> np.ndarray:
     return h
 
 
-MIX_LEVELS = ("intermediate", "proficient", "advanced")
-"""The open-water levels ``terrainmix`` mixes in."""
-
-OCEAN_LEVELS = ("intermediate", "proficient", "advanced", "expert", "traffic")
-"""The levels ``oceanmix`` mixes in: every obstacle level, the noisy current and traffic."""
-
-
-@dataclass(frozen=True)
-class TerrainMix:
-    """A training level that mixes the seabed into open water: with probability
-    `terrain_fraction` an episode of ``terrain``, else one of `levels` (uniformly), so that
-    every batch asks for flying near the floor and for avoiding obstacles at once. Trained on
-    one level after the other, an agent kept what it learned first: flown over terrain first
-    it followed the floor and then met every sphere of the next level (99-100 % collisions),
-    and with open water first it kept the floor at the edge of the sonar's reach
-    (experiments/seabed.md). ``terrainmix`` mixes `MIX_LEVELS`, ``oceanmix`` `OCEAN_LEVELS`."""
-
-    name: str = "terrainmix"
-    terrain_fraction: float = 0.5
-    levels: tuple[str, ...] = MIX_LEVELS
-    level: TerrainLevel = TerrainLevel()
-    terrain: bool = True
-
-    @property
-    def noisy_current(self) -> bool:
-        """Whether some episodes carry expert's Gauss-Markov current."""
-        return "expert" in self.levels
-
-    def max_spheres(self, config: ScenarioConfig) -> int:
-        return max(ScenarioSource(name, config).max_obstacles for name in self.levels)
-
-    def max_cylinders(self, config: ScenarioConfig) -> int:
-        return 0
-
-    def max_waypoints(self, config: ScenarioConfig) -> int:
-        return max(self.level.n_waypoints, config.n_waypoints)
-
-    def terrain_shape(self) -> tuple[int, int]:
-        return self.level.terrain_shape()
-
-    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
-               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
-        if rng.random() < self.terrain_fraction:
-            sc, name = self.level.sample(rng, config), "terrain"
-        else:
-            name = self.levels[int(rng.integers(len(self.levels)))]
-            if name in TRAFFIC_LEVELS:
-                sc = TRAFFIC_LEVELS[name].sample(rng, config)
-            else:
-                sc = random_scenario(name, rng, config, current_params)
-        return dataclasses.replace(sc, name=f"{self.name}/{name}")
-
-
 # --------------------------------------------------------------------------------------------
 # Fixed tests
 # --------------------------------------------------------------------------------------------
@@ -345,6 +296,77 @@ class TerrainFeatures:
                          rng.uniform(-10, 10), "canyons_seamounts/seamount")  # fmt: skip
 
 
+MIX_LEVELS = ("intermediate", "proficient", "advanced")
+"""The open-water levels ``terrainmix`` mixes in."""
+
+OCEAN_LEVELS = ("intermediate", "proficient", "advanced", "expert", "traffic")
+"""The levels ``oceanmix`` mixes in: every obstacle level, the noisy current and traffic."""
+
+SEABED_MIX_LEVELS = (*OCEAN_LEVELS, "traffic_encounters", "traffic_encounters")
+"""The open-water levels ``seabedmix`` mixes in: `OCEAN_LEVELS` and, at twice their share,
+the traffic encounters."""
+
+
+@dataclass(frozen=True)
+class TerrainMix:
+    """A training level that mixes the seabed into open water: with probability
+    `terrain_fraction` an episode of ``terrain``, else one of `levels` (uniformly), so that
+    every batch asks for flying near the floor and for avoiding obstacles at once. Trained on
+    one level after the other, an agent kept what it learned first: flown over terrain first
+    it followed the floor and then met every sphere of the next level (99-100 % collisions),
+    and with open water first it kept the floor at the edge of the sonar's reach
+    (experiments/seabed.md). With probability `features_fraction` more, an episode of
+    ``canyons_seamounts`` (`TerrainFeatures`). The open-water level is drawn uniformly over
+    the entries of `levels`: a level named twice gets twice the share. ``terrainmix`` mixes
+    `MIX_LEVELS`, ``oceanmix`` `OCEAN_LEVELS`, ``seabedmix`` `SEABED_MIX_LEVELS`."""
+
+    name: str = "terrainmix"
+    terrain_fraction: float = 0.5
+    levels: tuple[str, ...] = MIX_LEVELS
+    level: TerrainLevel = TerrainLevel()
+    features_fraction: float = 0.0
+    features: TerrainFeatures = TerrainFeatures()
+    terrain: bool = True
+
+    @property
+    def noisy_current(self) -> bool:
+        """Whether some episodes carry expert's Gauss-Markov current."""
+        return "expert" in self.levels
+
+    def max_spheres(self, config: ScenarioConfig) -> int:
+        return max(ScenarioSource(name, config).max_obstacles for name in self.levels)
+
+    def max_cylinders(self, config: ScenarioConfig) -> int:
+        return max(ScenarioSource(name, config).max_cylinders for name in self.levels)
+
+    def max_waypoints(self, config: ScenarioConfig) -> int:
+        n = max(self.level.n_waypoints, config.n_waypoints)
+        return max(n, self.features.max_waypoints(config)) if self.features_fraction else n
+
+    def terrain_shape(self) -> tuple[int, int]:
+        """The largest map any episode holds (the batch's bank grows for a larger one)."""
+        shape = self.level.terrain_shape()
+        if not self.features_fraction:
+            return shape
+        return tuple(map(max, shape, self.features.terrain_shape()))  # type: ignore[return-value]
+
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
+               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
+        u = rng.random()
+        if u < self.terrain_fraction:
+            sc, name = self.level.sample(rng, config), "terrain"
+        elif u < self.terrain_fraction + self.features_fraction:
+            sc = self.features.sample(rng, config)
+            name = sc.name  # canyons_seamounts/canyon or /seamount
+        else:
+            name = self.levels[int(rng.integers(len(self.levels)))]
+            if name in TRAFFIC_LEVELS:
+                sc = TRAFFIC_LEVELS[name].sample(rng, config)
+            else:
+                sc = random_scenario(name, rng, config, current_params)
+        return dataclasses.replace(sc, name=f"{self.name}/{name}")
+
+
 TESTS = {f.__name__: f for f in (terrain_following, canyon, seamount)}
 """The seabed test scenarios."""
 
@@ -352,6 +374,7 @@ LEVELS = {
     "terrain": TerrainLevel(),
     "terrainmix": TerrainMix(),
     "oceanmix": TerrainMix("oceanmix", 0.4, OCEAN_LEVELS),
+    "seabedmix": TerrainMix("seabedmix", 0.25, SEABED_MIX_LEVELS, features_fraction=0.2),
     "canyons_seamounts": TerrainFeatures(),
 }
 """The seabed training levels (`auv3d.world.scenarios.ScenarioSource` names them)."""
