@@ -426,6 +426,31 @@ def test_seabedmix_holds_every_kind_of_episode_and_grows_its_map_bank_for_a_cany
     assert np.isfinite(b.obs).all()
 
 
+def test_a_level_mix_draws_its_parts_by_weight_and_rejects_what_is_not_a_level():
+    from auv3d.world.scenarios import ScenarioSource
+
+    spec = "mix:terrain=0.2,traffic_encounters=0.5,expert=0.2,expert=0.1"
+    src = ScenarioSource(spec)
+    assert src.parts == ("terrain", "traffic_encounters", "expert")
+    assert src.has_terrain and src.has_noisy_current and src.max_cylinders == 1
+    rng = np.random.default_rng(3)
+    kinds = [src.sample(rng).name.split("/")[1] for _ in range(3000)]
+    for name, share in (("terrain", 0.2), ("traffic_encounters", 0.5), ("expert", 0.3)):
+        assert abs(kinds.count(name) / 3000 - share) < 0.03  # 3 sigma of 3000 draws
+    b = _batch(spec, 24)  # a batch flies it: seabed, movers and current, slot by slot
+    for i in range(24):
+        sc = b.scenarios[i]
+        assert (b.obstacles.ter_id[i] >= 0) == (sc.terrain is not None)
+        assert b.obstacles.moving[i] == ("traffic_encounters" in sc.name)
+    b.step(np.zeros((24, 2)))
+    assert np.isfinite(b.obs).all()
+    bad_specs = (("mix:terrain", "level=weight"), ("mix:terrain=-1", "weight > 0"),
+                 ("mix:horizontal=1", "fixed scenario"), ("mix:nope=1", "unknown"))  # fmt: skip
+    for bad, msg in bad_specs:
+        with pytest.raises(ValueError, match=msg):
+            ScenarioSource(bad)
+
+
 def test_canyons_seamounts_level_draws_both_and_puts_the_path_where_it_says():
     b = _batch("canyons_seamounts", 16)
     kinds = [b.scenarios[i].name.split("/")[1] for i in range(16)]

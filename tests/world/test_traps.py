@@ -121,6 +121,11 @@ def test_trap_levels_are_v1_only_and_heldout_is_never_trained_on():
     cfg = resolve_config("v1", overrides=['curriculum.stages=["trapmix"]',
                                           "curriculum.steps=[1000]"])  # fmt: skip
     assert cfg.curriculum.stages == ("trapmix",)
+    for stage in ("mix:advanced=1,traps=1", "mix:advanced=1,heldout_traps=1"):  # each part
+        with pytest.raises(ConfigError, match="v1 option" if "=1,t" in stage else "held out"):
+            resolve_config("default" if "=1,t" in stage else "v1",
+                           overrides=[f'curriculum.stages=["{stage}"]',
+                                      "curriculum.steps=[1000]"])  # fmt: skip
 
 
 def test_bad_trap_config_is_one_clear_error():

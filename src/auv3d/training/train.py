@@ -300,17 +300,19 @@ def check_stages(cfg: TrainConfig) -> None:
     from auv3d.world.scenarios import ScenarioSource
     from auv3d.world.traps import TRAP_SCENARIOS
 
-    for i, name in enumerate(cfg.curriculum.stages):
-        if name in TRAP_SCENARIOS and cfg.env.version == "v0":  # v0 is the paper's task
-            raise ConfigError(f"curriculum.stages[{i}]: {name!r} is a v1 option (traps are not "
-                              'part of the paper\'s task); set env.version = "v1"')  # fmt: skip
-        if name in TRAP_SCENARIOS and not TRAP_SCENARIOS[name].training:
-            raise ConfigError(f"curriculum.stages[{i}]: {name!r} is held out for evaluation, "
-                              "not a training level")  # fmt: skip
+    for i, stage in enumerate(cfg.curriculum.stages):
         try:
-            ScenarioSource(name, cfg.env.scenario)
+            parts = ScenarioSource(stage, cfg.env.scenario).parts  # a mix: each of its levels
         except (ValueError, FileNotFoundError) as exc:
             raise ConfigError(f"curriculum.stages[{i}]: {exc}") from None
+        for name in parts:
+            if name in TRAP_SCENARIOS and cfg.env.version == "v0":  # v0 is the paper's task
+                raise ConfigError(f"curriculum.stages[{i}]: {name!r} is a v1 option (traps "
+                                  "are not part of the paper's task); set "
+                                  'env.version = "v1"')  # fmt: skip
+            if name in TRAP_SCENARIOS and not TRAP_SCENARIOS[name].training:
+                raise ConfigError(f"curriculum.stages[{i}]: {name!r} is held out for "
+                                  "evaluation, not a training level")  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------

@@ -24,6 +24,7 @@ format in the README).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +58,8 @@ __all__ = [
     "TESTS",
     "Scenario",
     "ScenarioConfig",
+    "LevelMix",
+    "MIX_PREFIX",
     "ScenarioSource",
     "load_scenario_file",
     "scenario_to_dict",
@@ -770,6 +773,8 @@ class ScenarioSource:
         spec_str = str(spec)
         extra_levels, extra_tests = _extra()
         self._extra = extra_levels.get(spec_str)
+        if spec_str.startswith(MIX_PREFIX):
+            self._extra = LevelMix(spec_str, self.config, current_params)
         from auv3d.world.traps import TRAP_SCENARIOS  # (imports this module: here, not on top)
 
         if spec_str in LEVELS or self._extra is not None:
@@ -787,13 +792,18 @@ class ScenarioSource:
             raise ValueError(
                 f"unknown scenario {spec_str!r}: use one of "
                 f"{', '.join(LEVELS + tuple(extra_levels) + TESTS + tuple(extra_tests))}, "
-                f"{', '.join(TRAP_SCENARIOS)} "
+                f"{', '.join(TRAP_SCENARIOS)}, a mix of levels ({MIX_PREFIX}LEVEL=WEIGHT,...) "
                 "or a path to a .toml scenario file"
             )
 
     @property
     def is_random(self) -> bool:
         return self._fixed is None
+
+    @property
+    def parts(self) -> tuple[str, ...]:
+        """The levels its episodes come from: a mix's parts, else its own name."""
+        return self._extra.names if isinstance(self._extra, LevelMix) else (self.name,)
 
     @property
     def max_obstacles(self) -> int:
@@ -865,6 +875,64 @@ class ScenarioSource:
         if self._trap is not None:
             return self._trap.sample(rng, self.config, self.current_params)
         return random_scenario(self.name, rng, self.config, self.current_params)
+
+
+MIX_PREFIX = "mix:"
+
+
+class LevelMix:
+    """A training level drawn from other levels by weight, one draw per episode:
+    ``mix:terrain=0.2,traffic_encounters=0.35,advanced=0.45`` (weights > 0, normalised to
+    sum 1; a level named twice adds up). Every batch of a rollout then holds every kind of
+    episode, where a curriculum's stages take them in turns (trained level after level, an
+    agent keeps what came last: experiments/seabed.md). Each part is any random level
+    `ScenarioSource` takes (fixed scenarios and files are not levels); an episode's name is
+    ``mix/<part's name>``."""
+
+    def __init__(self, spec: str, config: ScenarioConfig,
+                 current_params: CurrentParams | None = None) -> None:  # fmt: skip
+        weights: dict[str, float] = {}
+        for item in spec[len(MIX_PREFIX):].split(","):  # fmt: skip
+            name, eq, w = item.strip().partition("=")
+            try:
+                weight = float(w) if eq else math.nan
+            except ValueError:
+                weight = math.nan
+            if not (math.isfinite(weight) and weight > 0):
+                raise ValueError(f"{spec!r}: {item.strip()!r} is not level=weight with a "
+                                 "weight > 0")  # fmt: skip
+            weights[name.strip()] = weights.get(name.strip(), 0.0) + weight
+        self.parts = tuple(ScenarioSource(name, config, current_params) for name in weights)
+        for part in self.parts:
+            if not part.is_random:
+                raise ValueError(f"{spec!r}: {part.name!r} is a fixed scenario; a mix draws "
+                                 "from levels")  # fmt: skip
+        self.names = tuple(weights)
+        w = np.array(list(weights.values()))
+        self.cumulative = np.cumsum(w / w.sum())
+        self.terrain = any(p.has_terrain for p in self.parts)
+        self.noisy_current = any(p.has_noisy_current for p in self.parts)
+
+    def max_spheres(self, config: ScenarioConfig) -> int:
+        return max(p.max_obstacles for p in self.parts)
+
+    def max_cylinders(self, config: ScenarioConfig) -> int:
+        return max(p.max_cylinders for p in self.parts)
+
+    def max_waypoints(self, config: ScenarioConfig) -> int:
+        return max(p.max_waypoints for p in self.parts)
+
+    def terrain_shape(self) -> tuple[int, int]:
+        """The largest map of its parts (the batch's bank grows for a larger one)."""
+        shapes = [p.terrain_bank(1)[1:] for p in self.parts if p.has_terrain]
+        return max(s[0] for s in shapes), max(s[1] for s in shapes)
+
+    def sample(self, rng: np.random.Generator, config: ScenarioConfig,
+               current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
+        k = min(int(np.searchsorted(self.cumulative, rng.random(), side="right")),
+                len(self.parts) - 1)  # fmt: skip
+        sc = self.parts[k].sample(rng)
+        return dataclasses.replace(sc, name=f"mix/{sc.name}")
 
 
 def _extra() -> tuple[dict, dict]:
