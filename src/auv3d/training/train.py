@@ -295,6 +295,12 @@ def _with_env_defaults(data: dict) -> dict:
     return {**data, "env": env_dict(data.get("env", {}))}
 
 
+def stage_label(name: str) -> str:
+    """A stage as progress lines and checkpoint names show it: a scenario file by its stem,
+    a level or a mix (whose weights hold dots) as written."""
+    return Path(name).stem if name.endswith(".toml") else name
+
+
 def check_stages(cfg: TrainConfig) -> None:
     """Every stage names a scenario that exists (checked before any training starts)."""
     from auv3d.world.scenarios import ScenarioSource
@@ -781,7 +787,7 @@ def _stage_notes(cfg: TrainConfig, budgets: list[int]) -> list[str]:
     for k, (name, budget) in enumerate(zip(cfg.curriculum.stages, budgets, strict=True)):
         per_env = -(-budget // cfg.rollout) * cfg.ppo.n_steps
         if per_env < limit:
-            short.append((f"{k + 1} {Path(name).stem}", per_env))
+            short.append((f"{k + 1} {stage_label(name)}", per_env))
     if short:
         notes.append(f"warning: stage {', '.join(n for n, _ in short)} "
                      f"give{'s' if len(short) == 1 else ''} each environment "
@@ -882,7 +888,7 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
                     model.num_timesteps + max(remaining, 0), sum(budgets),
                 )  # fmt: skip
             run.bar = progress_bar(total=budgets[k], initial=model.num_timesteps - stage_start,
-                                   desc=f"stage {number}/{n_stages} {Path(name).stem}",
+                                   desc=f"stage {number}/{n_stages} {stage_label(name)}",
                                    unit="step", enabled=progress)  # fmt: skip
             t_stage = time.perf_counter()
             if remaining > 0:
@@ -905,7 +911,7 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
             wall = time.perf_counter() - t_stage
             trained = model.num_timesteps - run.steps_at_start  # this call's (not a resume's)
             rate = trained / wall if wall > 0 else 0.0  # PPO updates included
-            echo(f"stage {number}/{n_stages} {Path(name).stem}: {steps:,} steps in "
+            echo(f"stage {number}/{n_stages} {stage_label(name)}: {steps:,} steps in "
                  f"{wall:.0f} s, {rate:,.0f} env-steps/s ({reason}); {result}")  # fmt: skip
             state = run.read_state()
             state["stages"] = [s for s in state.get("stages", []) if s["stage"] != number] + [
@@ -921,7 +927,7 @@ def _train_locked(run: TrainRun, resume: bool, command, progress: bool, on_check
                 }  # fmt: skip
             ]
             run.write_state(state)
-            ckpt_name = f"stage{number}_{safe_filename(Path(name).stem)}"
+            ckpt_name = f"stage{number}_{safe_filename(stage_label(name))}"
             run.checkpoint(model, number + 1, model.num_timesteps, name=ckpt_name)
             env.close()
     except KeyboardInterrupt:
