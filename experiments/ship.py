@@ -9,17 +9,53 @@ its run's config.toml as train_config.toml, which `auv3d reproduce --train` retr
 the seed with the highest mean validation success over the four levels (ties: lower
 collision rate, then lower tracking error) is copied to agents/<version>/<label>/ as the
 shipped agent; agents/<version>/<label>/selection.json records the choice and every seed's
-validation numbers.
+validation numbers. A seed fine-tuned from runs that are not shipped brings them along:
+each ancestor's policy and config go to agents/<version>/<label>/parents/<run>/seed<k>/, and
+every init_policy points at its copy (`ship_lineage`), so that each step retrains from the
+repository.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 from pathlib import Path
 
 from summarize import LEVELS, load
+
+
+def _init_policy(config: Path) -> str:
+    m = re.search(r'^init_policy = "(.*)"$', config.read_text(), flags=re.M)
+    return m.group(1) if m else ""
+
+
+def ship_lineage(seed_dir: Path, parents: Path, repo: Path) -> None:
+    """Make a fine-tuned seed retrainable from the repository alone: follow its
+    train_config.toml's init_policy back through the runs it started from (each a run
+    folder's policy/, beside that run's config.toml), copying each ancestor's policy and
+    config to parents/<run name>/seed<k>/ and pointing every init_policy at the copy, until
+    one lies in the repository (a shipped agent: the path is made relative to it)."""
+    config = seed_dir / "train_config.toml"
+    while src := _init_policy(config):
+        path = (Path(src) if Path(src).is_absolute() else repo / src).resolve()
+        if (path / "train_config.toml").is_file():  # a shipped agent: kept, repo-relative
+            if not path.is_relative_to(repo):
+                raise SystemExit(f"{config}: init_policy {src} is an agent outside {repo}")
+            config.write_text(config.read_text().replace(src, str(path.relative_to(repo))))
+            return
+        run = path.parent  # RUN/policy -> RUN (experiments/run.py's layout)
+        if not (run / "config.toml").is_file():
+            raise SystemExit(f"{config}: init_policy {src} is neither a shipped agent nor a "
+                             f"run's policy/ (no {run / 'config.toml'})")  # fmt: skip
+        copy = parents / run.parent.name / f"seed{run.name.rsplit('seed', 1)[1]}"
+        copy.mkdir(parents=True, exist_ok=True)
+        for f in ("policy.json", "policy.npz"):
+            shutil.copy2(path / f, copy / f)
+        shutil.copy2(run / "config.toml", copy / "train_config.toml")
+        config.write_text(config.read_text().replace(src, str(copy.relative_to(repo))))
+        config = copy / "train_config.toml"
 
 
 def main() -> int:
@@ -56,6 +92,7 @@ def main() -> int:
             for f in ("policy.json", "policy.npz"):
                 shutil.copy2(run / "policy" / f, seed_dir / f)
             shutil.copy2(run / "config.toml", seed_dir / "train_config.toml")
+            ship_lineage(seed_dir, (dest / "parents").resolve(), Path.cwd().resolve())
         for r in runs:  # the means over the levels chosen on
             v = [r["validation"][s] for s in a.levels]
             r["mean_success"] = sum(x["success_rate"] for x in v) / len(v)
