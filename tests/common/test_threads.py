@@ -184,3 +184,31 @@ def test_training_at_two_threads_is_not_slower_than_at_one():
         pytest.skip(f"the machine was busy ({others:.1f} cores of other work): ratio "
                     f"{res['ratio']:.2f} is no idle figure")  # fmt: skip
     assert res["ratio"] >= 0.9, res
+
+
+def test_workqueue_workers_are_pinned_one_per_cpu_only_with_several_threads():
+    # start_pool: a fresh process each (the pool starts once); pinning is Linux-only
+    import subprocess
+    import sys
+
+    if threads.available_cpus() < 2 or not Path("/proc/self/task").exists():
+        pytest.skip("fewer than 2 CPUs, or not Linux")
+    code = ("import os, sys; from auv3d.common import threads; "
+            "threads.set_threads(int(sys.argv[1])); "
+            "print([sorted(os.sched_getaffinity(t)) for t in threads._PINNED])")  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_NUM_THREADS", "AUV3D_PIN",
+                                                            "NUMBA_THREADING_LAYER")}  # fmt: skip
+
+    def pinned(n, **extra):
+        out = subprocess.run([sys.executable, "-c", code, str(n)], capture_output=True,
+                             text=True, env={**env, **extra}, timeout=120, check=True)  # fmt: skip
+        return eval(out.stdout.strip().splitlines()[-1])
+
+    cpus = sorted(os.sched_getaffinity(0))
+    got = pinned(2)
+    assert len(got) == min(numba.config.NUMBA_NUM_THREADS, os.cpu_count())
+    assert [c[0] for c in got[: len(cpus)]] == cpus[: len(got)]  # one CPU each, in order
+    assert all(len(c) == 1 for c in got)
+    assert pinned(1) == []  # one thread: its kernels' worker is left to the system
+    assert pinned(2, AUV3D_PIN="0") == []
+    assert pinned(2, NUMBA_THREADING_LAYER="omp") == []  # OpenMP binds its own

@@ -49,12 +49,14 @@ __all__ = [
     "machine_line",
     "prefer_layer",
     "set_threads",
+    "start_pool",
     "threading_layer",
 ]
 
 DEFAULT_LAYER = "workqueue"
 TORCH_THREADS = 1
 THREADS_ENV = "AUV3D_THREADS"  # library use: the thread count when no `threads=` is given
+PIN_ENV = "AUV3D_PIN"  # "0": numba's workers are not bound to CPUs (`start_pool`)
 # Held around every parallel kernel launch: workqueue aborts on two concurrent launches.
 launch_lock = threading.Lock()
 
@@ -111,6 +113,7 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
 
     n = threads or default_threads()
     used = min(n, numba.config.NUMBA_NUM_THREADS)
+    start_pool(pin=used > 1)
     numba.set_num_threads(used)
     threadpool_limits(limits=1, user_api="blas")  # module docstring: BLAS threads spin
     if torch:
@@ -118,6 +121,55 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
 
         _torch.set_num_threads(TORCH_THREADS)  # module docstring: OpenMP under load
     return used
+
+
+def _thread_ids() -> set[int]:
+    try:
+        return {int(t) for t in os.listdir("/proc/self/task")}
+    except OSError:  # not Linux: nothing to pin
+        return set()
+
+
+def start_pool(pin: bool = True) -> list[int]:
+    """Start numba's thread pool if it has not started; with the workqueue layer and `pin`,
+    bind each of its workers to a CPU of its own (of those this process may use), in order.
+    Returns the pinned workers' thread ids ([] where nothing was pinned).
+
+    Why: workqueue's workers sleep between kernels, and the kernel that wakes them wakes
+    them where the waking thread runs, so a short kernel often ran with both workers on one
+    core. Pinned, the batched step of 4096 envs at 2 threads went from 0.74-0.84M to
+    0.99-1.04M env-steps/s (benchmarks/measured/pinned_workers.md); with one core kept
+    busy by another process, 0.59-0.62M unpinned against 0.67-0.69M pinned. Only a pool
+    started here is pinned (the workers are the threads that appear with it), and only
+    with more than one thread: a pool a process uses with one thread runs its kernels on
+    its first worker, and several such processes would share one CPU. ``AUV3D_PIN=0`` in
+    the environment leaves the workers where the system puts them (the benchmark's
+    baseline, and a way out where binding is unwelcome)."""
+    from numba.np.ufunc import parallel
+
+    global _PINNED
+    if parallel._is_initialized:
+        return _PINNED
+    before = _thread_ids()
+    parallel._launch_threads()
+    workers = sorted(_thread_ids() - before)
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return _PINNED
+    pin = pin and os.environ.get(PIN_ENV, "1").strip() != "0"
+    if not (pin and parallel.threading_layer() == "workqueue" and len(cpus) > 1):
+        return _PINNED
+    for k, tid in enumerate(workers):
+        try:
+            os.sched_setaffinity(tid, {cpus[k % len(cpus)]})
+        except OSError:  # the thread is gone, or affinity is not ours to set
+            return _PINNED
+    _PINNED = workers
+    return _PINNED
+
+
+_PINNED: list[int] = []
 
 
 def library_threads(threads: int | None = None) -> int:
