@@ -375,6 +375,21 @@ def test_terrainmix_mixes_seabed_and_obstacle_episodes_in_one_batch():
             assert (b.obstacles.ter_id[i] >= 0) == (b.scenarios[i].terrain is not None)
 
 
+def _each_slot_through_redraws(b, check):
+    """`check(i, kind)` for every slot of batch `b` (kind: its episode's level within the
+    mix), then 5 steps and a new draw for every slot; three times over, every observation
+    finite at the end."""
+    n = len(b.scenarios)
+    for _ in range(3):
+        for i in range(n):
+            check(i, b.scenarios[i].name.split("/")[1])
+        for _ in range(5):
+            b.step(np.zeros((n, 2)))
+        for i in range(n):
+            b.reset_env(i)
+    assert np.isfinite(b.obs).all()
+
+
 def test_oceanmix_holds_seabed_noisy_current_and_traffic_episodes_in_one_batch():
     from auv3d.world.terrain_scenarios import OCEAN_LEVELS
 
@@ -384,20 +399,14 @@ def test_oceanmix_holds_seabed_noisy_current_and_traffic_episodes_in_one_batch()
     kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
     assert {"terrain", "expert", "traffic"} <= set(kinds) <= {"terrain", *OCEAN_LEVELS}
     assert 12 <= kinds.count("terrain") <= 36  # about 40 % (60 draws of p = 0.4)
-    # each slot carries its own episode's world: its seabed, its current noise, its movers
-    for _ in range(3):
-        for i, kind in enumerate(kinds):
-            sc = b.scenarios[i]
-            assert (b.obstacles.ter_id[i] >= 0) == (kind == "terrain")
-            assert b._noisy_current[i] == (kind == "expert")
-            assert b.obstacles.moving[i] == (kind == "traffic")
-            assert (sc.current_params is not None) == (kind == "expert")
-        for _ in range(5):
-            b.step(np.zeros((n, 2)))
-        for i in range(n):
-            b.reset_env(i)
-        kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
-    assert np.isfinite(b.obs).all()
+
+    def check(i, kind):  # each slot carries its own episode's world: seabed, current, movers
+        assert (b.obstacles.ter_id[i] >= 0) == (kind == "terrain")
+        assert b._noisy_current[i] == (kind == "expert")
+        assert b.obstacles.moving[i] == (kind == "traffic")
+        assert (b.scenarios[i].current_params is not None) == (kind == "expert")
+
+    _each_slot_through_redraws(b, check)
 
 
 def test_seabedmix_holds_every_kind_of_episode_and_grows_its_map_bank_for_a_canyon():
@@ -407,23 +416,18 @@ def test_seabedmix_holds_every_kind_of_episode_and_grows_its_map_bank_for_a_cany
     kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
     assert {"terrain", "canyons_seamounts", "traffic_encounters"} <= set(kinds)
     assert 4 <= kinds.count("canyons_seamounts") <= 24  # about 20 % (60 draws of p = 0.2)
-    for _ in range(3):
-        for i, kind in enumerate(kinds):
-            sc = b.scenarios[i]
-            assert (b.obstacles.ter_id[i] >= 0) == (kind in seabed) == (sc.terrain is not None)
-            if sc.terrain is not None:  # the map the env flies over is this episode's
-                nx, ny = sc.terrain.heights.shape
-                slot = b.obstacles.ter_id[i]
-                assert tuple(b.obstacles.ter_size[slot]) == (nx, ny)
-                np.testing.assert_array_equal(b.obstacles.ter_h[slot, :nx, :ny],
-                                              sc.terrain.heights)  # fmt: skip
-            assert b.obstacles.moving[i] == kind.startswith("traffic")
-        for _ in range(5):
-            b.step(np.zeros((n, 2)))
-        for i in range(n):
-            b.reset_env(i)
-        kinds = [b.scenarios[i].name.split("/")[1] for i in range(n)]
-    assert np.isfinite(b.obs).all()
+
+    def check(i, kind):
+        sc = b.scenarios[i]
+        assert (b.obstacles.ter_id[i] >= 0) == (kind in seabed) == (sc.terrain is not None)
+        if sc.terrain is not None:  # the map the env flies over is this episode's
+            nx, ny = sc.terrain.heights.shape
+            slot = b.obstacles.ter_id[i]
+            assert tuple(b.obstacles.ter_size[slot]) == (nx, ny)
+            np.testing.assert_array_equal(b.obstacles.ter_h[slot, :nx, :ny], sc.terrain.heights)
+        assert b.obstacles.moving[i] == kind.startswith("traffic")
+
+    _each_slot_through_redraws(b, check)
 
 
 def test_a_level_mix_draws_its_parts_by_weight_and_rejects_what_is_not_a_level():
