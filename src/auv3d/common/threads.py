@@ -123,6 +123,9 @@ def set_threads(threads: int | None = 0, torch: bool = False) -> int:
     return used
 
 
+_PINNED: list[int] = []  # numba's workers `start_pool` bound to CPUs
+
+
 def _thread_ids() -> set[int]:
     try:
         return {int(t) for t in os.listdir("/proc/self/task")}
@@ -135,11 +138,12 @@ def start_pool(pin: bool = True) -> list[int]:
     bind each of its workers to a CPU of its own (of those this process may use), in order.
     Returns the pinned workers' thread ids ([] where nothing was pinned).
 
-    Why: workqueue's workers sleep between kernels, and the kernel that wakes them wakes
-    them where the waking thread runs, so a short kernel often ran with both workers on one
-    core. Pinned, the batched step of 4096 envs at 2 threads went from 0.74-0.84M to
-    0.99-1.04M env-steps/s (benchmarks/measured/pinned_workers.md); with one core kept
-    busy by another process, 0.59-0.62M unpinned against 0.67-0.69M pinned. Only a pool
+    Why: workqueue's workers sleep between kernels and are woken by the thread that
+    launches one, and a short kernel often ran with both workers on that thread's core.
+    Pinned, the batched step of 4096 envs at 2 threads ran 1.19x faster idle (medians 0.98M
+    against 0.82M env-steps/s) and 1.11x with one core kept busy by another process; at 1024
+    envs with a core busy it ran 0.90x, a pinned worker being unable to leave the busy core
+    (benchmarks/measured/pinned_workers.md). Only a pool
     started here is pinned (the workers are the threads that appear with it), and only
     with more than one thread: a pool a process uses with one thread runs its kernels on
     its first worker, and several such processes would share one CPU. ``AUV3D_PIN=0`` in
@@ -167,9 +171,6 @@ def start_pool(pin: bool = True) -> list[int]:
             return _PINNED
     _PINNED = workers
     return _PINNED
-
-
-_PINNED: list[int] = []
 
 
 def library_threads(threads: int | None = None) -> int:
