@@ -55,7 +55,7 @@ def test_ctrl_c_stops_the_workers_and_raises_in_the_parent(tmp_path):
         "import os, time\n"
         "from auv3d.common.parallel import map_jobs\n"
         "def job(x):\n"
-        "    print('worker', os.getpid(), flush=True)\n"
+        "    os.write(1, f'worker {os.getpid()}\\n'.encode())  # one write: never interleaved\n"
         "    time.sleep(30)\n"
         "try:\n"
         "    map_jobs(job, list(range(4)), workers=2)\n"
