@@ -197,11 +197,14 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
     else:
         pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
     dist = sn.dist[n]
-    if c.oa_floor:  # the avoidance reward sees what the vehicle keeps as obstacles
+    if c.oa_floor and (nc.sonar_on or nc.persistence > 0.0):
+        # the avoidance reward sees what the vehicle keeps as obstacles, in the true scan
         dist = sn.dist_oa[n]
         dist[:, :] = sn.dist[n]
         floor_filter(dist, x[n, 3:6], sn.rays, al.altitude[n], c.range_m, c.alt_range, nc.floor,
                      nc.floor_clear, nc.floor_slope)  # fmt: skip
+    elif c.oa_floor:  # exact readings: the image above is that already (latency aside)
+        dist = nv.dist_meas[n]
     sn.r_oa[n] = obstacle_reward(dist, sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 

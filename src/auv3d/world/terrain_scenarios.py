@@ -44,7 +44,6 @@ from auv3d.world.scenarios import (
     Scenario,
     ScenarioConfig,
     ScenarioSource,
-    random_scenario,
     start_state,
 )
 from auv3d.world.terrain import (
@@ -55,7 +54,6 @@ from auv3d.world.terrain import (
     heights_along,
     shallowest_near,
 )
-from auv3d.world.traffic import LEVELS as TRAFFIC_LEVELS
 
 __all__ = [
     "LEVELS",
@@ -360,10 +358,7 @@ class TerrainMix:
             name = sc.name  # canyons_seamounts/canyon or /seamount
         else:
             name = self.levels[int(rng.integers(len(self.levels)))]
-            if name in TRAFFIC_LEVELS:
-                sc = TRAFFIC_LEVELS[name].sample(rng, config)
-            else:
-                sc = random_scenario(name, rng, config, current_params)
+            sc = ScenarioSource(name, config, current_params).sample(rng)
         return dataclasses.replace(sc, name=f"{self.name}/{name}")
 
 
