@@ -262,6 +262,33 @@ def test_random_waypoints(seed):
     assert not np.array_equal(wp, random_waypoints(np.random.default_rng(seed + 1)))
 
 
+def test_compiled_geometry_and_waypoints_are_the_numpy_formulas_to_the_bit():
+    """QPMIPath's knots and quadratics and random_waypoints' chain are compiled (an episode
+    draw builds several); they equal their NumPy statements bit for bit, signed zeros
+    included, so seeded episodes are the same as before."""
+    for seed in range(300):
+        n = 3 + seed % 20
+        seg, az, el = 1.0 + seed % 70, float(seed % 90), float(seed % 3) * 20.0
+        wp = random_waypoints(np.random.default_rng(seed), n, seg, az, el)
+        r = np.random.default_rng(seed)
+        a = np.radians(r.uniform(-az, az, n - 1))
+        e = np.radians(r.uniform(-el, el, n - 1))
+        steps = seg * np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), -np.sin(e)], 1)
+        want = np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
+        np.testing.assert_array_equal(wp, want)
+        np.testing.assert_array_equal(np.signbit(wp), np.signbit(want))
+        wp = wp * (0.01 + seed % 7) + np.array([seed, -2.0 * seed, 0.5 * seed])
+        path = QPMIPath(wp)
+        knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(wp, axis=0), axis=1))])
+        d0, d1 = np.diff(knots)[:-1, None], np.diff(knots)[1:, None]
+        s0, s1 = (wp[1:-1] - wp[:-2]) / d0, (wp[2:] - wp[1:-1]) / d1
+        qa = (s1 - s0) / (d0 + d1)
+        np.testing.assert_array_equal(path.knots, knots)
+        np.testing.assert_array_equal(path.qa, qa)
+        np.testing.assert_array_equal(path.qb, s1 - qa * d1)
+        np.testing.assert_array_equal(path.qc, wp[1:-1])
+
+
 def test_random_waypoints_spread():
     rng = np.random.default_rng(0)
     steps = np.concatenate([np.diff(random_waypoints(rng), axis=0) for _ in range(100)])

@@ -645,9 +645,9 @@ class AUVBatch:
         e.flags[i] = False
         e.reason[i] = 0
         self.t_start[i] = time.perf_counter()
-        _refresh(i, sim.state, sim.consts, sim.paths.arrays, sim.guidance, self.obstacles,
-                 self.sonar, e, self.consts, self.nav, self.nav_consts,
-                 self.altimeter)  # fmt: skip
+        self._call(_refresh, (i, sim.state, sim.consts, sim.paths.arrays, sim.guidance,
+                              self.obstacles, self.sonar, e, self.consts, self.nav,
+                              self.nav_consts, self.altimeter))  # fmt: skip
         e.stats[i, MIN_CLEARANCE] = e.clearance[i]
         if not self._start_checked and not self.source.is_random:
             # A fixed scenario is checked once; random levels are built to pass (tested).
@@ -735,19 +735,23 @@ class AUVBatch:
             for i in np.flatnonzero(e.steps % ALT_CHUNK == ALT_CHUNK - 1):
                 self._draw_altimeter_noise(i)
         args = self._kernel_args(a)
-        parallel = self._parallel and get_num_threads() > 1
-        kernel = _step_parallel if parallel else _step_serial
-        entry = self._entries.get(kernel)
-        if entry is None:  # the first step goes through numba's dispatcher (compiles or loads
-            entry = kernel  # the cache); later ones call the compiled entry point directly
-        if parallel:
+        if self._parallel and get_num_threads() > 1:
             with launch_lock:  # common/threads.py
-                entry(*args)
+                self._call(_step_parallel, args)
         else:
-            entry(*args)
-        if entry is kernel:
-            self._entries[kernel] = _entry_point(kernel, args)
+            self._call(_step_serial, args)
         return e.obs, e.reward, e.flags[:, TERMINATED], e.flags[:, TRUNCATED]
+
+    def _call(self, kernel, args: tuple) -> None:
+        """kernel(*args): the first call through numba's dispatcher (it compiles or loads the
+        cache), later ones straight to the compiled entry point (`_entry_point`): the
+        arguments' types never change, the arrays are the batch's own."""
+        entry = self._entries.get(kernel)
+        if entry is not None:
+            entry(*args)
+            return
+        kernel(*args)
+        self._entries[kernel] = _entry_point(kernel, args)
 
     def _refill_noise(self) -> None:
         """Next chunk of current-speed draws for envs that used up theirs (only episodes

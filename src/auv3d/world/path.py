@@ -56,30 +56,60 @@ def _validate_waypoints(waypoints) -> np.ndarray:
         raise ValueError(f"waypoints must have shape (n, 3), got {wp.shape}")
     if wp.shape[0] < 3:
         raise ValueError(f"a QPMI path needs at least 3 waypoints, got {wp.shape[0]}")
-    if not np.all(np.isfinite(wp)):
-        bad = int(np.argwhere(~np.isfinite(wp))[0, 0])
+    bad, far = _scan_waypoints(wp, MAX_COORDINATE)
+    if bad >= 0:
         raise ValueError(f"waypoint {bad} contains NaN or inf: {wp[bad].tolist()}")
     if wp.shape[0] > MAX_WAYPOINTS:
         raise ValueError(f"at most {MAX_WAYPOINTS:,} waypoints, got {wp.shape[0]:,}")
-    if np.abs(wp).max() > MAX_COORDINATE:
-        bad = int(np.argwhere(np.abs(wp) > MAX_COORDINATE)[0, 0])
-        raise ValueError(f"waypoint {bad} lies beyond +-{MAX_COORDINATE:g} m: {wp[bad].tolist()}")
-    chords = np.linalg.norm(np.diff(wp, axis=0), axis=1)
-    if np.any(chords < 1e-6):
-        k = int(np.argmax(chords < 1e-6))
-        raise ValueError(f"waypoints {k} and {k + 1} coincide: {wp[k].tolist()}")
+    if far >= 0:
+        raise ValueError(f"waypoint {far} lies beyond +-{MAX_COORDINATE:g} m: {wp[far].tolist()}")
     return wp
 
 
-def _quadratics(wp: np.ndarray, knots: np.ndarray):
-    """Q_j(u) = c_j + b_j s + a_j s^2, s = u - knots[j+1], through waypoints j, j+1, j+2."""
-    d0 = np.diff(knots)[:-1, None]  # u_c - u_{c-1}
-    d1 = np.diff(knots)[1:, None]  # u_{c+1} - u_c
-    slope0 = (wp[1:-1] - wp[:-2]) / d0
-    slope1 = (wp[2:] - wp[1:-1]) / d1
-    a = (slope1 - slope0) / (d0 + d1)
-    b = slope1 - a * d1
-    return np.ascontiguousarray(wp[1:-1]), np.ascontiguousarray(b), np.ascontiguousarray(a)
+@njit(cache=True)
+def _scan_waypoints(wp, max_coordinate):
+    """(first row of wp holding NaN or inf, first row beyond +-max_coordinate), -1 where none."""
+    bad, far = -1, -1
+    for k in range(wp.shape[0]):
+        for i in range(3):
+            v = wp[k, i]
+            if not math.isfinite(v):
+                bad = k if bad < 0 else bad
+            elif abs(v) > max_coordinate:
+                far = k if far < 0 else far
+    return bad, far
+
+
+@njit(cache=True, error_model="numpy")
+def qpmi_geometry(wp, knots, qc, qb, qa):
+    """The QPMI geometry of waypoints wp (n, 3) into knots (n,) and qc, qb, qa (n - 2, 3);
+    returns the first k whose waypoints k and k + 1 lie closer than 1 um (then the
+    coefficients are not finite), else -1.
+
+    knots[k] is the cumulative chord length to waypoint k; Q_j(u) = qc_j + qb_j s + qa_j s^2,
+    s = u - knots[j + 1], passes through waypoints j, j + 1, j + 2: with the chords'
+    slopes s0 = (p_{j+1} - p_j) / d0 and s1 = (p_{j+2} - p_{j+1}) / d1, qa = (s1 - s0) /
+    (d0 + d1) and qb = s1 - qa d1. Compiled: a terrain episode builds several paths per
+    reset (`auv3d.world.terrain_scenarios.follow_path`)."""
+    n = wp.shape[0]
+    knots[0] = 0.0
+    close = -1
+    for k in range(n - 1):
+        dx, dy, dz = wp[k + 1, 0] - wp[k, 0], wp[k + 1, 1] - wp[k, 1], wp[k + 1, 2] - wp[k, 2]
+        chord = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if chord < 1e-6 and close < 0:
+            close = k
+        knots[k + 1] = knots[k] + chord
+    for j in range(n - 2):
+        d0, d1 = knots[j + 1] - knots[j], knots[j + 2] - knots[j + 1]
+        for i in range(3):
+            s0 = (wp[j + 1, i] - wp[j, i]) / d0
+            s1 = (wp[j + 2, i] - wp[j + 1, i]) / d1
+            a = (s1 - s0) / (d0 + d1)
+            qc[j, i] = wp[j + 1, i]
+            qb[j, i] = s1 - a * d1
+            qa[j, i] = a
+    return close
 
 
 # --------------------------------------------------------------------------------------------
@@ -220,13 +250,16 @@ class QPMIPath:
     """
 
     def __init__(self, waypoints) -> None:
-        self.waypoints = _validate_waypoints(waypoints)
-        self.waypoints.setflags(write=False)
-        self.n = self.waypoints.shape[0]
-        self.knots = np.concatenate(
-            [[0.0], np.cumsum(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1))]
-        )
-        self.qc, self.qb, self.qa = _quadratics(self.waypoints, self.knots)
+        wp = _validate_waypoints(waypoints)
+        n = wp.shape[0]
+        self.knots = np.empty(n)
+        self.qc, self.qb, self.qa = np.empty((n - 2, 3)), np.empty((n - 2, 3)), np.empty((n - 2, 3))
+        k = qpmi_geometry(wp, self.knots, self.qc, self.qb, self.qa)
+        if k >= 0:
+            raise ValueError(f"waypoints {k} and {k + 1} coincide: {wp[k].tolist()}")
+        wp.setflags(write=False)
+        self.waypoints = wp
+        self.n = n
 
     def __repr__(self) -> str:
         return f"QPMIPath(n_waypoints={self.n}, length={self.length:.1f} m)"
@@ -381,5 +414,23 @@ def random_waypoints(
         raise ValueError(f"need n >= 3 waypoints and segment > 0, got n={n}, segment={segment}")
     az = np.radians(rng.uniform(-max_azimuth_deg, max_azimuth_deg, n - 1))
     el = np.radians(rng.uniform(-max_elevation_deg, max_elevation_deg, n - 1))
-    steps = segment * np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)], 1)
-    return np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
+    # NumPy's sines and cosines (its SIMD ones can differ from libm's in the last bit: the
+    # same draws give the same paths as before), chained in one compiled loop
+    return _chain(float(segment), np.cos(az), np.sin(az), np.cos(el), np.sin(el))
+
+
+@njit(cache=True)
+def _chain(segment, cos_az, sin_az, cos_el, sin_el):
+    """Waypoints (n, 3) from the origin, step k `segment` m along (cos_el cos_az,
+    cos_el sin_az, -sin_el)[k] (summed as numpy.cumsum sums: the first step itself, not
+    0 + it, which would turn a -0 into +0)."""
+    wp = np.zeros((cos_az.shape[0] + 1, 3))
+    for k in range(cos_az.shape[0]):
+        dx = segment * (cos_el[k] * cos_az[k])
+        dy = segment * (cos_el[k] * sin_az[k])
+        dz = segment * -sin_el[k]
+        if k == 0:
+            wp[1, 0], wp[1, 1], wp[1, 2] = dx, dy, dz
+        else:
+            wp[k + 1, 0], wp[k + 1, 1], wp[k + 1, 2] = wp[k, 0] + dx, wp[k, 1] + dy, wp[k, 2] + dz
+    return wp

@@ -37,9 +37,10 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from auv3d.vehicle.current import CurrentParams
-from auv3d.world.path import QPMIPath, random_waypoints
+from auv3d.world.path import QPMIPath, path_eval, qpmi_geometry, random_waypoints
 from auv3d.world.scenarios import (
     Scenario,
     ScenarioConfig,
@@ -53,6 +54,7 @@ from auv3d.world.terrain import (
     generate_terrain,
     heights_along,
     shallowest_near,
+    terrain_height,
 )
 
 __all__ = [
@@ -82,37 +84,78 @@ def follow_path(terrain: Terrain, xy: np.ndarray, altitude: float,
     a quarter segment of each of the horizontal points `xy` (n, 2), then only ever raised:
     climbs limited to `max_climb_deg`, and the QPMI path through them kept at least 0.75
     `altitude` above the floor (sampled every 2 m, the nearest waypoint raised by the
-    deficit). Returns the waypoints and the path through them."""
-    xy = np.asarray(xy, dtype=float)
-    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
-    reach = 0.25 * float(seg.max())
+    deficit; up to 8 rounds). Returns the waypoints and the path through them. A point
+    outside the terrain's grid is a ValueError."""
+    xy = np.ascontiguousarray(xy, dtype=np.float64)
     below = heights_along(terrain, xy[:, 0], xy[:, 1])
+    if np.isnan(below).any():
+        k = int(np.flatnonzero(np.isnan(below))[0])
+        raise ValueError(f"follow_path: point {k} {xy[k].tolist()} lies outside the terrain grid")
     geom = np.array([*terrain.origin, *terrain.spacing, 0.0])
     size = np.array(terrain.heights.shape, dtype=np.int64)
-    z = np.empty(len(xy))
-    for k, (px, py) in enumerate(xy):
-        # the shallowest node of the cells within `reach` of the point (a square: conservative)
-        near = shallowest_near(terrain.heights, geom, size, px, py, reach)
-        z[k] = min(below[k], near) - altitude
-    for _ in range(8):
-        rise = np.tan(math.radians(max_climb_deg)) * seg
-        for k in range(1, len(z)):  # forward, then backward: only raise (smaller z)
-            z[k] = min(z[k], z[k - 1] + rise[k - 1])
-        for k in range(len(z) - 2, -1, -1):
-            z[k] = min(z[k], z[k + 1] + rise[k])
-        wp = np.column_stack([xy, z])
-        path = QPMIPath(wp)
-        pts = path.position(np.linspace(0.0, path.length, int(path.length / 2) + 2))
-        alt = heights_along(terrain, pts[:, 0], pts[:, 1]) - pts[:, 2]
-        low = np.nan_to_num(alt, nan=np.inf) < 0.75 * altitude
-        if not low.any():
-            return wp, path
-        # Raise the waypoints next to each low sample by its deficit
-        for i in np.flatnonzero(low):
-            k = int(np.argmin(np.linalg.norm(xy - pts[i, :2], axis=1)))
-            z[k] -= altitude - alt[i]
+    z = _follow_depths(terrain.heights, geom, size, xy, below, float(altitude),
+                       float(np.tan(math.radians(max_climb_deg))))  # fmt: skip
     wp = np.column_stack([xy, z])
     return wp, QPMIPath(wp)
+
+
+@njit(cache=True)
+def _follow_depths(h, geom, size, xy, below, altitude, tan_climb):
+    """`follow_path`'s waypoint depths z (n,) for the points xy (n, 2) over the seabed
+    (h, geom, size as in `auv3d.world.terrain`) whose depths below them are `below` (n,);
+    tan_climb: the tangent of the steepest climb. Compiled (a terrain episode's reset ran it
+    as ~40 NumPy calls) with the NumPy version's operations in its order, so the same draws
+    give the same paths to the bit (tests/world/test_terrain_scenarios.py)."""
+    n = xy.shape[0]
+    seg = np.empty(n - 1)
+    for k in range(n - 1):
+        dx, dy = xy[k + 1, 0] - xy[k, 0], xy[k + 1, 1] - xy[k, 1]
+        seg[k] = math.sqrt(dx * dx + dy * dy)
+    reach = 0.25 * seg.max()
+    z = np.empty(n)
+    for k in range(n):
+        # the shallowest node of the cells within `reach` of the point (a square: conservative)
+        near = shallowest_near(h, geom, size, xy[k, 0], xy[k, 1], reach)
+        z[k] = (near if near < below[k] else below[k]) - altitude
+    rise = tan_climb * seg
+    wp = np.empty((n, 3))
+    wp[:, :2] = xy
+    knots = np.empty(n)
+    qc, qb, qa = np.empty((n - 2, 3)), np.empty((n - 2, 3)), np.empty((n - 2, 3))
+    for _ in range(8):
+        for k in range(1, n):  # forward, then backward: only raise (smaller z)
+            c = z[k - 1] + rise[k - 1]
+            z[k] = c if c < z[k] else z[k]
+        for k in range(n - 2, -1, -1):
+            c = z[k + 1] + rise[k]
+            z[k] = c if c < z[k] else z[k]
+        wp[:, 2] = z
+        qpmi_geometry(wp, knots, qc, qb, qa)
+        # the path sampled every ~2 m (numpy.linspace's points) and its altitude there
+        length = knots[n - 1]
+        m = int(length / 2) + 2
+        step = length / (m - 1)
+        px, py, alt = np.empty(m), np.empty(m), np.empty(m)
+        low = False
+        for i in range(m):
+            u = float(i) * step + 0.0 if i < m - 1 else length
+            (x, y, pz), _, _ = path_eval(knots, qc, qb, qa, n, u)
+            inside, floor, _, _ = terrain_height(h, geom, size, x, y)
+            px[i], py[i], alt[i] = x, y, (floor - pz if inside else math.nan)
+            low |= alt[i] < 0.75 * altitude  # False for NaN: no seabed there
+        if not low:
+            return z
+        # Raise the waypoint nearest each low sample by its deficit
+        for i in range(m):
+            if alt[i] < 0.75 * altitude:
+                best, kb = math.inf, 0
+                for k in range(n):
+                    dx, dy = xy[k, 0] - px[i], xy[k, 1] - py[i]
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d < best:
+                        best, kb = d, k
+                z[kb] -= altitude - alt[i]
+    return z
 
 
 @dataclass(frozen=True)
@@ -164,8 +207,8 @@ class TerrainLevel:
             mid = wp[len(wp) // 2, :2]
             t = wp[len(wp) // 2 + 1, :2] - wp[len(wp) // 2 - 1, :2]
             t /= np.linalg.norm(t)
-            X, Y = np.meshgrid(*ter.node_xy(), indexing="ij")
-            d = (X - mid[0]) * t[0] + (Y - mid[1]) * t[1]
+            x, y = ter.node_xy()
+            d = ((x - mid[0]) * t[0])[:, None] + ((y - mid[1]) * t[1])[None, :]
             hgt, w = rng.uniform(*self.ridge_height), rng.uniform(6.0, 12.0)
             # finite by construction: no check_terrain pass
             ter = Terrain(ter.heights - hgt * np.exp(-d * d / (2 * w * w)), ter.origin,
