@@ -678,8 +678,10 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
     import torch
     from stable_baselines3 import PPO
 
+    from auv3d.training.activations import Tanh
+
     p = cfg.ppo
-    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[p.activation]
+    act = {"tanh": Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[p.activation]
     return PPO(
         "MlpPolicy", env, learning_rate=p.learning_rate, n_steps=p.n_steps,
         batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda,
@@ -688,7 +690,11 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
         seed=cfg.seed, device="cpu", verbose=0,
         tensorboard_log=str(tb_dir),
         policy_kwargs={"net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
-                       "activation_fn": act, "log_std_init": p.log_std_init},
+                       "activation_fn": act, "log_std_init": p.log_std_init,
+                       # SB3's Adam with its eps, fused: one kernel per tensor instead of ~10
+                       # (192 -> 51 us a step for the two 64-unit MLPs, the same update to
+                       # float32 rounding; experiments/train_speed.md)
+                       "optimizer_kwargs": {"eps": 1e-5, "fused": True}},
     )  # fmt: skip
 
 
