@@ -451,9 +451,10 @@ def _observe_path(n, s, vc, pa, g, sn, e, c, nv, nc, al):
 
 def _entry_point(kernel, args):
     """The compiled function numba's dispatcher chose for these arguments (the types of the
-    step's arguments never change after the first step). Calling it directly skips the
-    per-call type dispatch, which types every field of the NamedTuple arguments in Python:
-    measured ~80 us of a ~160 us single-env step. (Only the dispatcher's own compile is used:
+    step's and the reset's arguments never change after their first call). Calling it
+    directly skips the per-call type dispatch, which types every field of the NamedTuple
+    arguments in Python: measured ~80 us of a ~160 us single-env step, ~20 of a terrain
+    reset's ~270 us. (Only the dispatcher's own compile is used:
     an explicit `kernel.compile(signature)` gave a kernel that ignored its actions.)"""
     if not hasattr(kernel, "overloads"):  # not a numba dispatcher (e.g. a test's wrapper)
         return kernel
