@@ -682,6 +682,12 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
 
     p = cfg.ppo
     act = {"tanh": Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[p.activation]
+    # SB3's Adam with its eps, fused where PyTorch has a fused CPU Adam (2.4 on): one kernel
+    # per tensor instead of ~10 (192 -> 51 us a step for the two 64-unit MLPs, the same
+    # update to float32 rounding; experiments/train_speed.md)
+    adam = {"eps": 1e-5}
+    if tuple(int(v) for v in torch.__version__.split(".")[:2]) >= (2, 4):
+        adam["fused"] = True
     return PPO(
         "MlpPolicy", env, learning_rate=p.learning_rate, n_steps=p.n_steps,
         batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda,
@@ -691,10 +697,7 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
         tensorboard_log=str(tb_dir),
         policy_kwargs={"net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
                        "activation_fn": act, "log_std_init": p.log_std_init,
-                       # SB3's Adam with its eps, fused: one kernel per tensor instead of ~10
-                       # (192 -> 51 us a step for the two 64-unit MLPs, the same update to
-                       # float32 rounding; experiments/train_speed.md)
-                       "optimizer_kwargs": {"eps": 1e-5, "fused": True}},
+                       "optimizer_kwargs": adam},
     )  # fmt: skip
 
 
