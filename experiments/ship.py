@@ -101,7 +101,8 @@ def main() -> int:
         # compared at 1e-9: means of the same episode counts over the levels are ties, not the
         # last bit of a float sum (0.97 and 0.9700000000000001 were one seed's and another's)
         best = max(runs, key=lambda r: (round(r["mean_success"], 9),
-                                        -round(r["mean_collision"], 9), -r["mean_error_m"]))  # fmt: skip
+                                        -round(r["mean_collision"], 9),
+                                        -r["mean_error_m"]))  # fmt: skip
         for f in ("policy.json", "policy.npz", "train_config.toml"):
             shutil.copy2(dest / "seeds" / f"seed{best['seed']}" / f, dest / f)
         selection = {
