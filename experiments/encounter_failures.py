@@ -1,0 +1,50 @@
+"""Where `encmix50-encft2` seed 2 under the closeness-0.6 gate fails on the encounters: each
+validation episode's kind and end reason, and for those that end beside the goal the final
+distance to it and the cross-track and vertical errors there (experiments/seabed.md, "The
+encounters last"). A diagnostic, run once:
+
+    PYTHONPATH=src python experiments/encounter_failures.py [--policy P] [--episodes 500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+
+import numpy as np
+
+from auv3d.analysis.evaluate import evaluate
+from auv3d.analysis.terminal import TerminalConfig, TerminalPolicy
+from auv3d.common.threads import set_threads
+from auv3d.policies.policy import load_policy
+from auv3d.sim import guidance as gd
+
+RUN = "/work/wt-base/runs/exp/encmix50-encft2/lambda0.5_seed2/policy"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", default=RUN)
+    ap.add_argument("--episodes", type=int, default=500)
+    args = ap.parse_args()
+    set_threads(1)
+    gate = TerminalConfig(distance_m=40, closeness=0.6, time_to_contact_s=10, confirm_scans=2)
+    policy = TerminalPolicy(load_policy(args.policy), gate)
+    metrics, rollouts = evaluate(policy, "traffic_encounters", args.episodes, 5000, record=True)
+    print(f"success {metrics['success_rate']:.3f}, collisions {metrics['collision_rate']:.3f}")
+    ends, beside = collections.Counter(), collections.defaultdict(list)
+    for r in rollouts:
+        kind, reason = r.meta["scene"], r.meta["end_reason"]
+        ends[kind, reason] += 1
+        if reason == "end_of_path":
+            dist = float(np.linalg.norm(r.x[-1, :3] - r.waypoints[-1]))
+            beside[kind].append((round(dist, 2), round(float(r.track[-1, gd.E]), 2),
+                                 round(float(r.track[-1, gd.H]), 2)))  # fmt: skip
+    for (kind, reason), n in sorted(ends.items()):
+        print(kind, reason, n)
+    for kind, rows in beside.items():
+        print(kind, len(rows), "ending beside the goal: (distance, e, h) [m]", rows)
+
+
+if __name__ == "__main__":
+    main()
