@@ -1,9 +1,11 @@
 """Where `encmix50-encft2` seed 2 under the closeness-0.6 gate fails on the encounters: each
 validation episode's kind and end reason, and for those that end beside the goal the final
 distance to it and the cross-track and vertical errors there (experiments/seabed.md, "The
-encounters last"). A diagnostic, run once:
+encounters last"). A diagnostic, run once on that run's policy (a run folder, not shipped:
+`python experiments/run.py --name encmix50-encft2 ...`, the command in log.jsonl):
 
-    PYTHONPATH=src python experiments/encounter_failures.py [--policy P] [--episodes 500]
+    PYTHONPATH=src python experiments/encounter_failures.py \
+        --policy runs/exp/encmix50-encft2/lambda0.5_seed2/policy [--episodes 500]
 """
 
 from __future__ import annotations
@@ -19,12 +21,10 @@ from auv3d.common.threads import set_threads
 from auv3d.policies.policy import load_policy
 from auv3d.sim import guidance as gd
 
-RUN = "/work/wt-base/runs/exp/encmix50-encft2/lambda0.5_seed2/policy"
-
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", default=RUN)
+    ap.add_argument("--policy", required=True, help="a policy folder")
     ap.add_argument("--episodes", type=int, default=500)
     args = ap.parse_args()
     set_threads(1)

@@ -686,7 +686,7 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
     # per tensor instead of ~10 (192 -> 51 us a step for the two 64-unit MLPs, the same
     # update to float32 rounding; experiments/train_speed.md)
     adam = {"eps": 1e-5}
-    if tuple(int(v) for v in torch.__version__.split(".")[:2]) >= (2, 4):
+    if torch.__version__ >= (2, 4):  # a TorchVersion compares with a tuple
         adam["fused"] = True
     return PPO(
         "MlpPolicy", env, learning_rate=p.learning_rate, n_steps=p.n_steps,
