@@ -116,9 +116,9 @@ def test_dvl_noise_grows_with_speed_and_pings_drop_out_at_the_rate():
 
 
 def test_depth_noise_and_the_noise_scale():
-    for noise in (0.5, 1.0, 2.0):
-        b = batch(32, config=only(noise, depth_sigma_m=0.05))
-        r = run(b, 200, meas=lambda b: b.arrays.meas, x=lambda b: b.sim.x)
+    for noise in (0.5, 1.0, 2.0):  # 25,600 readings: the sigma's own spread is 0.44 %
+        b = batch(64, config=only(noise, depth_sigma_m=0.05))
+        r = run(b, 400, meas=lambda b: b.arrays.meas, x=lambda b: b.sim.x)
         std = (r["meas"][..., 2] - r["x"][..., 2]).std()
         assert abs(std / (0.05 * noise) - 1) < 0.03, (noise, std)
 
@@ -266,11 +266,11 @@ def test_fixes_are_lost_at_the_drop_rate():
 
 
 def test_noise_two_doubles_every_sigma_and_the_fix_period():
-    one, two = (SensorConfig(noise=k).consts(H, 10) for k in (1.0, 2.0))
+    one, two = (SensorConfig(noise=k).consts(H) for k in (1.0, 2.0))
     assert one.fix_steps == round(5.0 / H) and two.fix_steps == 2 * one.fix_steps
     assert two.fix_min == 2 * one.fix_min == 0.6 and two.fix_frac == 2 * one.fix_frac == 0.02
     assert two.p_fix_drop == 2 * one.p_fix_drop
-    half = SensorConfig(noise=0.5).consts(H, 10)
+    half = SensorConfig(noise=0.5).consts(H)
     assert half.fix_steps == one.fix_steps and half.fix_min == 0.15  # the period never shorter
 
 
@@ -294,7 +294,7 @@ def test_noise_zero_is_the_exact_env_bit_for_bit():
     for k in ref:
         assert np.array_equal(ref[k], got[k]), k
     b = batch(2, config=cfg)
-    assert b.nav.wn.shape[1] == 1 and b.nav.su.size == 2  # nothing drawn beyond placeholders
+    assert not b.nav.keys.any() and not b.altimeter.keys.any()  # nothing drawn
 
 
 def test_same_seed_same_noise_and_different_seed_different_noise():

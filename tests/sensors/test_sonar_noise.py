@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from auv3d.sensors.sonar_noise import corrupt_scan, normal_ppf
+from auv3d.sensors.counter_rng import normal_ppf
+from auv3d.sensors.sonar_noise import corrupt_scan
 
 RANGE = 25.0
 
 
 def _corrupt(dist, s0=0.0, frac=0.0, p_drop=0.0, p_clutter=0.0, seed=0):
-    u = np.random.default_rng(seed).random(dist.shape)
     out = np.empty_like(dist)
-    corrupt_scan(dist, u, RANGE, s0, frac, p_drop, p_clutter, out)
+    corrupt_scan(dist, np.uint64(seed), 0, RANGE, s0, frac, p_drop, p_clutter, out)
     return out
 
 

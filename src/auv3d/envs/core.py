@@ -47,7 +47,8 @@ from auv3d.envs.reward import (
     obstacle_reward,
     reward_terms_one,
 )
-from auv3d.sensors.altimeter import ALT_CHUNK, AltimeterArrays, altimeter_one
+from auv3d.sensors.altimeter import AltimeterArrays, altimeter_one
+from auv3d.sensors.counter_rng import episode_keys
 from auv3d.sensors.navigation import (
     MEASURED_DIM,
     NavArrays,
@@ -55,7 +56,6 @@ from auv3d.sensors.navigation import (
     nav_reset,
     navigate,
     navigate_arrays,
-    noise_row,
 )
 from auv3d.sensors.sonar import pool_closeness_kernel, ray_directions, scan_kernel, sector_weights
 from auv3d.sensors.sonar_noise import corrupt_scan, floor_filter, persistent_scan
@@ -173,12 +173,12 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
     distances after the same seabed removal."""
     x = s.x
     scan_kernel(ob, n, x[n, :3], x[n, 3:6], sn.rays, c.range_m, sn.dist[n])
-    if nc.sonar_on or nc.latency or nc.persistence > 0.0 or nc.floor > 0.0:
+    img = sn.dist[n]
+    if nc.sonar_on or nc.persistence > 0.0 or nc.floor > 0.0:
         img = nv.dist_meas[n]
-        if nc.sonar_on:
-            js = noise_row(step, nc.chunk) // nc.period  # this scan's row of draws
-            corrupt_scan(sn.dist[n], nv.su[n, js], c.range_m, nc.sonar_s0, nc.sonar_frac,
-                         nc.p_drop, nc.p_clutter, img)  # fmt: skip
+        if nc.sonar_on:  # this scan's draws: numbers step R C + ray of the sonar's stream
+            corrupt_scan(sn.dist[n], nv.keys[n, 1], step * img.size, c.range_m, nc.sonar_s0,
+                         nc.sonar_frac, nc.p_drop, nc.p_clutter, img)  # fmt: skip
         else:
             img[:, :] = sn.dist[n]
         if nc.persistence > 0.0:  # the vehicle's despeckling, before the latency
@@ -186,16 +186,15 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
         if nc.floor > 0.0:  # the vehicle's seabed removal
             floor_filter(img, x[n, 3:6], sn.rays, al.altitude[n], c.range_m, c.alt_range,
                          nc.floor, nc.floor_clear, nc.floor_slope)  # fmt: skip
-        if nc.latency:  # the observation shows the previous scan (the first: itself)
-            prev = nv.dist_prev[n]
-            if step == 0:
-                prev[:, :] = img
-            pool_closeness_kernel(prev, c.range_m, c.pool, sn.pooled[n])
-            prev[:, :] = img
-        else:
-            pool_closeness_kernel(img, c.range_m, c.pool, sn.pooled[n])
+    if nc.latency:  # the observation shows the previous scan (the first: itself), pooled
+        pending = nv.pooled_next[n]  # when it was measured
+        if step > 0:
+            sn.pooled[n, :, :] = pending
+        pool_closeness_kernel(img, c.range_m, c.pool, pending)
+        if step == 0:
+            sn.pooled[n, :, :] = pending
     else:
-        pool_closeness_kernel(sn.dist[n], c.range_m, c.pool, sn.pooled[n])
+        pool_closeness_kernel(img, c.range_m, c.pool, sn.pooled[n])
     dist = sn.dist[n]
     if c.oa_floor and (nc.sonar_on or nc.persistence > 0.0):
         # the avoidance reward sees what the vehicle keeps as obstacles, in the true scan
@@ -204,7 +203,7 @@ def _sense(n, s, ob, sn, c, nv, nc, al, step):
         floor_filter(dist, x[n, 3:6], sn.rays, al.altitude[n], c.range_m, c.alt_range, nc.floor,
                      nc.floor_clear, nc.floor_slope)  # fmt: skip
     elif c.oa_floor:  # exact readings: the image above is that already (latency aside)
-        dist = nv.dist_meas[n]
+        dist = img
     sn.r_oa[n] = obstacle_reward(dist, sn.beta, c.beta_sum, c.range_m, c.gamma_c, c.eps_c)
 
 
@@ -285,8 +284,8 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
                                                      e.obs_scales)  # fmt: skip
     v_c_n, r_oa, pooled, length = s.v_c_n, sn.r_oa, sn.pooled, pa.length
     knots, qc, qb, qa, pn, pend = pa.knots, pa.qc, pa.qb, pa.qa, pa.n, pa.end
-    wn, un, bias, walk, white, dvl, dvl_ok = (nv.wn, nv.un, nv.bias, nv.walk, nv.white, nv.dvl,
-                                              nv.dvl_ok)  # fmt: skip
+    keys, bias, walk, white, dvl, dvl_ok = (nv.keys, nv.bias, nv.walk, nv.white, nv.dvl,
+                                            nv.dvl_ok)  # fmt: skip
     psi_bias, p_est, v_est, P_nav, P_c, c_est = (nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav,
                                                  nv.P_c, nv.c_est)  # fmt: skip
     usbl, fix_age, fix_count = nv.usbl, nv.fix_age, nv.fix_count
@@ -333,7 +332,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
                           c.alt_drop, c.alt_noisy, steps[n])  # fmt: skip
         # The observation (model §4) from the measured state and the sonar image
         if nc.nav_on:  # sensors and estimator; guidance errors of the estimated position
-            navigate_arrays(n, steps[n], x, v_n, wn, un, bias, walk, white, dvl, dvl_ok,
+            navigate_arrays(n, steps[n], x, v_n, keys, bias, walk, white, dvl, dvl_ok,
                             psi_bias, p_est, v_est, P_nav, P_c, c_est, usbl, fix_age,
                             fix_count, nc, meas)  # fmt: skip
             _track_estimate(n, knots, qc, qb, qa, pn, pend, p_est, v_est, g, seen)
@@ -535,8 +534,7 @@ class AUVBatch:
         self.obstacles = ObstacleBatch.empty(N, self.source.max_obstacles,
                                              self.source.max_cylinders,
                                              self.source.terrain_bank(N))  # fmt: skip
-        self.altimeter = AltimeterArrays.empty(N, self.consts.alt_noisy, cfg.altimeter.range_m)
-        self._alt_rngs: list[np.random.Generator | None] = [None] * N
+        self.altimeter = AltimeterArrays.empty(N, cfg.altimeter.range_m)
         oa_shape = (N, s.n_rows, s.n_cols) if self.consts.oa_floor else (N, 0, 0)
         self.sonar = SonarArrays(self.rays, self.beta, np.full((N, s.n_rows, s.n_cols), s.range_m),
                                  np.zeros((N, pr, pc)), np.zeros(N),
@@ -566,9 +564,9 @@ class AUVBatch:
             active=np.ones(N, dtype=np.bool_),
         )  # fmt: skip
         # Sensor models and navigation (sensors.navigation); exact sensing: nothing drawn
-        self.nav_consts = cfg.sensors.consts(cfg.h, s.update_period_steps)
-        self.nav = NavArrays.empty(N, self.nav_consts, cfg.sensors, (s.n_rows, s.n_cols))
-        self._nav_rngs: list[np.random.Generator | None] = [None] * N
+        self.nav_consts = cfg.sensors.consts(cfg.h)
+        shapes = ((s.n_rows, s.n_cols), (pr, pc))  # the sonar image, raw and pooled
+        self.nav = NavArrays.empty(N, self.nav_consts, cfg.sensors, *shapes)
         self._noisy_current = np.zeros(N, dtype=np.bool_)
         e = self.arrays  # the public per-env arrays, under their old names
         self.obs, self.reward, self.terms, self.steps = e.obs, e.reward, e.terms, e.steps
@@ -632,13 +630,11 @@ class AUVBatch:
         sim.scales[i] = 1.0
         if rz.scales_model:
             rz.draw(rng, sim.scales[i])
-        if self.nav_consts.nav_on:  # its own stream, seeded from the env's generator
-            self._nav_rngs[i] = np.random.default_rng(rng.integers(2**63))
-            self._draw_sensor_noise(i, first=True)
+        if self.nav_consts.nav_on:  # its own streams, keyed from the env's generator
+            episode_keys(rng, self.nav.keys[i])
             self.nav.usbl[i] = self.config.sensors.transducer(sc.path.waypoints[0])
         if self.consts.alt_noisy:  # the altimeter's own stream, after everything above
-            self._alt_rngs[i] = np.random.default_rng(rng.integers(2**63))
-            self._draw_altimeter_noise(i)
+            episode_keys(rng, self.altimeter.keys[i : i + 1])
         e.ap_int[i] = 0.0
         e.steps[i] = 0
         e.terms[i] = 0.0
@@ -674,23 +670,6 @@ class AUVBatch:
     def source_current(self) -> CurrentParams:
         """The Gauss-Markov parameters random levels draw their current with."""
         return self.source.current_params or CurrentParams()
-
-    def _draw_sensor_noise(self, i: int, first: bool) -> None:
-        """Env i's next chunk of sensor-noise draws from its sensor generator (first: the
-        whole buffer, the reset's rows included)."""
-        nv, nc, g = self.nav, self.nav_consts, self._nav_rngs[i]
-        k = nc.chunk + 1 if first else nc.chunk
-        g.standard_normal(out=nv.wn[i, :k])
-        g.random(out=nv.un[i, :k])
-        if nc.sonar_on:
-            k = nc.scans + 1 if first else nc.scans
-            g.random(out=nv.su[i, :k])
-
-    def _draw_altimeter_noise(self, i: int) -> None:
-        """Env i's next chunk of altimeter draws from its altimeter generator."""
-        al, g = self.altimeter, self._alt_rngs[i]
-        g.standard_normal(out=al.wn[i])
-        g.random(out=al.un[i])
 
     def _check_start(self, i: int) -> None:
         sim = self.sim
@@ -728,13 +707,6 @@ class AUVBatch:
         e = self.arrays
         if self._xi_chunk > 1:
             self._refill_noise()
-        if self.nav_consts.nav_on:
-            k = self.nav_consts.chunk
-            for i in np.flatnonzero((e.steps % k == 0) & (e.steps > 0)):
-                self._draw_sensor_noise(i, first=False)
-        if self.consts.alt_noisy:
-            for i in np.flatnonzero(e.steps % ALT_CHUNK == ALT_CHUNK - 1):
-                self._draw_altimeter_noise(i)
         args = self._kernel_args(a)
         if self._parallel and get_num_threads() > 1:
             with launch_lock:  # common/threads.py

@@ -1,1 +1,2 @@
-"""Sensors: what the vehicle can measure (today the forward-looking sonar)."""
+"""Sensors: what the vehicle can measure (the forward-looking sonar, the altimeter, the
+navigation sensors and their estimator) and the random numbers of their noise."""

@@ -14,8 +14,9 @@ Noise follows `SensorConfig.noise` (`auv3d.sensors.navigation`): 0 exact, bit fo
 nothing drawn; at noise k the range gets white noise of k (sigma_m + sigma_frac r) on a
 return, and a ping is lost (the last reading is held) with probability k dropout. Values at
 noise 1 are those of a 500 kHz echo-sounder altimeter (Tritech PA500 / Imagenex class:
-~1 cm resolution, ~0.25 % of range). The draws come from the env, chunk by chunk
-(`AltimeterArrays`); the kernel draws none.
+~1 cm resolution, ~0.25 % of range). The draws are counter-based (`auv3d.sensors.counter_rng`):
+step k's are numbers 2k (the ping lost) and 2k + 1 (the range noise) of the episode's key
+`AltimeterArrays.keys[n]`, which the env draws from its own generator at each reset.
 """
 
 from __future__ import annotations
@@ -27,11 +28,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from auv3d.sensors.counter_rng import normal, uniform
 from auv3d.world.obstacles import cast_rays
 
-__all__ = ["ALT_CHUNK", "AltimeterArrays", "AltimeterConfig", "altimeter_one"]
-
-ALT_CHUNK = 100  # steps of altimeter noise drawn at a time
+__all__ = ["AltimeterArrays", "AltimeterConfig", "altimeter_one"]
 DOWN_B = np.array([[[0.0, 0.0, 1.0]]])  # the beam, body z (down), as a 1 x 1 ray image
 
 
@@ -60,35 +60,33 @@ class AltimeterConfig:
 
 
 class AltimeterArrays(NamedTuple):
-    """Per-env altimeter readings and noise draws."""
+    """Per-env altimeter readings and the noise streams' keys."""
 
     rays: np.ndarray  # (1, 1, 3) the beam in {b}
     dist: np.ndarray  # (N, 1, 1) true slant ranges [m]
     altitude: np.ndarray  # (N,) measured altitude [m]
-    wn: np.ndarray  # (N, K) standard normals (noise on; else (N, 1) zeros)
-    un: np.ndarray  # (N, K) uniforms for dropouts
+    keys: np.ndarray  # (N,) uint64: the episode's noise stream (`counter_rng`)
 
     @staticmethod
-    def empty(num_envs: int, noisy: bool, range_m: float) -> AltimeterArrays:
-        k = ALT_CHUNK if noisy else 1
+    def empty(num_envs: int, range_m: float) -> AltimeterArrays:
         return AltimeterArrays(DOWN_B.copy(), np.full((num_envs, 1, 1), range_m),
-                               np.full(num_envs, range_m), np.zeros((num_envs, k)),
-                               np.ones((num_envs, k)))  # fmt: skip
+                               np.full(num_envs, range_m),
+                               np.zeros(num_envs, dtype=np.uint64))  # fmt: skip
 
 
 @njit(cache=True)
 def altimeter_one(n, ob, p_n, attitude, al, range_m, s0, frac, drop, noisy, step):
     """Altimeter of vehicle n at p_n (3,) [m], attitude (3,) [rad] into al.altitude[n], in m:
     the beam's range from `cast_rays`, with noise when `noisy` (s0 [m], frac [-], drop [-]
-    already scaled by the noise level), the draws of this step's row."""
+    already scaled by the noise level), step `step`'s draws of its stream."""
     cast_rays(ob, n, p_n, attitude, al.rays, range_m, al.dist[n])
     r = al.dist[n, 0, 0]
     if noisy:
-        k = step % al.wn.shape[1]
-        if al.un[n, k] < drop and step > 0:
+        key = al.keys[n]
+        if step > 0 and uniform(key, 2 * step) < drop:
             return  # lost ping: hold the last reading
         if r < range_m:
-            r = min(max(r + (s0 + frac * r) * al.wn[n, k], 0.0), range_m)
+            r = min(max(r + (s0 + frac * r) * normal(key, 2 * step + 1), 0.0), range_m)
     if r >= range_m:
         al.altitude[n] = range_m
     else:

@@ -65,10 +65,12 @@ not know the current at launch). The guidance errors the observation carries (ch
 upsilon_err, v1's e, h, distance to the end) are computed, in `auv3d.envs.core`, from this
 estimated position and ground velocity; reward and episode rules keep the truth.
 
-Random numbers: compiled code draws none. `AUVBatch` draws standard normals and uniforms for
-each episode in chunks (`NavArrays.wn`, `un`, `su`) from a generator seeded once per
-episode from the env's own generator, so the same seed gives the same noise, and noise 0 draws
-nothing.
+Random numbers are counter-based (`auv3d.sensors.counter_rng`), drawn inside the compiled
+step: number `column` of step k is `normal(key, k NAV_DRAWS + column)` (the columns ATT ...
+FIX below; the reset is step 0), and ray (a, b) of the scan at step k reads
+`uniform(sonar_key, k R C + a C + b)`. The two keys (`NavArrays.keys`) come from one integer
+drawn from the env's own generator at each reset, so the same seed gives the same noise
+with any thread count, no buffer of draws is kept, and noise 0 draws nothing.
 """
 
 from __future__ import annotations
@@ -80,11 +82,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from auv3d.vehicle.rotations import rzyx_entries, ssa
+from auv3d.sensors.counter_rng import normal, uniform
+from auv3d.vehicle.rotations import rzyx_sincos, sin_cos_near, ssa
 
 __all__ = [
     "MEASURED_DIM",
     "MEASURED_NAMES",
+    "NAV_DRAWS",
     "NOISE_COLUMNS",
     "NavArrays",
     "NavConsts",
@@ -103,9 +107,11 @@ MEASURED_NAMES = ("x_n", "y_n", "z_n", "phi", "theta", "psi", "u_r", "v_r", "w_r
                   "r", "v_c_north", "v_c_east", "v_c_down")  # fmt: skip
 MEASURED_DIM = len(MEASURED_NAMES)
 
-# Columns of one step's standard normals NavArrays.wn[n, j]
+# Numbers of one step's draws (counter k NAV_DRAWS + column): standard normals, then uniforms
 ATT, RATE, BIAS, DVL_G, DVL_W, DEPTH, FIX = 0, 3, 6, 12, 15, 18, 19
-NOISE_COLUMNS = 21
+NOISE_COLUMNS = 21  # the normals
+DVL_LOST, FIX_LOST = 21, 22  # the uniforms: a DVL ping, a USBL reply lost
+NAV_DRAWS = 23
 DEG = math.pi / 180.0
 
 
@@ -284,12 +290,10 @@ class SensorConfig:
             or self.sonar_floor_m > 0
         )
 
-    def consts(self, h: float, period: int) -> NavConsts:
-        """The compiled step's scalars at this noise level, for step h [s] and sonar update
-        period [steps]."""
+    def consts(self, h: float) -> NavConsts:
+        """The compiled step's scalars at this noise level, for step h [s]."""
         k = self.noise
         p_drop = min(k * self.sonar_dropout, 1.0)
-        steps, scans = chunk_sizes(period)
         return NavConsts(
             enabled=not self.exact,
             nav_on=self.navigation_on,
@@ -317,9 +321,6 @@ class SensorConfig:
             sonar_frac=k * self.sonar_sigma_frac,
             p_drop=p_drop,
             p_clutter=min(k * self.sonar_clutter, 1.0 - p_drop),
-            chunk=steps,
-            scans=scans,
-            period=int(period),
         )
 
     def transducer(self, start) -> tuple[float, float, float]:
@@ -375,17 +376,6 @@ def sensor_setting(name: str) -> SensorConfig:
     return SensorConfig(**SETTINGS[name])
 
 
-CHUNK_STEPS = 100  # steps of sensor noise drawn at a time (about)
-MAX_CHUNK_SCANS = 16
-
-
-def chunk_sizes(period: int) -> tuple[int, int]:
-    """(steps, scans) of one chunk of sensor noise: a whole number of sonar periods, so that
-    scan m of a chunk uses row m of its sonar draws."""
-    scans = min(MAX_CHUNK_SCANS, max(1, CHUNK_STEPS // period))
-    return scans * period, scans
-
-
 class NavConsts(NamedTuple):
     """Scalars of the sensor models and the estimator (`SensorConfig.consts`)."""
 
@@ -415,17 +405,12 @@ class NavConsts(NamedTuple):
     sonar_frac: float
     p_drop: float  # missed-return probability per ray
     p_clutter: float  # spurious-return probability per ray
-    chunk: int  # steps of noise per chunk (rows 0..chunk-1; row chunk: the reset's)
-    scans: int  # scans per chunk (row scans: the reset's)
-    period: int  # sonar update period [steps]
 
 
 class NavArrays(NamedTuple):
     """Per-env sensor noise draws, sensor memories and the estimator state."""
 
-    wn: np.ndarray  # (N, K+1, 21) standard normals per step, columns ATT ... FIX
-    un: np.ndarray  # (N, K+1, 2) uniforms per step: DVL dropout, fix dropout
-    su: np.ndarray  # (N, S+1, R, C) uniforms per scan and ray
+    keys: np.ndarray  # (N, 2) uint64: the episode's stream keys, navigation and sonar
     white: np.ndarray  # (6,) AHRS white-noise sigmas [rad, rad/s]
     bias0: np.ndarray  # (6,) turn-on bias sigmas
     walk: np.ndarray  # (6,) bias random-walk sigmas [per sqrt(s)]
@@ -443,21 +428,21 @@ class NavArrays(NamedTuple):
     fix_count: np.ndarray  # (N,) int: fixes received in the episode (the reset's included)
     track: np.ndarray  # (N, 10) guidance from the estimate (columns guidance.TRACK_FIELDS)
     dist_meas: np.ndarray  # (N, R, C) the measured (noisy) sonar image [m]
-    dist_prev: np.ndarray  # (N, R, C) the previous measured image (latency) [m]
+    pooled_next: np.ndarray  # (N, R', C') the pooled closeness of the last scan (latency)
     dist_hist: np.ndarray  # (N, 2, R, C) the two measured images before this one
 
     @staticmethod
-    def empty(num: int, nc: NavConsts, sensors: SensorConfig, shape: tuple[int, int]):
-        """Buffers for `num` envs; noise buffers only as large as the models on need."""
-        K = nc.chunk if nc.nav_on else 0
-        S = nc.scans if nc.sonar_on else 0
+    def empty(num: int, nc: NavConsts, sensors: SensorConfig, shape: tuple[int, int],
+              pooled_shape: tuple[int, int]):  # fmt: skip
+        """Buffers for `num` envs, sonar images of `shape` pooled to `pooled_shape`; image
+        buffers only as large as the models on need."""
         filtering = nc.persistence > 0
-        R, C = shape if (nc.sonar_on or nc.latency or filtering or nc.floor > 0) else (1, 1)
+        R, C = shape if (nc.sonar_on or filtering or nc.floor > 0) else (1, 1)
         Rh, Ch = shape if filtering else (1, 1)
+        Pr, Pc = pooled_shape if nc.latency else (1, 1)
         white, bias0, walk = sensors.sigma_arrays()
         return NavArrays(
-            wn=np.zeros((num, K + 1, NOISE_COLUMNS)), un=np.ones((num, K + 1, 2)),
-            su=np.ones((num, S + 1, R, C)),
+            keys=np.zeros((num, 2), dtype=np.uint64),
             white=white, bias0=bias0, walk=walk, bias=np.zeros((num, 6)),
             dvl=np.zeros((num, 6)), dvl_ok=np.ones(num, dtype=np.bool_),
             p_est=np.zeros((num, 3)), P_nav=np.zeros((num, 3, 3)), psi_bias=np.zeros(num),
@@ -465,7 +450,7 @@ class NavArrays(NamedTuple):
             c_est=np.zeros((num, 3)), P_c=np.zeros(num), usbl=np.zeros((num, 3)),
             fix_age=np.zeros(num, dtype=np.int64), fix_count=np.zeros(num, dtype=np.int64),
             track=np.zeros((num, 10)),
-            dist_meas=np.zeros((num, R, C)), dist_prev=np.zeros((num, R, C)),
+            dist_meas=np.zeros((num, R, C)), pooled_next=np.zeros((num, Pr, Pc)),
             dist_hist=np.zeros((num, 2, Rh, Ch)),
         )  # fmt: skip
 
@@ -481,21 +466,15 @@ def measure_state(n, x, v_c_n, meas):
 
 
 @njit(cache=True)
-def noise_row(step, chunk):
-    """Row of the per-step draws used at `step` (1, 2, ... within the episode; 0: the reset)."""
-    return chunk if step == 0 else (step - 1) % chunk
-
-
-@njit(cache=True)
 def nav_reset(n, x, nv, nc):
     """Start vehicle n's estimator at a reset: turn-on AHRS biases, a position fix (never
     lost: the vehicle is launched where it is known to be), the current prior (zero,
     variance current_p0). The transducer nv.usbl[n] must be set before."""
-    w = nv.wn[n, nc.chunk]
+    key = nv.keys[n, 0]  # the reset's draws: step 0
     for a in range(6):
-        nv.bias[n, a] = nv.bias0[a] * w[BIAS + a]
-    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], x[n, 2], nv.usbl[n], w[FIX],
-                                       w[FIX + 1], nc)  # fmt: skip
+        nv.bias[n, a] = nv.bias0[a] * normal(key, BIAS + a)
+    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], x[n, 2], nv.usbl[n],
+                                       normal(key, FIX), normal(key, FIX + 1), nc)  # fmt: skip
     nv.p_est[n, 0] = z_N
     nv.p_est[n, 1] = z_E
     nv.p_est[n, 2] = x[n, 2]
@@ -607,34 +586,38 @@ def navigate(n, step, x, v_n, nv, nc, meas):
     x (N, 12) true state, v_n (N, 3) true NED ground velocity; step: the episode's step count
     (0 at a reset: readings only, no integration, no fix, no current update). The compiled env
     step calls `navigate_arrays` with the arrays of `nv` bound once outside its loop."""
-    navigate_arrays(n, step, x, v_n, nv.wn, nv.un, nv.bias, nv.walk, nv.white, nv.dvl,
+    navigate_arrays(n, step, x, v_n, nv.keys, nv.bias, nv.walk, nv.white, nv.dvl,
                     nv.dvl_ok, nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav, nv.P_c, nv.c_est,
                     nv.usbl, nv.fix_age, nv.fix_count, nc, meas)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi_bias, p_est,
+def navigate_arrays(n, step, x, v_n, keys, bias, walk, white, dvl, dvl_ok, psi_bias, p_est,
                     v_est, P_nav, P_c, c_est, usbl, fix_age, fix_count, nc, meas):  # fmt: skip
     """`navigate` on the arrays of `NavArrays` (same names). Inlined, with arrays the caller
     bound before its loop: each field of a struct read inside the env step's loop costs an
     atomic reference count up and down per read (docs/architecture.md); measured 745 ns a
     vehicle-step through the struct, 512 ns like this."""
     h = nc.h
-    j = noise_row(step, nc.chunk)
-    w = wn[n, j]
+    key = keys[n, 0]
+    k0 = step * NAV_DRAWS  # this step's draws: normal(key, k0 + column), uniform(...)
     b = bias[n]
     if step > 0:  # AHRS biases drift (random walk)
         sh = math.sqrt(h)
         for a in range(6):
-            b[a] += walk[a] * sh * w[BIAS + a]
-    phi = _wrap(x[n, 3] + b[0] + white[0] * w[ATT])
-    theta = _wrap(x[n, 4] + b[1] + white[1] * w[ATT + 1])
-    psi_m = x[n, 5] + b[2] + white[2] * w[ATT + 2]  # the AHRS heading (before wrapping)
+            b[a] += walk[a] * sh * normal(key, k0 + BIAS + a)
+    phi = _wrap(x[n, 3] + b[0] + white[0] * normal(key, k0 + ATT))
+    theta = _wrap(x[n, 4] + b[1] + white[1] * normal(key, k0 + ATT + 1))
+    psi_m = x[n, 5] + b[2] + white[2] * normal(key, k0 + ATT + 2)  # AHRS heading (unwrapped)
     # DVL: bottom track v_g^b = R^T v_n and water track nu_r (linear part), one ping a step
     d = dvl[n]
-    ok = step == 0 or un[n, j, 0] >= nc.p_dvl_drop  # the reset's first ping is received
+    ok = step == 0 or uniform(key, k0 + DVL_LOST) >= nc.p_dvl_drop  # the reset's is received
+    cphi, sphi = math.cos(x[n, 3]), math.sin(x[n, 3])  # the true attitude's
+    cth, sth = math.cos(x[n, 4]), math.sin(x[n, 4])
+    cpsi, spsi = math.cos(x[n, 5]), math.sin(x[n, 5])
     if ok:
-        R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(x[n, 3], x[n, 4], x[n, 5])
+        R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_sincos(cphi, sphi, cth, sth, cpsi,
+                                                                  spsi)  # fmt: skip
         vx, vy, vz = v_n[n, 0], v_n[n, 1], v_n[n, 2]
         g0 = R00 * vx + R10 * vy + R20 * vz
         g1 = R01 * vx + R11 * vy + R21 * vz
@@ -642,32 +625,35 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
         sg = nc.dvl_frac * math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) + nc.dvl_floor
         u, v, ww = x[n, 6], x[n, 7], x[n, 8]
         sw = nc.dvlw_frac * math.sqrt(u * u + v * v + ww * ww) + nc.dvlw_floor
-        d[0] = g0 + sg * w[DVL_G]
-        d[1] = g1 + sg * w[DVL_G + 1]
-        d[2] = g2 + sg * w[DVL_G + 2]
-        d[3] = u + sw * w[DVL_W]
-        d[4] = v + sw * w[DVL_W + 1]
-        d[5] = ww + sw * w[DVL_W + 2]
+        d[0] = g0 + sg * normal(key, k0 + DVL_G)
+        d[1] = g1 + sg * normal(key, k0 + DVL_G + 1)
+        d[2] = g2 + sg * normal(key, k0 + DVL_G + 2)
+        d[3] = u + sw * normal(key, k0 + DVL_W)
+        d[4] = v + sw * normal(key, k0 + DVL_W + 1)
+        d[5] = ww + sw * normal(key, k0 + DVL_W + 2)
     else:
         sg = nc.dvl_floor
         sw = nc.dvlw_floor
     dvl_ok[n] = ok
     # The heading corrected by the filter's estimate of the AHRS heading bias
     psi = _wrap(psi_m - psi_bias[n])
-    # Estimated NED ground velocity from the (held) bottom track and the estimated attitude
-    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_entries(phi, theta, psi)
+    # Estimated NED ground velocity from the (held) bottom track and the estimated attitude,
+    # its sines and cosines from the truth's (the readings lie within a degree or so of it)
+    sphi, cphi = sin_cos_near(phi, x[n, 3], sphi, cphi)
+    sth, cth = sin_cos_near(theta, x[n, 4], sth, cth)
+    spsi, cpsi = sin_cos_near(psi, x[n, 5], spsi, cpsi)
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = rzyx_sincos(cphi, sphi, cth, sth, cpsi, spsi)
     ve0 = R00 * d[0] + R01 * d[1] + R02 * d[2]
     ve1 = R10 * d[0] + R11 * d[1] + R12 * d[2]
     ve2 = R20 * d[0] + R21 * d[1] + R22 * d[2]
     p = p_est[n]
     ve = v_est[n]
-    depth = x[n, 2] + nc.depth_sigma * w[DEPTH]  # the pressure sensor
+    depth = x[n, 2] + nc.depth_sigma * normal(key, k0 + DEPTH)  # the pressure sensor
     if step > 0:
         # Dead reckoning (trapezoid); the error covariance of [p_N, p_E, heading bias]
         p[0] += 0.5 * h * (ve[0] + ve0)
         p[1] += 0.5 * h * (ve[1] + ve1)
-        U = math.hypot(ve0, ve1)
-        q_pos = (h * sg) ** 2 + (h * U * white[2]) ** 2  # DVL and white heading noise
+        q_pos = h * h * (sg * sg + (ve0 * ve0 + ve1 * ve1) * white[2] ** 2)  # DVL, heading
         _nav_predict(P_nav[n], h, ve0, ve1, q_pos, walk[2] ** 2 * h)
         # USBL: a fix is asked for every fix_steps, but no sooner than the reply to the last
         # one can come back (two-way travel time 2 rho / c); a reply can be lost.
@@ -677,10 +663,10 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
             rho = math.sqrt((x[n, 0] - u0) ** 2 + (x[n, 1] - u1) ** 2 + (x[n, 2] - u2) ** 2)
             if fix_age[n] * h >= 2.0 * rho / SOUND_SPEED:
                 fix_age[n] = 0
-                if un[n, j, 1] >= nc.p_fix_drop:
-                    z_N, z_E, r00, r01, r11 = usbl_fix(
-                        x[n, 0], x[n, 1], x[n, 2], depth, usbl[n], w[FIX], w[FIX + 1], nc
-                    )
+                if uniform(key, k0 + FIX_LOST) >= nc.p_fix_drop:
+                    w0, w1 = normal(key, k0 + FIX), normal(key, k0 + FIX + 1)
+                    z_N, z_E, r00, r01, r11 = usbl_fix(x[n, 0], x[n, 1], x[n, 2], depth, usbl[n],
+                                                       w0, w1, nc)  # fmt: skip
                     _fix_update(P_nav[n], p, psi_bias, n, z_N, z_E, r00, r01, r11)
                     fix_count[n] += 1
         # Current: random-walk prediction, then the DVL's two modes as its measurement
@@ -705,5 +691,5 @@ def navigate_arrays(n, step, x, v_n, wn, un, bias, walk, white, dvl, dvl_ok, psi
     m[3], m[4], m[5] = phi, theta, psi
     m[6], m[7], m[8] = d[3], d[4], d[5]
     for a in range(3):
-        m[9 + a] = x[n, 9 + a] + b[3 + a] + white[3 + a] * w[RATE + a]
+        m[9 + a] = x[n, 9 + a] + b[3 + a] + white[3 + a] * normal(key, k0 + RATE + a)
         m[12 + a] = c_est[n, a]

@@ -1,8 +1,9 @@
 """Sonar measurement models: range noise growing with range, missed and spurious returns.
 
 Applied per ray to the true distance image d (R, C) [m] of a scan, before closeness and
-pooling. The caller draws one uniform u on [0, 1) per ray and scan (compiled code draws no
-random numbers) and the ray reads
+pooling. Each ray of each scan gets one uniform u in (0, 1), counter-based
+(`auv3d.sensors.counter_rng`: the stream's key and a counter naming the scan and the ray),
+and reads
 
     u < p_drop                      a missed return: the range d_max
     p_drop <= u < p_drop + p_clut   a spurious return at r = (u - p_drop) / p_clut d_max,
@@ -12,9 +13,8 @@ random numbers) and the ray reads
 
 with w = Phi^-1(v), v = (u - p) / (1 - p), p = p_drop + p_clut: given that u fell in the last
 band, v is uniform on [0, 1) and independent of the band, so w is a standard normal, and one
-draw per ray serves all three models (the sonar's share of the noise draws halves).
-Phi^-1 is Acklam's rational approximation (relative error below 1.2e-9), v clipped to
-[1e-12, 1 - 1e-12] (|w| <= 7).
+draw per ray serves all three models. Phi^-1 is `counter_rng.normal_ppf` (Acklam's rational
+approximation, relative error below 1.2e-9), v clipped to [1e-12, 1 - 1e-12] (|w| <= 7).
 
 Two kinds of the vehicle's own processing of the measured image follow (v1 options, at any
 noise): `persistent_scan` (despeckling) and `floor_filter` (seabed removal).
@@ -29,54 +29,27 @@ import math
 
 from numba import njit
 
+from auv3d.sensors.counter_rng import normal_ppf, uniform
+
 __all__ = [
     "FLOOR_LOCK",
     "FLOOR_LOCK_M",
     "corrupt_scan",
     "floor_filter",
-    "normal_ppf",
     "persistent_scan",
 ]
 
-_A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
-      1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)  # fmt: skip
-_B = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
-      6.680131188771972e01, -1.328068155288572e01)  # fmt: skip
-_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
-      -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00)  # fmt: skip
-_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00, 3.754408661907416e00)
-_P_LOW = 0.02425
-
 
 @njit(cache=True)
-def _tail(q):
-    num = ((((_C[0] * q + _C[1]) * q + _C[2]) * q + _C[3]) * q + _C[4]) * q + _C[5]
-    return num / ((((_D[0] * q + _D[1]) * q + _D[2]) * q + _D[3]) * q + 1.0)
-
-
-@njit(cache=True)
-def normal_ppf(v):
-    """Inverse standard-normal CDF Phi^-1(v) for v in (0, 1) (Acklam's approximation)."""
-    v = min(max(v, 1e-12), 1.0 - 1e-12)
-    if v < _P_LOW:
-        return _tail(math.sqrt(-2.0 * math.log(v)))
-    if v > 1.0 - _P_LOW:
-        return -_tail(math.sqrt(-2.0 * math.log(1.0 - v)))
-    q = v - 0.5
-    r = q * q
-    num = (((((_A[0] * r + _A[1]) * r + _A[2]) * r + _A[3]) * r + _A[4]) * r + _A[5]) * q
-    return num / (((((_B[0] * r + _B[1]) * r + _B[2]) * r + _B[3]) * r + _B[4]) * r + 1.0)
-
-
-@njit(cache=True)
-def corrupt_scan(dist, u, range_m, s0, frac, p_drop, p_clutter, out):
-    """Measured image into out (R, C) [m] from the true distances dist (R, C) [m] and
-    per-ray uniforms u (R, C) on [0, 1) (module docstring)."""
+def corrupt_scan(dist, key, counter, range_m, s0, frac, p_drop, p_clutter, out):
+    """Measured image into out (R, C) [m] from the true distances dist (R, C) [m] (module
+    docstring): ray (a, b) reads the uniform number counter + a C + b of the stream key."""
     p = p_drop + p_clutter
+    C = dist.shape[1]
     for a in range(dist.shape[0]):
-        for b in range(dist.shape[1]):
+        for b in range(C):
             d = dist[a, b]
-            uu = u[a, b]
+            uu = uniform(key, counter + a * C + b)
             if uu < p_drop:
                 d = range_m
             elif uu < p:

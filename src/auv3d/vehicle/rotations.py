@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["Rzyx", "Tzyx", "rzyx_entries", "skew", "ssa"]
+__all__ = ["NEAR_RAD", "Rzyx", "Tzyx", "rzyx_entries", "rzyx_sincos", "sin_cos_near", "skew", "ssa"]
 
 
 @njit(cache=True)
@@ -41,14 +41,37 @@ def rzyx_entries(phi: float, theta: float, psi: float):
     """The nine entries (R00, R01, R02, R10, ..., R22) of R_b^n(phi, theta, psi), zyx
     convention, Fossen (2011) eq. 2.18: for the compiled kernels, which rotate vectors without
     allocating a matrix (a NED vector v has body components R^T v)."""
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
+    return rzyx_sincos(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
+                       math.cos(psi), math.sin(psi))  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def rzyx_sincos(cphi, sphi, cth, sth, cpsi, spsi):
+    """`rzyx_entries` from the cosines and sines of the three angles."""
     return (
         cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth,
         spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi,
         -sth, cth * sphi, cth * cphi,
     )  # fmt: skip
+
+
+NEAR_RAD = 0.05
+"""Largest |a - a0| [rad] for which `sin_cos_near` uses its series."""
+
+
+@njit(cache=True, inline="always")
+def sin_cos_near(a: float, a0: float, s0: float, c0: float):
+    """(sin a, cos a) from s0 = sin a0 and c0 = cos a0 of a nearby angle a0, by the angle sum
+    with d = a - a0: sin d and cos d from their Taylor series to d^7 and d^8, whose remainders
+    (below d^9 / 9! and d^10 / 10!) are under 1e-17 for |d| < NEAR_RAD, beneath the rounding
+    of the sum itself; libm's beyond (a wrapped, or far). For a reading near the truth."""
+    d = a - a0
+    if not abs(d) < NEAR_RAD:
+        return math.sin(a), math.cos(a)
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
 
 
 @njit(cache=True)
