@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from auv3d.cli import main
@@ -58,6 +59,10 @@ def test_env_bench_measures_the_v1_task_with_noise(tmp_path, capsys):
     assert rec["version"] == "v1" and rec["noise"] == 1.0
     assert rec["exact_steps_per_s"] > 100 and rec["noisy_steps_per_s"] > 100
     assert rec["ratio"] == pytest.approx(rec["noisy_steps_per_s"] / rec["exact_steps_per_s"])
+    pairs = np.array(rec["pairs"])  # the medians of alternating (exact, noisy) measurements
+    assert pairs.shape == (3, 2)
+    np.testing.assert_allclose(np.median(pairs, axis=0), [rec["exact_steps_per_s"],
+                                                          rec["noisy_steps_per_s"]])  # fmt: skip
 
 
 def test_train_bench_json_record(tmp_path):

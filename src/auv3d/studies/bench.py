@@ -5,9 +5,12 @@ numba uses; the single env of each scenario is the baseline its batched figures 
 Each figure has the 1-minute load average beside it, and a busy machine (other work on at least
 one of the CPUs this process may use) is warned about: its figures are not idle figures.
 
-With `noise` (``auv3d bench --noise 1``), each batched figure is measured twice back to back,
-with exact sensing and with every sensor model on at that level (navigation, current
-estimator, sonar noise and one scan of latency), and the second is divided by the first.
+With `noise` (``auv3d bench --noise 1``), each batched figure is measured with exact sensing
+and with every sensor model on at that level (navigation, current estimator, sonar noise and
+one scan of latency), in `NOISE_PAIRS` alternating pairs, and the median of the noisy figures
+is divided by the median of the exact ones: on the idle 2-core VM a single pair's ratio
+spread over 0.67-0.92 from one run to the next (benchmarks/measured/before_after.json,
+2026-12-24), the pairs' medians over a few hundredths.
 
 `version` picks the task (``--version v1``: PathColav3d-v1, whose actions are held for
 `action.repeat` steps); figures are steps of the simulation (h = 0.1 s) either way, so a v1
@@ -19,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import statistics
 import time
 from pathlib import Path
 
@@ -31,6 +35,7 @@ __all__ = ["bench_config", "run_env_bench", "run_train_bench"]
 BENCH_SCENARIOS = ("beginner", "advanced", "expert", "deadend")
 BATCH_SIZES = (64, 1024)
 MAX_SECONDS = 3600.0
+NOISE_PAIRS = 3  # alternating exact / noisy measurements per figure with `noise`
 
 
 def check_seconds(seconds: float) -> None:
@@ -199,12 +204,15 @@ def _noise_bench(scenarios, batch_sizes, seconds, json_path, echo, noise, thread
     records = []
     for sc in scenarios:
         for N in batch_sizes:
-            exact = _batched(sc, N, seconds, version=version)
-            noisy = _batched(sc, N, seconds, noise, version)
+            pairs = [(_batched(sc, N, seconds, version=version),
+                      _batched(sc, N, seconds, noise, version))
+                     for _ in range(NOISE_PAIRS)]  # fmt: skip
+            exact = statistics.median(p[0] for p in pairs)
+            noisy = statistics.median(p[1] for p in pairs)
             records.append({"scenario": sc, "mode": "batched", "num_envs": N, "noise": noise,
                             "version": version,
                             "exact_steps_per_s": exact, "noisy_steps_per_s": noisy,
-                            "ratio": noisy / exact, "threads": threads,
+                            "ratio": noisy / exact, "pairs": pairs, "threads": threads,
                             "load_average": (load := _load())})  # fmt: skip
             echo(f"{sc:12s} {N:8d} {exact:14,.0f} {noisy:18,.0f} {noisy / exact:6.2f} "
                  f"{load:6.2f}")  # fmt: skip
