@@ -74,7 +74,12 @@ from auv3d.sim.guidance import track_one
 from auv3d.sim.simulator import Simulator, vehicle_step
 from auv3d.vehicle.current import CurrentParams, GaussMarkovCurrent
 from auv3d.vehicle.rotations import ssa
-from auv3d.world.obstacles import ObstacleBatch, advance_obstacles, set_obstacles
+from auv3d.world.obstacles import (
+    ObstacleBatch,
+    advance_obstacles,
+    clearance_arrays,
+    set_obstacles,
+)
 from auv3d.world.obstacles import clearance as obstacle_clearance
 from auv3d.world.path import QPMIPath, path_eval
 from auv3d.world.scenarios import Scenario, ScenarioSource
@@ -289,6 +294,11 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
     psi_bias, p_est, v_est, P_nav, P_c, c_est = (nv.psi_bias, nv.p_est, nv.v_est, nv.P_nav,
                                                  nv.P_c, nv.c_est)  # fmt: skip
     usbl, fix_age, fix_count = nv.usbl, nv.fix_age, nv.fix_count
+    o_c, o_r, o_n, o_cc, o_ca, o_cr, o_ch, o_cn = (ob.sphere_center, ob.sphere_radius,
+                                                   ob.n_spheres, ob.cyl_center, ob.cyl_axis,
+                                                   ob.cyl_radius, ob.cyl_half_length,
+                                                   ob.n_cylinders)  # fmt: skip
+    t_id, t_h, t_geom, t_size = ob.ter_id, ob.ter_h, ob.ter_geom, ob.ter_size
     # What the agent observes, and the autopilot under v1's residual actions flies on: the
     # estimate with the navigation models on, else the truth.
     seen, seen_rates = (nv.track, meas) if nc.nav_on else (track, x)
@@ -324,7 +334,8 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
             continue
         track_one(n, pa, x, v_n, g, track)
         advance_obstacles(ob, n, vc.h)
-        clearance[n] = obstacle_clearance(ob, n, x[n, 0], x[n, 1], x[n, 2])
+        clearance[n] = clearance_arrays(o_c, o_r, o_n, o_cc, o_ca, o_cr, o_ch, o_cn, t_id, t_h,
+                                        t_geom, t_size, n, x[n, 0], x[n, 1], x[n, 2])  # fmt: skip
         if steps[n] % c.period == 0:
             _sense(n, s, ob, sn, c, nv, nc, al, steps[n])
         if c.alt_on:

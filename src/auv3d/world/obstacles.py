@@ -68,6 +68,7 @@ __all__ = [
     "check_spheres",
     "check_tracks",
     "clearance",
+    "clearance_arrays",
     "obstacle_positions",
     "pad_obstacles",
     "set_obstacles",
@@ -424,21 +425,38 @@ def _cylinder_distance(px, py, pz, cx, cy, cz, ax, ay, az, r, h):
 @njit(cache=True)
 def clearance(ob, n, px, py, pz):
     """Distance [m] from the point (px, py, pz) to the nearest obstacle surface of environment
-    n; negative inside an obstacle, inf without obstacles."""
+    n; negative inside an obstacle, inf without obstacles. The env step calls
+    `clearance_arrays` with the fields bound before its loop."""
+    return clearance_arrays(ob.sphere_center, ob.sphere_radius, ob.n_spheres, ob.cyl_center,
+                            ob.cyl_axis, ob.cyl_radius, ob.cyl_half_length, ob.n_cylinders,
+                            ob.ter_id, ob.ter_h, ob.ter_geom, ob.ter_size, n, px, py,
+                            pz)  # fmt: skip
+
+
+@njit(cache=True)
+def clearance_arrays(sphere_center, sphere_radius, n_spheres, cyl_center, cyl_axis, cyl_radius,
+                     cyl_half_length, n_cylinders, ter_id, ter_h, ter_geom, ter_size, n, px,
+                     py, pz):  # fmt: skip
+    """`clearance` on the arrays of `ObstacleBatch` (same names). Reading a struct's array
+    fields inside the env step's loop costs an atomic reference count up and down per field
+    and call: on the advanced level (8 spheres) 170 ns a call through the struct, 46 ns like
+    this; on the dead end (101) 486 and 207 ns (measured 2026-12-24). Skipping the square root
+    of spheres that cannot be the nearest measured slower on the dead end (393 ns): the
+    branch-free loop pipelines."""
     best = math.inf
-    c, r = ob.sphere_center[n], ob.sphere_radius[n]
-    for m in range(ob.n_spheres[n]):
-        d = math.sqrt((px - c[m, 0]) ** 2 + (py - c[m, 1]) ** 2 + (pz - c[m, 2]) ** 2) - r[m]
+    for m in range(n_spheres[n]):
+        d = math.sqrt((px - sphere_center[n, m, 0]) ** 2 + (py - sphere_center[n, m, 1]) ** 2
+                      + (pz - sphere_center[n, m, 2]) ** 2) - sphere_radius[n, m]  # fmt: skip
         best = min(best, d)
-    cc, ca = ob.cyl_center[n], ob.cyl_axis[n]
-    cr, ch = ob.cyl_radius[n], ob.cyl_half_length[n]
-    for m in range(ob.n_cylinders[n]):
-        d = _cylinder_distance(px, py, pz, cc[m, 0], cc[m, 1], cc[m, 2], ca[m, 0], ca[m, 1],
-                               ca[m, 2], cr[m], ch[m])  # fmt: skip
+    for m in range(n_cylinders[n]):
+        d = _cylinder_distance(px, py, pz, cyl_center[n, m, 0], cyl_center[n, m, 1],
+                               cyl_center[n, m, 2], cyl_axis[n, m, 0], cyl_axis[n, m, 1],
+                               cyl_axis[n, m, 2], cyl_radius[n, m],
+                               cyl_half_length[n, m])  # fmt: skip
         best = min(best, d)
-    slot = ob.ter_id[n]
+    slot = ter_id[n]
     if slot >= 0:
-        d = terrain_clearance(ob.ter_h[slot], ob.ter_geom[slot], ob.ter_size[slot], px, py, pz)
+        d = terrain_clearance(ter_h[slot], ter_geom[slot], ter_size[slot], px, py, pz)
         best = min(best, d)
     return best
 
