@@ -70,7 +70,7 @@ from auv3d.sim.episode import (
     is_truncation,
 )
 from auv3d.sim.episode import SUCCESS as REASON_SUCCESS
-from auv3d.sim.guidance import track_one
+from auv3d.sim.guidance import track_one_arrays
 from auv3d.sim.simulator import Simulator, vehicle_step
 from auv3d.vehicle.current import CurrentParams, GaussMarkovCurrent
 from auv3d.vehicle.rotations import ssa
@@ -298,7 +298,7 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
                                                    ob.n_spheres, ob.cyl_center, ob.cyl_axis,
                                                    ob.cyl_radius, ob.cyl_half_length,
                                                    ob.n_cylinders)  # fmt: skip
-    t_id, t_h, t_geom, t_size = ob.ter_id, ob.ter_h, ob.ter_geom, ob.ter_size
+    t_id, t_h, t_geom, t_size, o_moving = ob.ter_id, ob.ter_h, ob.ter_geom, ob.ter_size, ob.moving
     # What the agent observes, and the autopilot under v1's residual actions flies on: the
     # estimate with the navigation models on, else the truth.
     seen, seen_rates = (nv.track, meas) if nc.nav_on else (track, x)
@@ -332,8 +332,9 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
             flags[n, TERMINATED] = True
             flags[n, TRUNCATED] = False
             continue
-        track_one(n, pa, x, v_n, g, track)
-        advance_obstacles(ob, n, vc.h)
+        track_one_arrays(n, knots, qc, qb, qa, pn, pend, x, v_n, g, track)
+        if o_moving[n]:
+            advance_obstacles(ob, n, vc.h)
         clearance[n] = clearance_arrays(o_c, o_r, o_n, o_cc, o_ca, o_cr, o_ch, o_cn, t_id, t_h,
                                         t_geom, t_size, n, x[n, 0], x[n, 1], x[n, 2])  # fmt: skip
         if steps[n] % c.period == 0:

@@ -27,6 +27,7 @@ __all__ = [
     "guidance_kernel",
     "track_batch",
     "track_one",
+    "track_one_arrays",
 ]
 
 LOOKAHEAD = 3.0  # Delta [m] *(orig)*
@@ -82,18 +83,27 @@ def track_one(i, pa, p, v_n, g, track):
 
     pa: the batch's `PathArrays`; p: (N, >= 3) positions in columns 0-2 (a state array will
     do); v_n: (N, 3) NED velocities; g: `GuidanceConsts`; track: (N, 10) in/out, columns as
-    TRACK_FIELDS.
+    TRACK_FIELDS. The env step calls `track_one_arrays` with pa's arrays bound before its
+    loop.
     """
+    track_one_arrays(i, pa.knots, pa.qc, pa.qb, pa.qa, pa.n, pa.end, p, v_n, g, track)
+
+
+@njit(cache=True)
+def track_one_arrays(i, knots, qc, qb, qa, m, end, p, v_n, g, track):
+    """`track_one` on the arrays of `PathArrays` (m: its `n`). A struct's array fields read
+    inside the env step's loop cost an atomic reference count up and down per field and call
+    (`auv3d.world.obstacles.clearance_arrays`)."""
     u0 = track[i, U]
-    u = closest_kernel(pa.knots[i], pa.qc[i], pa.qb[i], pa.qa[i], pa.n[i], p[i, 0], p[i, 1],
-                       p[i, 2], u0 - g.back, u0 + g.ahead, g.spacing)  # fmt: skip
-    P, D, _ = path_eval(pa.knots[i], pa.qc[i], pa.qb[i], pa.qa[i], pa.n[i], u)
+    kn, c, b, a, n = knots[i], qc[i], qb[i], qa[i], m[i]
+    u = closest_kernel(kn, c, b, a, n, p[i, 0], p[i, 1], p[i, 2], u0 - g.back, u0 + g.ahead,
+                       g.spacing)  # fmt: skip
+    P, D, _ = path_eval(kn, c, b, a, n, u)
     r = guidance_kernel(P, D, p[i], v_n[i], g.lookahead)
     track[i, U] = u
     for j in range(8):
         track[i, E + j] = r[j]
     # Distance to the last waypoint (success test, model §7)
-    end = pa.end
     track[i, DIST_END] = math.sqrt(
         (p[i, 0] - end[i, 0]) ** 2 + (p[i, 1] - end[i, 1]) ** 2 + (p[i, 2] - end[i, 2]) ** 2
     )
