@@ -246,13 +246,16 @@ def _track_estimate(n, knots, qc, qb, qa, m, end, p, v_n, g, track):
 
 
 @njit(cache=True)
-def _observe_extras(n, seen, pa, fins, fin_max, lam_n, ahead_d, ahead, flags, scales, obs,
-                    c, altitude):  # fmt: skip
+def _observe_extras(n, seen, knots, qc, qb, qa, m, length, fins, fin_max, lam_n, ahead_d,
+                    ahead, flags, scales, obs, c, altitude):  # fmt: skip
     """v1's observation values after the sonar (`observation.observe_extras_one`), with the
-    path's turn ahead of vehicle n's closest point; seen: the guidance errors it observes."""
+    path's turn ahead of vehicle n's closest point; seen: the guidance errors it observes;
+    knots ... length: the `PathArrays` fields of those names (m its `n`), bound before the
+    env step's loop (a struct's field read in it costs a reference count up and down)."""
+    kn, c_, b_, a_ = knots[n], qc[n], qb[n], qa[n]
     for a in range(ahead_d.shape[0]):
-        u2 = min(seen[n, gd.U] + ahead_d[a], pa.length[n])
-        _, D, _ = path_eval(pa.knots[n], pa.qc[n], pa.qb[n], pa.qa[n], pa.n[n], u2)
+        u2 = min(seen[n, gd.U] + ahead_d[a], length[n])
+        _, D, _ = path_eval(kn, c_, b_, a_, m[n], u2)
         ahead[n, a, 0] = ssa(math.atan2(D[1], D[0]) - seen[n, gd.CHI_P])
         ahead[n, a, 1] = ssa(math.atan2(-D[2], math.hypot(D[0], D[1])) - seen[n, gd.UPS_P])
     observe_extras_one(n, len(STATE_NAMES) + c.n_sonar, seen[n, gd.E], seen[n, gd.H],
@@ -352,8 +355,9 @@ def _step_body(action, s, vc, k, M_inv, pa, g, ob, sn, e, ep, c, nv, nc, al):
             measure_state(n, x, v_c_n, meas)
         observe_one(n, meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], pooled, scales, obs)
         if c.n_extra > 0:  # v1 (a do-nothing call per step measured 1.7x slower for v0's step)
-            _observe_extras(n, seen, pa, fins, vc.fin_max, lam[n], ahead_d, ahead, obs_flags,
-                            obs_scales, obs, c, al.altitude[n])  # fmt: skip
+            _observe_extras(n, seen, knots, qc, qb, qa, pn, length, fins, vc.fin_max, lam[n],
+                            ahead_d, ahead, obs_flags, obs_scales, obs, c,
+                            al.altitude[n])  # fmt: skip
         # The reward terms (model §5): the truth's, the path-following ones from pf
         reward_terms_one(n, lam[n], c.c_chi, c.c_ups, c.c_phi, c.c_p, c.c_dr, c.c_ds,
                          pf[n, gd.CHI_ERR], pf[n, gd.UPS_ERR], r_oa[n], x[n, 3], x[n, 9],
@@ -456,8 +460,9 @@ def _observe_path(n, s, vc, pa, g, sn, e, c, nv, nc, al):
                         nv.track)  # fmt: skip
     observe_one(n, e.meas, seen[n, gd.CHI_ERR], seen[n, gd.UPS_ERR], sn.pooled, e.scales, e.obs)
     if c.n_extra > 0:
-        _observe_extras(n, seen, pa, s.fins, vc.fin_max, e.lam[n], e.ahead_d, e.ahead,
-                        e.obs_flags, e.obs_scales, e.obs, c, al.altitude[n])  # fmt: skip
+        _observe_extras(n, seen, pa.knots, pa.qc, pa.qb, pa.qa, pa.n, pa.length, s.fins,
+                        vc.fin_max, e.lam[n], e.ahead_d, e.ahead, e.obs_flags, e.obs_scales,
+                        e.obs, c, al.altitude[n])  # fmt: skip
 
 
 def _entry_point(kernel, args):
