@@ -3,7 +3,7 @@
 A sensor model's draw is a pure function of the episode's key and a counter that names the
 draw (the step, and which number of that step), not the next value of a stateful generator:
 
-    z = mix64(key + (counter + 1) * GAMMA),   u = (z >> 11 + 1/2) / 2**53 in (0, 1)
+    z = mix64(key + (counter + 1) * GAMMA),   u = ((z >> 11) + 1/2) / 2**53 in (0, 1)
 
 `mix64` is the finaliser of SplitMix64 (Steele, Lea and Flood, "Fast splittable
 pseudorandom number generators", OOPSLA 2014; the constants are Stafford's "Mix13" variant
@@ -165,10 +165,4 @@ def episode_keys(rng: np.random.Generator, out: np.ndarray) -> None:
     seed = np.uint64(rng.integers(2**63))
     with np.errstate(over="ignore"):  # uint64 arithmetic wraps, as intended
         for j in range(out.size):
-            out.flat[j] = _mix64_numpy(seed + np.uint64(j + 1) * GAMMA)
-
-
-def _mix64_numpy(z: np.uint64) -> np.uint64:
-    z = (z ^ (z >> _S30)) * _M1
-    z = (z ^ (z >> _S27)) * _M2
-    return z ^ (z >> _S31)
+            out.flat[j] = mix64(seed + np.uint64(j + 1) * GAMMA)
