@@ -544,7 +544,7 @@ def test_evaluation_reports_the_altitude_error_of_terrain_following():
 
 
 def test_traffic_encounters_level_draws_the_fixed_tests_encounters_with_their_numbers():
-    from auv3d.world.traffic import CRUISE
+    from auv3d.world.traffic import CRUISE, HEAD_ON_MEETING
 
     b = _batch("traffic_encounters", 24)
     kinds = [b.scenarios[i].name.split("/")[1] for i in range(24)]
@@ -562,6 +562,8 @@ def test_traffic_encounters_level_draws_the_fixed_tests_encounters_with_their_nu
             assert sc.cylinders.count == 1 and np.ptp(late) < 1e-9  # one timing for both
         elif kind == "head_on":  # down the path, the school beside it
             assert (v[:, 0] < 0).all() and (v[:, 1:] == 0).all() and c[0, 1] == 0.0
+            meet = c[0, 0] * CRUISE / (CRUISE - v[0, 0])  # where a vehicle at cruise meets it
+            assert HEAD_ON_MEETING[0] <= meet <= HEAD_ON_MEETING[1]
         else:  # a tracked turner reaching the path after running its two legs
             assert sc.tracks.count == 1
             turn, out = sc.tracks.points

@@ -41,6 +41,14 @@ from auv3d.world.scenarios import Scenario, ScenarioConfig, random_scenario, sta
 __all__ = ["LEVELS", "TESTS", "TrafficEncounters", "TrafficLevel"]
 
 CRUISE = 1.5  # [m/s] the vehicle's commanded surge speed, for timing the encounters
+HEAD_ON_MEETING = (65.0, 85.0)
+"""Where along the 100 m path [m] `traffic_encounters` has its oncoming sphere meet a vehicle
+at `CRUISE`. At least 15 m must remain to pass a sphere of up to 6 m and come back onto the
+path by the goal; until 2026-12-24 the level drew the sphere's start instead (x U(110, 140) m),
+which put 21 % of the head-on meetings within the last 10 m, at the goal or past it: the
+candidate `encmix50-encft2` (seed 2, gate 40:0.6:10:0:2, 500 validation episodes) failed all
+19 meetings beyond 95 m and 11 of 15 at 90-95 m, against 1 of 124 before 90 m
+(experiments/seabed.md, "A level defect")."""
 SCHOOL = 6  # fish in a school
 
 
@@ -202,8 +210,9 @@ class TrafficEncounters:
     * crossers: spheres of r U(3, 5) m at U(0.7, 1.3) m/s meeting the path at x U(30, 50) and
       U(60, 80) m, the first from either side, and a keel (r U(1.5, 2.5) m, U(15, 25) m long)
       at U(0.3, 0.7) m/s meeting it at x U(45, 65) m, U(2, 4) m above it;
-    * oncoming: a sphere of r U(4, 6) m coming down the path at U(0.5, 1.0) m/s from x
-      U(110, 140) m, and a school of fish (r U(0.8, 1.2) m) centred U(-3, 3) m to one side at
+    * oncoming: a sphere of r U(4, 6) m coming down the path at U(0.5, 1.0) m/s, started so
+      that a vehicle at `CRUISE` meets it at x U(65, 85) m (`HEAD_ON_MEETING`; the fixed test
+      at 81.5 m), and a school of fish (r U(0.8, 1.2) m) centred U(-3, 3) m to one side at
       x U(70, 90) m, at U(0.3, 0.7) m/s;
     * a turner: a sphere of r U(2.5, 3.5) m running U(15, 35) m towards the vehicle on a line
       U(15, 35) m to either side, then turning across the path at x U(40, 60) m;
@@ -235,11 +244,11 @@ class TrafficEncounters:
                              rng.uniform(45, 65), rng.uniform(1.5, 2.5), rng.uniform(15, 25),
                              rng.uniform(0.3, 0.7), rng.uniform(2, 4), side,
                              timing)  # fmt: skip
-        if kind == 1:
-            return _oncoming("traffic_encounters/head_on", rng.uniform(110, 140),
-                             rng.uniform(4, 6), rng.uniform(0.5, 1.0),
-                             rng.uniform(70, 90), rng.uniform(-3, 3), rng.uniform(0.8, 1.2),
-                             rng.uniform(0.3, 0.7))  # fmt: skip
+        if kind == 1:  # started where a vehicle at CRUISE meets it at x = meet
+            meet, r, speed = rng.uniform(*HEAD_ON_MEETING), rng.uniform(4, 6), rng.uniform(0.5, 1)
+            return _oncoming("traffic_encounters/head_on", meet * (CRUISE + speed) / CRUISE, r,
+                             speed, rng.uniform(70, 90), rng.uniform(-3, 3),
+                             rng.uniform(0.8, 1.2), rng.uniform(0.3, 0.7))  # fmt: skip
         return _turner("traffic_encounters/turning", rng.uniform(40, 60),
                        side * rng.uniform(15, 35), rng.uniform(15, 35), rng.uniform(2.5, 3.5),
                        timing)  # fmt: skip
