@@ -16,12 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from before_after import ROOT, export  # noqa: E402
+from before_after import ROOT, export, run  # noqa: E402
 
 STEP = r"""
 import json, sys, time
@@ -51,14 +51,12 @@ def main() -> None:
     args = ap.parse_args()
     srcs = {"base": export(args.base), "new": ROOT / "src"}
     ms: dict[str, dict[str, list[float]]] = {s: {k: [] for k in srcs} for s in args.scenario}
-    for r in range(args.rounds):
-        for label, src in srcs.items():
-            for sc in args.scenario:
-                out = subprocess.run([sys.executable, "-c", STEP, sc, str(args.steps)],
-                                     env={"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin"},
-                                     capture_output=True, text=True, check=True)  # fmt: skip
-                ms[sc][label].append(json.loads(out.stdout.strip().splitlines()[-1]))
-        print(f"round {r + 1}/{args.rounds} done", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.rounds):
+            for label, src in srcs.items():
+                for sc in args.scenario:
+                    ms[sc][label].append(run(src, ["-c", STEP, sc, str(args.steps)], Path(tmp)))
+            print(f"round {r + 1}/{args.rounds} done", flush=True)
     print("| scenario | base ms/step (min, median) | new ms/step (min, median) | new / base |")
     print("|---|---|---|---|")
     for sc, d in ms.items():

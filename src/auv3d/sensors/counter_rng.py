@@ -18,7 +18,7 @@ random variables", J. Stat. Softw. 5(8), 2000; 256 layers), exact in distributio
 64-bit word picks a layer (8 bits), a sign (1 bit) and a position (53 bits); in 98.8 % of
 draws that position lies in the layer's rectangle under the density and is the number, else
 the wedge or the tail beyond r = 3.654 is tested with further words. Those further words are
-the counter's own sub-stream (`_word(key, counter, attempt)`), so a rejection never shifts
+the counter's own sub-stream (`_normal_slow`), so a rejection never shifts
 another draw's counter. `normal_ppf` (inversion) serves where one uniform must carry
 several models (`sensors.sonar_noise`). Keys come from the environment's own generator at
 each reset (`episode_keys`), so the same seed gives the same noise.
@@ -50,11 +50,23 @@ def mix64(z):
 
 
 @njit(cache=True, inline="always")
+def _word(key, counter):
+    """The 64 random bits of draw `counter` (int >= 0) of the stream `key` (uint64):
+    SplitMix64's output number counter + 1 after seeding with key."""
+    return mix64(key + (np.uint64(counter) + _ONE) * GAMMA)
+
+
+@njit(cache=True, inline="always")
+def _open_unit(z):
+    """The top 53 bits of the word z as a number in the open interval (0, 1)."""
+    return (float(z >> _S11) + 0.5) * _TO_UNIT
+
+
+@njit(cache=True, inline="always")
 def uniform(key, counter):
     """Uniform on the open interval (0, 1), number `counter` (int >= 0) of the stream `key`
-    (uint64): SplitMix64's output number counter + 1 after seeding with key."""
-    z = mix64(key + (np.uint64(counter) + _ONE) * GAMMA)
-    return (float(z >> _S11) + 0.5) * _TO_UNIT
+    (uint64)."""
+    return _open_unit(_word(key, counter))
 
 
 # Acklam's rational approximation of the inverse normal CDF (relative error < 1.2e-9)
@@ -109,34 +121,26 @@ _LAYER, _S8 = np.uint64(255), np.uint64(8)
 GAMMA2 = np.uint64(0xD1B54A32D192ED03)  # another odd constant: the retries' sub-streams
 
 
-@njit(cache=True, inline="always")
-def _word(key, counter, attempt):
-    """64 random bits: word `attempt` of draw `counter` of the stream key (attempt 0 is the
-    word `uniform` reads)."""
-    z = mix64(key + (np.uint64(counter) + _ONE) * GAMMA)
-    if attempt > 0:
-        z = mix64(z + np.uint64(attempt) * GAMMA2)
-    return z
-
-
 @njit(cache=True)
 def _normal_slow(key, counter, x, i, neg):
     """The ziggurat's rare paths (1.2 % of draws): x, drawn in layer i, failed its layer's
-    rectangle test."""
+    rectangle test. Its further words are the draw's own sub-stream: word k >= 1 is
+    mix64(w + k GAMMA2), w the draw's first word."""
+    w = _word(key, counter)
     attempt = 1
     while True:
         if i == 0:  # the tail beyond r (Marsaglia 1964)
             while True:
-                a = -math.log((float(_word(key, counter, attempt) >> _S11) + 0.5) * _TO_UNIT) / _ZR
-                b = -math.log((float(_word(key, counter, attempt + 1) >> _S11) + 0.5) * _TO_UNIT)
+                a = -math.log(_open_unit(mix64(w + np.uint64(attempt) * GAMMA2))) / _ZR
+                b = -math.log(_open_unit(mix64(w + np.uint64(attempt + 1) * GAMMA2)))
                 attempt += 2
                 if 2.0 * b > a * a:
                     return -(_ZR + a) if neg else _ZR + a
-        u = (float(_word(key, counter, attempt) >> _S11) + 0.5) * _TO_UNIT
+        u = _open_unit(mix64(w + np.uint64(attempt) * GAMMA2))
         attempt += 1
         if _ZF[i + 1] + u * (_ZF[i] - _ZF[i + 1]) < math.exp(-0.5 * x * x):  # in the wedge
             return -x if neg else x
-        z = _word(key, counter, attempt)  # rejected: a new layer, sign and position
+        z = mix64(w + np.uint64(attempt) * GAMMA2)  # rejected: a new layer, sign, position
         attempt += 1
         i = int(z & _LAYER)
         neg = ((z >> _S8) & _ONE) == _ONE
@@ -148,7 +152,7 @@ def _normal_slow(key, counter, x, i, neg):
 @njit(cache=True, inline="always")
 def normal(key, counter):
     """Standard normal number `counter` of the stream `key` (the ziggurat)."""
-    z = mix64(key + (np.uint64(counter) + _ONE) * GAMMA)
+    z = _word(key, counter)
     i = int(z & _LAYER)
     neg = ((z >> _S8) & _ONE) == _ONE
     x = float(z >> _S11) * _TO_UNIT * _ZX[i]

@@ -89,7 +89,6 @@ __all__ = [
     "MEASURED_DIM",
     "MEASURED_NAMES",
     "NAV_DRAWS",
-    "NOISE_COLUMNS",
     "NavArrays",
     "NavConsts",
     "SETTINGS",
@@ -109,7 +108,6 @@ MEASURED_DIM = len(MEASURED_NAMES)
 
 # Numbers of one step's draws (counter k NAV_DRAWS + column): standard normals, then uniforms
 ATT, RATE, BIAS, DVL_G, DVL_W, DEPTH, FIX = 0, 3, 6, 12, 15, 18, 19
-NOISE_COLUMNS = 21  # the normals
 DVL_LOST, FIX_LOST = 21, 22  # the uniforms: a DVL ping, a USBL reply lost
 NAV_DRAWS = 23
 DEG = math.pi / 180.0
