@@ -679,6 +679,7 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
     from stable_baselines3 import PPO
 
     from auv3d.training.activations import Tanh
+    from auv3d.training.buffers import GatherRolloutBuffer
 
     p = cfg.ppo
     act = {"tanh": Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[p.activation]
@@ -694,7 +695,7 @@ def _make_model(cfg: TrainConfig, env, tb_dir: Path):
         clip_range=p.clip_range, ent_coef=p.ent_coef, vf_coef=p.vf_coef,
         max_grad_norm=p.max_grad_norm, use_sde=p.use_sde, sde_sample_freq=p.sde_sample_freq,
         seed=cfg.seed, device="cpu", verbose=0,
-        tensorboard_log=str(tb_dir),
+        tensorboard_log=str(tb_dir), rollout_buffer_class=GatherRolloutBuffer,
         policy_kwargs={"net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
                        "activation_fn": act, "log_std_init": p.log_std_init,
                        "optimizer_kwargs": adam},
