@@ -29,9 +29,10 @@ def _filled(cls, seed: int = 0):
 def test_minibatches_are_sb3s_to_the_bit():
     ours, sb3 = _filled(GatherRolloutBuffer), _filled(RolloutBuffer)
     for epoch in range(3):  # tensors are made once a rollout and reused by every epoch
-        np.random.seed(epoch)
+        # SB3's `get` permutes with NumPy's global generator: seed it alike for both
+        np.random.seed(epoch)  # noqa: NPY002
         a = list(ours.get(10))
-        np.random.seed(epoch)
+        np.random.seed(epoch)  # noqa: NPY002
         b = list(sb3.get(10))
         assert len(a) == len(b) == 5  # 48 samples: four of 10 and the rest
         for x, y in zip(a, b, strict=True):
@@ -42,9 +43,10 @@ def test_minibatches_are_sb3s_to_the_bit():
 
 def test_ppo_trains_the_same_to_the_bit():
     """Three rollouts of three epochs: a minibatch from a stale rollout would show."""
+
     def trained(buffer_class):
-        model = PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=16,
-                    n_epochs=3, seed=3, device="cpu", rollout_buffer_class=buffer_class)  # fmt: skip
+        model = PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=16, n_epochs=3,
+                    seed=3, device="cpu", rollout_buffer_class=buffer_class)  # fmt: skip
         model.learn(192)
         return model.policy.state_dict()
 
