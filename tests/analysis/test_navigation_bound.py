@@ -3,6 +3,8 @@ episodes whose estimate is the truth shifted by a known error."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,7 @@ from auv3d.analysis.navigation import (
     estimate_success,
     navigation_bound,
     navigation_summary,  # fmt: skip
+    reachable_radius,
     setting_config,
 )
 from auv3d.analysis.rollout import Rollout
@@ -73,3 +76,34 @@ def test_a_setting_keeps_the_vehicles_own_processing():
         assert cfg.sensors.noise == SETTINGS[setting]["noise"]
     assert setting_config(trained, "1").sensors.fix_period_s != 30.0  # the models: the setting's
     assert setting_config(None, "0").sensors.sonar_floor_m == 0.0
+
+
+def test_the_reachable_bound_takes_the_end_margin_off_the_radius():
+    """The truth must enter the 1 m ball short of the plane 0.5 m before the goal, where the
+    ball is sqrt(1 - 0.25) = 0.866 m wide across the path: errors of 0.8 and 0.95 m are both
+    under the navigation bound's 1 m, only the first under the reachable 0.866 m."""
+    assert reachable_radius(1.0, 0.5) == pytest.approx(math.sqrt(0.75))
+    assert reachable_radius(1.0, 0.0) == 1.0 and reachable_radius(1.0, 1.5) == 0.0
+    ros = [rollout([0.0, 0.8, 0.0]), rollout([0.0, 0.0, 0.95]), rollout([2.0, 0.0, 0.0]),
+           rollout([0.0, 1.2, 0.0])]  # fmt: skip
+    s = navigation_summary(ros, 1.0, end_margin=0.5)
+    assert s["navigation_bound"] == 0.75 and s["reachable_bound"] == 0.5
+    assert navigation_summary(ros, 1.0)["reachable_bound"] == 0.75  # no margin: the same
+
+
+def test_the_reachable_radius_is_where_a_straight_pass_can_still_succeed():
+    """The episode rules themselves (`sim.episode.episode_end`), on a straight pass along the
+    path's end tangent at a lateral offset d, sampled every 1 mm: success comes before the end
+    of the path exactly for d under the reachable radius."""
+    from auv3d.sim.episode import SUCCESS, EpisodeConfig, episode_end
+
+    c = EpisodeConfig().consts()
+    r = reachable_radius(c.success_radius, c.end_margin)
+    length = 40.0
+    for d in (r - 0.01, r + 0.01):
+        reason = 0
+        for s in np.arange(30.0, length, 0.001):
+            reason = episode_end(False, False, math.hypot(d, length - s), s, length, 0, 0.0, c)
+            if reason:
+                break
+        assert (reason == SUCCESS) == (d < r), d

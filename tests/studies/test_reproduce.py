@@ -352,11 +352,12 @@ def test_reproduce_end_to_end(tmp_path, templates):
     exact = rb["results"]["v0 λ_r=0.5"][0]
     assert exact["success_rate"] == q["v0 λ_r=0.5"]["expert"]["success_rate"]
     assert (
-        exact["navigation_bound"] == 1.0 and exact["estimate_success_rate"] == exact["success_rate"]
+        exact["navigation_bound"] == exact["reachable_bound"] == 1.0
+        and exact["estimate_success_rate"] == exact["success_rate"]
     )  # exact sensing: the estimate is the truth
     assert rb["results"]["autopilot"][1]["noise"] == 1.0
     for ms in rb["results"].values():
-        assert all(0.0 <= m["navigation_bound"] <= 1.0 for m in ms)
+        assert all(0.0 <= m["reachable_bound"] <= m["navigation_bound"] <= 1.0 for m in ms)
     section = report.split("## Robustness to sensing and navigation errors")[1]
     assert "| controller | setting 0 | setting 1 | setting 2 | setting stress30 |" in section
     assert (out / "figures" / "robustness.png").stat().st_size > 10_000

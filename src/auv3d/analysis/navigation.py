@@ -10,6 +10,18 @@ vehicle stops). It bounds the success rate of any controller that steers on the 
 (not exactly: an offset just under the radius can still end by the end-of-path rule first);
 it says nothing about exact sensing, where it is 1.
 
+The *reachable bound* is the same share at a smaller radius, the widest miss across the path
+the episode rules let a controller turn into a success (`reachable_radius`): an episode also
+ends when the truth's closest point on the path comes within `end_of_path_margin` m of the
+path's end, so the truth must enter the success ball short of that plane, through a cap
+whose widest section, at the plane, is sqrt(r^2 - m^2) across the path (0.87 m for the 1 m
+radius and 0.5 m margin), from whatever direction it comes. A controller that brings its
+estimate exactly onto the goal misses wherever the estimate is off by more than that across
+the path. Neither bound is exact: a step of 0.15 m can carry the truth past the plane into
+the ball, and the error still changes in the last second (experiments/terminal_clutter.md:
+18-38 % of the episodes with a final error between 0.87 and 1 m succeed, 0-9 % of those
+above 1 m).
+
 *Success on the estimate* asks the question the vehicle asks: did the estimated position
 come within the success radius of the goal, without a collision. It is measured on the
 episodes as flown, and an episode ends when the *truth* arrives, often before the estimate
@@ -23,6 +35,7 @@ Both read recorded episodes (`auv3d.analysis.rollout.Rollout`) with sensor noise
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +48,7 @@ __all__ = [
     "evaluate_setting",
     "navigation_bound",
     "navigation_summary",
+    "reachable_radius",
     "setting_config",
 ]
 
@@ -82,12 +96,22 @@ def navigation_bound(rollouts, radius: float) -> float:
     return float(np.mean([end_normal_error(r) < radius for r in rollouts]))
 
 
-def navigation_summary(rollouts, radius: float) -> dict:
-    """{navigation_bound, estimate_success_rate, final_nav_error_m (median |estimate - truth|
-    at the end)} of a set of episodes."""
+def reachable_radius(radius: float, end_margin: float) -> float:
+    """The widest final navigation error across the path [m] that a controller steering its
+    estimate onto the goal can still win, sqrt(radius^2 - end_margin^2) for the success
+    `radius` and the `end_of_path_margin` (module docstring); 0 where the margin is not
+    smaller than the radius."""
+    return math.sqrt(max(radius * radius - end_margin * end_margin, 0.0))
+
+
+def navigation_summary(rollouts, radius: float, end_margin: float = 0.0) -> dict:
+    """{navigation_bound, reachable_bound (the bound at `reachable_radius(radius,
+    end_margin)`), estimate_success_rate, final_nav_error_m (median |estimate - truth| at the
+    end)} of a set of episodes."""
     final = [float(np.linalg.norm(_estimate(r)[-1] - r.x[-1, :3])) for r in rollouts]
     return {
         "navigation_bound": navigation_bound(rollouts, radius),
+        "reachable_bound": navigation_bound(rollouts, reachable_radius(radius, end_margin)),
         "estimate_success_rate": float(np.mean([estimate_success(r, radius) for r in rollouts])),
         "final_nav_error_m": float(np.median(final)),
     }
@@ -104,7 +128,7 @@ def evaluate_setting(policy, setting: str, scenario: str | Path = "expert", epis
 
     cfg = setting_config(getattr(policy, "env_config", None), setting)
     m, ros = evaluate(policy, scenario, episodes, seed, config=cfg, record=True)
-    return m | navigation_summary(ros, cfg.episode.success_radius)
+    return m | navigation_summary(ros, cfg.episode.success_radius, cfg.episode.end_of_path_margin)
 
 
 def setting_config(config, setting: str):

@@ -407,8 +407,9 @@ def plot_robustness(
 
     `rows`: label -> one metrics dict per setting (as `auv3d.analysis.navigation.
     evaluate_setting` returns). Left: success on the truth (solid, 95 % Wilson intervals), on
-    the vehicle's estimate (dotted) and the navigation bound of the same episodes (dashed;
-    drawn where sensing is not exact)."""
+    the vehicle's estimate (dotted), the navigation bound of the same episodes (dashed) and
+    the reachable bound (dash-dot: the same within the widest miss the end-of-path rule
+    leaves winnable; both drawn where sensing is not exact)."""
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
     xs = np.arange(len(settings), dtype=float)
     noisy = np.array([s != "0" for s in settings])
@@ -423,8 +424,11 @@ def plot_robustness(
         axes[0].plot(xs, est, ":", marker=".", color=color)
         bound = np.array([100 * m["navigation_bound"] for m in ms])
         axes[0].plot(xs[noisy], bound[noisy], "--", marker="_", markersize=12, color=color)
+        reach = np.array([100 * m["reachable_bound"] for m in ms])
+        axes[0].plot(xs[noisy], reach[noisy], "-.", color=color)
     axes[0].plot([], [], "k:", label="success on the estimate")
     axes[0].plot([], [], "k--", label="navigation bound")
+    axes[0].plot([], [], "k-.", label="reachable bound")
     for ax, ylabel in zip(axes, ("success rate [%]", "collision rate [%]"), strict=True):
         ax.set_xlabel("sensor setting")
         ax.set_ylabel(ylabel)

@@ -154,20 +154,26 @@ def _clearance(v: float) -> str:
 
 def robustness_table(rb: dict) -> list[str]:
     """Per controller and sensor setting: success % on the truth and on the estimate,
-    collision %, and the navigation bound % of the same episodes (– under exact sensing)."""
+    collision %, and the navigation and reachable bounds % of the same episodes (– under
+    exact sensing)."""
     settings = rb["settings"]
     lines = ["| controller | " + " | ".join(f"setting {s}" for s in settings) + " |",
              "|---|" + "---|" * len(settings)]  # fmt: skip
     for label, ms in rb["results"].items():
         cells = []
         for s, m in zip(settings, ms, strict=True):
-            bound = "–" if s == "0" else _pct(m["navigation_bound"])
+            bound = (
+                "–"
+                if s == "0"
+                else (f"{_pct(m['navigation_bound'])} ({_pct(m['reachable_bound'])})")
+            )
             cells.append(f"{_pct(m['success_rate'])} ({_pct(m['estimate_success_rate'])}) / "
                          f"{_pct(m['collision_rate'])} / {bound}")  # fmt: skip
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines.append("")
     lines.append("Cells: success % (success on the vehicle's estimate %) / collision % / "
-                 "navigation bound %.")  # fmt: skip
+                 "navigation bound % (reachable bound %: the final error across the path under "
+                 "the 0.87 m the end-of-path rule leaves of the 1 m success radius).")  # fmt: skip
     return lines
 
 
