@@ -16,7 +16,8 @@ is measured on each controller's own episodes. An agent folder with seeds
 (<folder>/seeds/seed*/) is evaluated seed by seed and reported as mean ± std (ddof = 1) over
 its seeds, beside its shipped policy. The default seed 1000 is the test set: these numbers
 are reported, nothing is chosen on them (choose on --seed 5000, the validation episodes).
-A controller PATH+terminal is the policy with terminal guidance (auv3d.analysis.terminal).
+A controller PATH+terminal is the policy with terminal guidance (auv3d.analysis.terminal),
+PATH+terminal:persistent the same under its `persistent` rule.
 """
 
 from __future__ import annotations
@@ -37,16 +38,23 @@ from auv3d.sensors.navigation import SETTINGS
 CONTROLLERS = ("autopilot", "agents/v0/lambda0.5", "agents/v1/lambda0.5",
                "agents/robust/lambda0.5")  # fmt: skip
 KEYS = ("success_rate", "estimate_success_rate", "collision_rate", "navigation_bound",
-        "mean_tracking_error_m")  # fmt: skip
-SCALES = (100, 100, 100, 100, 1)
+        "reachable_bound", "mean_tracking_error_m")  # fmt: skip
+SCALES = (100, 100, 100, 100, 100, 1)
 
 
-TERMINAL = "+terminal"  # a controller named PATH+terminal: the policy with terminal guidance
+TERMINAL = "+terminal"  # PATH+terminal[:RULE]: the policy with terminal guidance (its rule)
+
+
+def split(name: str) -> tuple[str, str]:
+    """(policy path, suffix) of a controller name: the suffix ``+terminal`` or
+    ``+terminal:RULE`` (auv3d.analysis.terminal.RULES), or empty."""
+    base, sep, rule = name.partition(TERMINAL)
+    return base, sep + rule
 
 
 def members(name: str) -> list[tuple[str, str]]:
     """(label, policy path) of a controller's shipped policy and of each of its seeds."""
-    base, tail = name.removesuffix(TERMINAL), TERMINAL if name.endswith(TERMINAL) else ""
+    base, tail = split(name)
     out = [(name, name)]
     seeds = sorted(Path(base).glob("seeds/*/policy.json")) if base != "autopilot" else []
     out += [(f"{name} {p.parent.name}", f"{p.parent}{tail}") for p in seeds]
@@ -55,7 +63,9 @@ def members(name: str) -> list[tuple[str, str]]:
 
 def load(path: str):
     """The controller of a `members` path (auv3d.analysis.terminal with the suffix)."""
-    return load_controller(path.removesuffix(TERMINAL), terminal=path.endswith(TERMINAL))
+    base, tail = split(path)
+    rule = tail.removeprefix(TERMINAL).removeprefix(":") or "default"
+    return load_controller(base, terminal=rule if tail else False)
 
 
 def main() -> None:
@@ -107,25 +117,28 @@ def main() -> None:
              "doubled, stress30 one 1 m fix every 30 s. Success: on the truth (what counts); "
              "on the estimate: the estimated position reached the goal without a collision. "
              "Navigation bound: the share of episodes whose final estimate lies within the "
-             "success radius of the truth across the path (auv3d.analysis.navigation). "
+             "success radius of the truth across the path; reachable bound: the same within "
+             "sqrt(r^2 - m^2) = 0.87 m, the widest miss the end-of-path rule (margin m = 0.5 m) "
+             "lets a controller turn into a success (auv3d.analysis.navigation). "
              "'seeds' rows are mean ± std over the training seeds, the others the shipped "
              f"policy (success with its 95 % Wilson interval). Wall time "
              f"{time.perf_counter() - t_all:.0f} s (2-core machine, {args.workers} worker "
              "process(es) of one numba thread). '+terminal': the policy with terminal guidance "
              "(auv3d.analysis.terminal).", "",
              "| controller | setting | success % | success 95 % CI | success on the estimate % "
-             "| collision % | navigation bound % | tracking error [m] | end reasons |",
-             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| collision % | navigation bound % | reachable bound % | tracking error [m] "
+             "| end reasons |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for name, by_setting in results.items():
         for setting, slot in by_setting.items():
             m = slot["shipped"]
             s = m["success_ci95"]
             ends = ", ".join(f"{k} {v}" for k, v in sorted(m["end_reasons"].items()))
-            bound = "-" if setting == "0" else f"{100 * m['navigation_bound']:.0f}"
+            bound, reach = ("-", "-") if setting == "0" else (
+                f"{100 * m['navigation_bound']:.0f}", f"{100 * m['reachable_bound']:.0f}")
             lines.append(f"| {name} | {setting} | {100 * m['success_rate']:.0f} | "
                          f"[{100 * s[0]:.0f}, {100 * s[1]:.0f}] | "
                          f"{100 * m['estimate_success_rate']:.0f} | "
-                         f"{100 * m['collision_rate']:.0f} | {bound} | "
+                         f"{100 * m['collision_rate']:.0f} | {bound} | {reach} | "
                          f"{m['mean_tracking_error_m']:.2f} | {ends} |")  # fmt: skip
             if len(slot["seeds"]) >= 2:
                 c = []
@@ -134,9 +147,9 @@ def main() -> None:
                     c.append(f"{v.mean():.{0 if scale == 100 else 2}f} ± "
                              f"{v.std(ddof=1):.{0 if scale == 100 else 2}f}")  # fmt: skip
                 if setting == "0":
-                    c[3] = "-"
+                    c[3] = c[4] = "-"
                 lines.append(f"| {name}, {len(slot['seeds'])} seeds | {setting} | {c[0]} | | "
-                             f"{c[1]} | {c[2]} | {c[3]} | {c[4]} | |")  # fmt: skip
+                             f"{c[1]} | {c[2]} | {c[3]} | {c[4]} | {c[5]} | |")  # fmt: skip
     out.write_text("\n".join(lines) + "\n")
     out.with_suffix(".json").write_text(json.dumps(
         results, indent=1,

@@ -5,13 +5,14 @@ levels, on validation episodes.
         --rules none 30:0.6 40:0.6 --settings 1 --scenarios expert [--seed 5000] \
         [--episodes 100] [--workers 2] [--log experiments/terminal.jsonl]
 
-A rule is ``none`` (the policy alone) or ``D:c[:T[:H[:M[:E]]]]``: the autopilot takes over within
-D metres of the end of the path where no sonar cell is closer than c and (with T > 0) the
+A rule is ``none`` (the policy alone) or ``D:c[:T[:H[:M[:E[:P]]]]]``: the autopilot takes over
+within D metres of the end of the path where no sonar cell is closer than c (in each of the last
+P scans) and (with T > 0) the
 nearest return's time to contact has not been below T seconds over M consecutive sonar
 periods, the agent keeping control H seconds after the last such approach, and flies with its
 LOS elevation correction limited to E degrees (`TerminalConfig`: distance_m, closeness,
-time_to_contact_s, hold_s, confirm_scans, max_elevation_deg). Omitted, T, H and E are 0 (no
-time-to-contact gate: ``D:c`` is the distance-and-closeness rule) and M is 1;
+time_to_contact_s, hold_s, confirm_scans, max_elevation_deg, closeness_scans). Omitted, T, H
+and E are 0 (no time-to-contact gate: ``D:c`` is the distance-and-closeness rule), M and P 1;
 ``D:c:T:confirm=M`` (the screening's spelling) is ``D:c:T:0:M``. The default rule,
 `auv3d.analysis.terminal.TERMINAL`, is ``40:0.8:10:0:2``. Every (policy, rule, setting,
 scenario) is one evaluation (`auv3d.analysis.navigation.evaluate_setting`: the policy's own
@@ -46,13 +47,15 @@ def rule(text: str) -> TerminalConfig | None:
             parts.append(x)
     if confirm is not None and len(parts) < 5:
         parts += ["0"] * (4 - len(parts)) + [confirm]
-    if not 2 <= len(parts) <= 6:
-        raise SystemExit(f"a rule is none or D:c[:T[:H[:M[:E]]]], got {text!r}")
+    if not 2 <= len(parts) <= 7:
+        raise SystemExit(f"a rule is none or D:c[:T[:H[:M[:E[:P]]]]], got {text!r}")
     d, c, tau, hold = [float(v) for v in parts[:4]] + [0.0] * (4 - len(parts[:4]))
     scans = int(parts[4]) if len(parts) >= 5 else 1
-    cap = float(parts[5]) if len(parts) == 6 else 0.0
+    cap = float(parts[5]) if len(parts) >= 6 else 0.0
+    persist = int(parts[6]) if len(parts) == 7 else 1
     return TerminalConfig(distance_m=d, closeness=c, time_to_contact_s=tau, hold_s=hold,
-                          confirm_scans=scans, max_elevation_deg=cap)  # fmt: skip
+                          confirm_scans=scans, max_elevation_deg=cap,
+                          closeness_scans=persist)  # fmt: skip
 
 
 def main() -> None:

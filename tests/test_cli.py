@@ -651,6 +651,24 @@ def test_evaluate_terminal_hands_the_last_metres_to_the_autopilot(tmp_path):
     assert ro.meta["controller"].endswith("agents/v1/lambda0.5 + replanner + terminal")
 
 
+def test_evaluate_terminal_takes_a_named_rule(tmp_path, capsys):
+    from auv3d.analysis.rollout import Rollout
+    from auv3d.analysis.terminal import RULES
+    from auv3d.cli import TERMINAL_RULES
+
+    assert TERMINAL_RULES == tuple(RULES)
+    agent = str(Path(__file__).resolve().parents[1] / "agents" / "v1" / "lambda0.5")
+    out = tmp_path / "ev"
+    assert main(["evaluate", agent, "--terminal", "persistent", "--scenario", "beginner",
+                 "--episodes", "1", "--seed", "5000", "--no-progress",
+                 "--out", str(out)]) == 0  # fmt: skip
+    ro = Rollout.load(next((out / "rollouts").glob("*.npz")))
+    assert ro.meta["controller"].endswith("agents/v1/lambda0.5 + terminal (persistent)")
+    with pytest.raises(SystemExit):
+        main(["evaluate", agent, "--terminal", "sticky", "--scenario", "beginner"])
+    assert "invalid choice: 'sticky'" in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------------------------
 # Issue 21: outputs never land on a file the user did not name, counts are bounded, 0 is not
 # "the default" where a number was given

@@ -162,7 +162,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--scenario {', '.join(twice)} given more than once")
     out = Path(args.out) if args.out else None
     stale = _earlier_rollouts(out) if out is not None else []  # refused here if not ours
-    policy = load_controller(args.policy, replan=args.replan, terminal=args.terminal)
+    policy = load_controller(args.policy, replan=args.replan, terminal=args.terminal or False)
     config = _env_override(args, policy)
     results = {}
     keep = args.save_rollouts if out is not None else 0  # record only what is saved
@@ -349,6 +349,9 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0 if all(r["status"] == "finished" for r in rows) else 1
 
 
+TERMINAL_RULES = ("default", "persistent")  # auv3d.analysis.terminal.RULES, not imported here
+# to keep `auv3d --help` light (tests/test_cli.py checks they agree)
+
 THREADS_HELP = (
     "numba threads (torch and BLAS keep one); 0: the CPUs this process may use "
     "(default: %(default)s)"
@@ -425,10 +428,13 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--replan", action="store_true",
                     help="fly the policy under the replanner (sonar map + A*): it follows each "
                     "new plan around what the sonar has mapped")  # fmt: skip
-    ev.add_argument("--terminal", action="store_true",
+    ev.add_argument("--terminal", nargs="?", const="default", default=None,
+                    choices=list(TERMINAL_RULES), metavar="RULE",
                     help="the autopilot flies the policy's last 40 m to the goal while the "
                     "sonar shows nothing within 5 m and nothing approaching (time to contact "
-                    ">= 10 s; terminal guidance)")  # fmt: skip
+                    ">= 10 s; terminal guidance). RULE 'persistent' counts a close return only "
+                    "where it shows in two scans in a row (ignores clutter; costs collisions "
+                    "among crossing traffic). Default rule: %(const)s")  # fmt: skip
     ev.add_argument("--scenario", nargs="+", default=["advanced"],
                     help="names or TOML files (default: advanced)")  # fmt: skip
     ev.add_argument("--episodes", type=int, default=100,

@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from auv3d.analysis.evaluate import AutopilotPolicy, evaluate, load_controller
-from auv3d.analysis.terminal import TERMINAL, TerminalConfig, TerminalPolicy
+from auv3d.analysis.terminal import (
+    RULES,
+    TERMINAL,
+    TerminalConfig,
+    TerminalPolicy,
+    terminal_rule,
+)
 from auv3d.control.autopilot import LOSAutopilot
 
 AGENT = "agents/v1/lambda0.5"
@@ -288,3 +294,42 @@ def test_the_elevation_cap_refuses_bad_angles_and_policies_without_track_errors(
     with pytest.raises(ValueError, match="observes the track errors"):
         TerminalPolicy(NoTrackErrors(), TerminalConfig(max_elevation_deg=20.0))
     TerminalPolicy(NoTrackErrors())  # without the cap it needs no track errors
+
+
+# --------------------------------------------------------------------------------------------
+# The persistent rule: a close return counts where it shows in consecutive scans (clutter)
+# --------------------------------------------------------------------------------------------
+
+
+def test_the_persistent_rule_lets_one_scan_of_clutter_pass_and_not_what_stays():
+    """A return 3 m off in one scan only (clutter lights one ray of one scan) hands the vehicle
+    back to the agent under the default rule, not under ``persistent``; one that stays is the
+    agent's under both, one sonar period later under ``persistent``. Without a history (a
+    lone observation) the closeness gate reads the observation's own image."""
+    agent = load_controller(AGENT)
+    assert RULES["default"] is TERMINAL and RULES["persistent"].closeness_scans == 2
+    assert terminal_rule("persistent") == TerminalConfig(closeness_scans=2)
+    default, persistent = TerminalPolicy(agent), TerminalPolicy(agent, RULES["persistent"])
+    assert (default.rule, persistent.rule) == ("default", "persistent")
+    assert persistent.path == f"{AGENT} + terminal (persistent)"
+    assert TerminalPolicy(agent, TerminalConfig(closeness=0.7)).rule == "custom"
+    blip = [None, None, 3.0, None, None]  # one cell, one scan
+    assert _fly(default, blip, cells=(20,)) == [True, True, False, True, True]
+    assert all(_fly(persistent, blip, cells=(20,)))
+    stays = [None, None, 3.0, 3.0, 3.0]
+    assert _fly(default, stays, cells=(20,)) == [True, True, False, False, False]
+    assert _fly(persistent, stays, cells=(20,)) == [True, True, True, False, False]
+    # the same cell close in two scans, not another cell in the second: still clutter
+    hop = _sonar_obs(agent, [None] * 4 + [3.0] * 2, cells=(20,))
+    hop = np.vstack([hop, _sonar_obs(agent, [3.0] * 2, cells=(21,))])
+    taken = []
+    for k, obs in enumerate(hop):
+        persistent.predict(obs[None], episode_start=np.array([k == 0]))
+        taken.append(bool(persistent.taken[0]))
+    assert all(taken)
+    lone = _sonar_obs(agent, [3.0], cells=(20,))
+    assert not persistent.handed_over(lone).any()
+    with pytest.raises(ValueError, match="unknown terminal rule 'sticky'; choose from default"):
+        terminal_rule("sticky")
+    with pytest.raises(ValueError, match="closeness_scans must be an integer in"):
+        TerminalConfig(closeness_scans=0)

@@ -105,12 +105,17 @@ class AutopilotPolicy:
         return (a[0] if single else a), None
 
 
-def load_controller(spec: str | Path, replan: bool = False, terminal: bool = False):
+def load_controller(spec: str | Path, replan: bool = False, terminal: bool | str = False):
     """A policy folder/file, or the word 'autopilot' or 'replanner'; `replan`: a policy
     folder/file under the replanner (the hybrid, `auv3d.analysis.replanning`); `terminal`:
-    the autopilot flies its last metres (`auv3d.analysis.terminal`), over the hybrid too."""
+    the autopilot flies its last metres (`auv3d.analysis.terminal`), over the hybrid too,
+    under the default rule (True) or the one named (`auv3d.analysis.terminal.RULES`)."""
     from auv3d.analysis.replanning import ReplannerPolicy
-    from auv3d.analysis.terminal import TerminalPolicy
+    from auv3d.analysis.terminal import TerminalPolicy, terminal_rule
+
+    rule = None
+    if terminal:
+        rule = terminal_rule("default" if terminal is True else terminal)
 
     if str(spec) in ("autopilot", "replanner"):
         if replan:
@@ -123,7 +128,7 @@ def load_controller(spec: str | Path, replan: bool = False, terminal: bool = Fal
 
     policy = load_policy(spec)
     policy = ReplannerPolicy(follower=policy) if replan else policy
-    return TerminalPolicy(policy) if terminal else policy
+    return TerminalPolicy(policy, rule) if rule is not None else policy
 
 
 def controller_meta(policy, config: EnvConfig) -> dict:

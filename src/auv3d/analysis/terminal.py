@@ -76,6 +76,22 @@ the correction, recomputed from the observed e and h, took away every such colli
 validation but cost the traffic encounters 2-4 points of success (a slower re-capture
 arrives too late after giving way), so by the rule written before the run it stays off
 (experiments/seabed.md, "Re-capture from above the path under terminal guidance").
+
+Clutter (`RULES["persistent"]`, `TerminalConfig.closeness_scans`): under sensor noise the
+sonar has spurious returns at uniform ranges (`SensorConfig.sonar_clutter`, 0.5 % of the rays
+at noise 1, 1 % at noise 2: about one and two a scan), of which one in five falls within the
+5 m gate, so at setting 2 about one scan in three hands the vehicle back to the agent, which
+dodges what is not there. A spurious return lights one ray of one scan; a thing that is there
+stays. The ``persistent`` rule counts a cell as close only where it was in two scans in a
+row. On validation episodes (experiments/terminal_clutter.md) it raised the v1 seeds' success
+on `expert` from 38.7 to 41.5 % at setting 2 and from 72.3 to 74.3 % at stress30 (200
+episodes a seed), and on `terrain` at setting 1 from 64 to 87 %, without a collision more on
+the still levels; but among crossing traffic (`traffic_encounters`) the traffic seeds
+collided in 28.3 % instead of 25.0 %, and the seabed seeds in 8.0 instead of 4.7 % (100
+episodes a seed): the autopilot, which ignores a mover until it closes fast or comes within
+5 m, then flies more of the last 40 m that clutter used to hand the agent. That failed the
+rule written before the run, so the default stays; ``persistent`` is the rule to fly where
+the sensors are noisy and nothing moves (`auv3d evaluate POLICY --terminal persistent`).
 """
 
 from __future__ import annotations
@@ -88,12 +104,14 @@ import numpy as np
 from auv3d.analysis.layered import OverFollower, follower_name
 from auv3d.envs.stacking import FrameStack
 
-__all__ = ["TERMINAL", "TerminalConfig", "TerminalPolicy", "can_fly", "terminal_name"]
+__all__ = ["RULES", "TERMINAL", "TerminalConfig", "TerminalPolicy", "can_fly", "terminal_name",
+           "terminal_rule"]  # fmt: skip
 
 
-def terminal_name(name: str) -> str:
-    """What a controller named `name` is called when the autopilot flies its last metres."""
-    return f"{name} + terminal"
+def terminal_name(name: str, rule: str = "default") -> str:
+    """What a controller named `name` is called when the autopilot flies its last metres
+    under the named rule (`RULES`)."""
+    return f"{name} + terminal" + ("" if rule == "default" else f" ({rule})")
 
 
 @dataclass(frozen=True)
@@ -105,7 +123,12 @@ class TerminalConfig:
     (below the observation's `distance_scale`, where that distance saturates)."""
     closeness: float = 0.8
     """...and every observed sonar cell's closeness below this (1 - d / range: 0.8 is nothing
-    within 5 m of the 25 m sonar)."""
+    within 5 m of the 25 m sonar)..."""
+    closeness_scans: int = 1
+    """...where a cell counts as that close only if it was in each of the last this many
+    sonar scans, one sonar period apart (1: the latest scan alone). A spurious return
+    (`SensorConfig.sonar_clutter`) lights one ray of one scan, so a gate of 2 lets it pass;
+    a thing that is there stays (module docstring, "Clutter")."""
     time_to_contact_s: float = 10.0
     """...and the nearest sonar return's time to contact tau = d / (-dd/dt) not below this [s]
     (`TerminalPolicy.time_to_contact`: d is the least range over the cells that return in two
@@ -128,9 +151,10 @@ class TerminalConfig:
             raise ValueError(f"terminal distance_m must be finite and > 0, got {self.distance_m}")
         if not (math.isfinite(self.closeness) and 0 < self.closeness <= 1):
             raise ValueError(f"terminal closeness must be in (0, 1], got {self.closeness}")
-        c = self.confirm_scans
-        if isinstance(c, bool) or not isinstance(c, int) or not 1 <= c <= 8:
-            raise ValueError(f"terminal confirm_scans must be an integer in [1, 8], got {c!r}")
+        for name in ("confirm_scans", "closeness_scans"):
+            c = getattr(self, name)
+            if isinstance(c, bool) or not isinstance(c, int) or not 1 <= c <= 8:
+                raise ValueError(f"terminal {name} must be an integer in [1, 8], got {c!r}")
         m = self.max_elevation_deg
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0 <= m < 90:
             raise ValueError(f"terminal max_elevation_deg must be in [0, 90) [deg], got {m!r}")
@@ -142,6 +166,19 @@ class TerminalConfig:
 
 
 TERMINAL = TerminalConfig()
+
+RULES = {"default": TERMINAL, "persistent": TerminalConfig(closeness_scans=2)}
+"""The named hand-over rules. ``persistent``: the default with a close sonar cell counted only
+where it returns in two scans in a row, so that clutter does not hand the last metres back to
+the agent; it raises success under sensor noise and costs collisions among crossing traffic
+(module docstring, "Clutter")."""
+
+
+def terminal_rule(name: str) -> TerminalConfig:
+    """The `TerminalConfig` of a named rule (`RULES`); an unknown name is a ValueError."""
+    if name not in RULES:
+        raise ValueError(f"unknown terminal rule {name!r}; choose from {', '.join(RULES)}")
+    return RULES[name]
 
 
 def _frame_names(policy) -> list[str]:
@@ -202,21 +239,40 @@ class TerminalPolicy(OverFollower):
         self.autopilot = ap
 
     @property
+    def rule(self) -> str:
+        """The name of its rule in `RULES` (``custom`` for another `TerminalConfig`)."""
+        return next((k for k, v in RULES.items() if v == self.cfg), "custom")
+
+    @property
     def path(self) -> str:
-        """What `controller_meta` names it: ``<follower> + terminal``."""
-        return terminal_name(follower_name(self.follower))
+        """What `controller_meta` names it: ``<follower> + terminal`` (with its rule's name
+        where that is not the default)."""
+        return terminal_name(follower_name(self.follower), self.rule)
 
     def bind(self, core) -> None:
         """Bind the follower, if it reads the environment (the replanner hybrid)."""
         if hasattr(self.follower, "bind"):
             self.follower.bind(core)
 
-    def handed_over(self, obs) -> np.ndarray:
-        """(N,) bool: where the autopilot acts on these observations."""
+    def handed_over(self, obs, scans=None) -> np.ndarray:
+        """(N,) bool: where the autopilot acts on these observations (the distance and
+        closeness gates). `scans` (N, S, cells): the closeness images of the last S sonar
+        scans, oldest first (`recent_scans`), of which a cell must be close in the last
+        `TerminalConfig.closeness_scans`; None: the observations' own image alone."""
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
         near = obs[:, self._dist] * self._scale < self.cfg.distance_m
-        clear = obs[:, self._sonar].max(axis=1) < self.cfg.closeness if self._sonar.size else True
-        return near & clear
+        if not self._sonar.size:
+            return near
+        img = obs[:, self._sonar]
+        if scans is not None and self.cfg.closeness_scans > 1:
+            img = np.asarray(scans)[:, -self.cfg.closeness_scans :].min(axis=1)
+        return near & (img.max(axis=1) < self.cfg.closeness)
+
+    def recent_scans(self) -> np.ndarray:
+        """(N, S, cells): the sonar closeness images `approaching` last read in, one sonar
+        period apart, oldest first (S = max(1 + confirm_scans, closeness_scans))."""
+        st = self._frames
+        return st.stacked().reshape(st.hist.shape[0], st.frames, st.dim)
 
     def time_to_contact(self, now, before) -> np.ndarray:
         """(N,) [s]: the nearest return's time to contact, d / closing speed, from the
@@ -242,7 +298,8 @@ class TerminalPolicy(OverFollower):
         n = len(obs)
         st = self._frames
         if st is None or st.hist.shape[0] != n:
-            st = self._frames = FrameStack(n, img.shape[1], 1 + self.cfg.confirm_scans, self._lag)
+            depth = max(1 + self.cfg.confirm_scans, self.cfg.closeness_scans)
+            st = self._frames = FrameStack(n, img.shape[1], depth, self._lag)
             st.reset(slice(None), img)
             self._hold = np.zeros(n)
         else:
@@ -254,7 +311,7 @@ class TerminalPolicy(OverFollower):
         if self.cfg.time_to_contact_s <= 0:
             return np.zeros(n, dtype=bool)
         # scans one period apart, oldest first: an approach in each consecutive pair
-        scans = st.stacked().reshape(n, 1 + self.cfg.confirm_scans, img.shape[1])
+        scans = self.recent_scans()[:, -1 - self.cfg.confirm_scans :]
         alarm = np.ones(n, dtype=bool)
         for j in range(self.cfg.confirm_scans):
             alarm &= self.time_to_contact(scans[:, j + 1], scans[:, j]) < self.cfg.time_to_contact_s
@@ -281,7 +338,8 @@ class TerminalPolicy(OverFollower):
         action, state = self.follower.predict(obs, state, episode_start, deterministic)
         # the autopilot acts at every decision, so its integrators stay settled
         auto, _ = self.autopilot.predict(self.autopilot_view(obs), None, episode_start)
-        take = self.handed_over(obs) & ~self.approaching(obs, episode_start)
+        approach = self.approaching(obs, episode_start)  # reads this scan into the history
+        take = self.handed_over(obs, self.recent_scans()) & ~approach
         self.taken = take
         out = np.array(action, dtype=np.float32, copy=True)
         flat = np.atleast_2d(out)  # a view: a single observation's action is written through
