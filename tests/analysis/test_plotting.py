@@ -300,3 +300,30 @@ def test_gif_frames_are_spaced_in_simulation_steps_for_held_actions_too(horizont
         with Image.open(render_rollout(r, tmp_path / "ep.gif", every=150)) as im:
             frames.append(im.n_frames)
     assert frames == [4, 4]  # 0, 15, 30 s and the end
+
+
+def test_robustness_has_a_panel_per_controller_with_both_bounds(tmp_path, monkeypatch):
+    """One panel per controller (the sixth starts a second row of five; the rest of it is
+    hidden), each with success, success on the estimate, both bounds (not at the exact
+    setting) and collisions; no controller at all is refused in one line."""
+    settings = ["0", "1", "2"]
+
+    def m(s, b):  # metrics of one setting
+        return {"success_rate": s, "success_ci95": [s - 0.05, s + 0.05], "collision_rate": 0.02,
+                "collision_ci95": [0.0, 0.06], "estimate_success_rate": s - 0.1,
+                "navigation_bound": b, "reachable_bound": b - 0.1}  # fmt: skip
+
+    rows = {f"c{k}": [m(0.9, 1.0), m(0.8, 0.95), m(0.4, 0.55)] for k in range(6)}
+    figs = []
+    monkeypatch.setattr(plotting, "_save", lambda fig, out: figs.append(fig) or out)
+    plotting.plot_robustness(settings, rows, tmp_path / "r.png")
+    axes = [ax for ax in figs[0].axes if ax.get_visible()]
+    assert [ax.get_title() for ax in axes] == list(rows)
+    assert len(figs[0].axes) == 10
+    lines = {ln.get_label(): ln for ln in axes[0].get_lines()}
+    np.testing.assert_allclose(lines["navigation bound"].get_ydata(), [95, 55])
+    np.testing.assert_allclose(lines["reachable bound"].get_ydata(), [85, 45])
+    np.testing.assert_allclose(lines["success on the estimate"].get_ydata(), [80, 70, 30])
+    plt.close(figs[0])
+    with pytest.raises(ValueError, match="at least one controller"):
+        plotting.plot_robustness(settings, {}, tmp_path / "e.png")

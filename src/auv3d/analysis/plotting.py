@@ -402,42 +402,57 @@ def plot_lambda_fits(lams, success, collision, error, fits: dict, out: str | Pat
 def plot_robustness(
     settings: Sequence[str], rows: dict, out: str | Path, scenario: str = "expert"
 ) -> Path:
-    """Success (left) and collision rate (right) [%] against the sensor setting (0 exact, 1
-    realistic, 2 twice as bad, stress30 one 1 m fix every 30 s), one colour per controller.
+    """Success and collision rate [%] against the sensor setting (0 exact, 1 realistic, 2
+    twice as bad, stress30 one 1 m fix every 30 s), one panel per controller, so that each
+    controller's success stands beside the bounds of its own episodes.
 
     `rows`: label -> one metrics dict per setting (as `auv3d.analysis.navigation.
-    evaluate_setting` returns). Left: success on the truth (solid, 95 % Wilson intervals), on
-    the vehicle's estimate (dotted), the navigation bound of the same episodes (dashed) and
-    the reachable bound (dash-dot: the same within the widest miss the end-of-path rule
-    leaves winnable; both drawn where sensing is not exact)."""
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
+    evaluate_setting` returns). In each panel: success on the truth (solid, 95 % Wilson
+    intervals), on the vehicle's estimate (dotted), the navigation bound of the same episodes
+    (dashed) and the reachable bound (dash-dot: the same within the widest miss the
+    end-of-path rule leaves winnable), both drawn where sensing is not exact, and the
+    collision rate (red)."""
+    n = len(rows)
+    if n == 0:
+        raise ValueError("plot_robustness needs at least one controller")
+    ncols = min(n, 5)
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.1 * ncols, 2.9 * nrows + 0.6),
+                             sharex=True, sharey=True, squeeze=False)  # fmt: skip
     xs = np.arange(len(settings), dtype=float)
     noisy = np.array([s != "0" for s in settings])
-    for i, (label, ms) in enumerate(rows.items()):
-        color = f"C{i % 10}"
-        for ax, key in zip(axes, ("success", "collision"), strict=True):
-            ys = np.array([100 * m[f"{key}_rate"] for m in ms])
-            ci = np.array([[100 * m[f"{key}_ci95"][0], 100 * m[f"{key}_ci95"][1]] for m in ms])
+    names = [{"0": "0", "1": "1", "2": "2", "stress30": "s30"}.get(s, s) for s in settings]
+
+    def pct(ms, key):
+        return np.array([100 * m[key] for m in ms])
+
+    for ax, (label, ms) in zip(axes.flat[:n], rows.items(), strict=True):
+        for key, colour, name in (("success", "C0", "success"), ("collision", "C3", "collision")):
+            ys = pct(ms, f"{key}_rate")
+            ci = np.array([[100 * v for v in m[f"{key}_ci95"]] for m in ms])
             ax.errorbar(xs, ys, yerr=np.abs(np.stack([ys - ci[:, 0], ci[:, 1] - ys])),
-                        marker="o", capsize=3, color=color, label=label)  # fmt: skip
-        est = np.array([100 * m["estimate_success_rate"] for m in ms])
-        axes[0].plot(xs, est, ":", marker=".", color=color)
-        bound = np.array([100 * m["navigation_bound"] for m in ms])
-        axes[0].plot(xs[noisy], bound[noisy], "--", marker="_", markersize=12, color=color)
-        reach = np.array([100 * m["reachable_bound"] for m in ms])
-        axes[0].plot(xs[noisy], reach[noisy], "-.", color=color)
-    axes[0].plot([], [], "k:", label="success on the estimate")
-    axes[0].plot([], [], "k--", label="navigation bound")
-    axes[0].plot([], [], "k-.", label="reachable bound")
-    for ax, ylabel in zip(axes, ("success rate [%]", "collision rate [%]"), strict=True):
-        ax.set_xlabel("sensor setting")
-        ax.set_ylabel(ylabel)
-        ax.set_xticks(xs, [{"0": "0 exact", "1": "1 realistic", "2": "2",
-                            "stress30": "stress30"}.get(s, s) for s in settings])  # fmt: skip
+                        marker="o", markersize=4, capsize=2, color=colour, label=name)  # fmt: skip
+        ax.plot(xs, pct(ms, "estimate_success_rate"), ":", marker=".", color="C0",
+                label="success on the estimate")  # fmt: skip
+        ax.plot(xs[noisy], pct(ms, "navigation_bound")[noisy], "--", color="k",
+                label="navigation bound")  # fmt: skip
+        ax.plot(xs[noisy], pct(ms, "reachable_bound")[noisy], "-.", color="0.45",
+                label="reachable bound")  # fmt: skip
+        ax.set_title(label, fontsize=8)
+        ax.set_xticks(xs, names)
+        ax.set_ylim(-3, 103)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(f"Robustness to sensing and navigation errors ({scenario})", fontsize=12,
-                 y=1.02)  # fmt: skip
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("sensor setting")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("rate [%]")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8,
+               bbox_to_anchor=(0.5, 0.95))  # fmt: skip
+    fig.suptitle(f"Robustness to sensing and navigation errors ({scenario})", fontsize=12)
     return _save(fig, out)
 
 
