@@ -1,9 +1,10 @@
 """Which obstacle each collision hit, and when the sonar's field of view first held it.
 
     PYTHONPATH=src python experiments/traffic_hits.py --policies \
-        agents/traffic/lambda0.5/seeds/seed0 ... [--scenario traffic] [--seed 5000]
+        agents/traffic/lambda0.5/seeds/seed0 ... [--scenario traffic] [--seed 5000] \
+        [--episodes 100]
 
-For every collision of 100 episodes (seed 5000 + i: validation) it prints the obstacle
+For every collision of the episodes (seed 5000 + i: validation) it prints the obstacle
 nearest the vehicle at contact, whether it moves and at what speed, how long before contact
 it first came within the sonar's range and field of view (its centre's angle off the
 vehicle's x axis, less its angular radius, within half the apex; checked every 5 steps), and
@@ -51,9 +52,10 @@ def main() -> None:
     ap.add_argument("--policies", nargs="+", required=True)
     ap.add_argument("--scenario", default="traffic")
     ap.add_argument("--seed", type=int, default=5000)
+    ap.add_argument("--episodes", type=int, default=100)
     args = ap.parse_args()
     for path in args.policies:
-        m, ros = evaluate(load_policy(path), args.scenario, episodes=100, seed=args.seed)
+        m, ros = evaluate(load_policy(path), args.scenario, episodes=args.episodes, seed=args.seed)
         print(f"{path}: success {m['success_rate']:.2f}, collision {m['collision_rate']:.2f}")
         for ro in ros:
             if ro.meta["end_reason"] == "collision":
