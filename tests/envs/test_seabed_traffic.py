@@ -575,3 +575,18 @@ def test_traffic_encounters_level_draws_the_fixed_tests_encounters_with_their_nu
 
     m, _ = evaluate(AutopilotPolicy(), "traffic_encounters", episodes=30, seed=0, record=False)
     assert m["collision_rate"] >= 0.6
+
+
+def test_the_turners_level_is_the_encounters_turner_alone():
+    """``traffic_turners`` draws only the turner, by the encounters' own function, and
+    `traffic_encounters` keeps all three kinds; bad kinds are refused in one line."""
+    from auv3d.world.traffic import LEVELS, TrafficEncounters
+
+    b = _batch("traffic_turners", 12)
+    assert {b.scenarios[i].name for i in range(12)} == {"traffic_encounters/turning"}
+    assert all(b.scenarios[i].tracks.count == 1 for i in range(12))
+    assert LEVELS["traffic_encounters"].kinds == (0, 1, 2)
+    for bad in ((), (3,), (2, 2)):
+        with pytest.raises(ValueError, match="kinds must be distinct values of 0, 1, 2") as e:
+            TrafficEncounters(kinds=bad)
+        assert "\n" not in str(e.value)

@@ -218,10 +218,19 @@ class TrafficEncounters:
       U(15, 35) m to either side, then turning across the path at x U(40, 60) m;
 
     the crossers and the turner timed U(0.85, 1.15) times as late as the vehicle at
-    `CRUISE`."""
+    `CRUISE`. `kinds` limits the draw to some of the three (0 crossers, 1 oncoming, 2 the
+    turner): ``traffic_turners`` is the turner alone, the encounters' collisions' main source
+    (experiments/seabed.md), for practice; with all three the draws are the level's own."""
 
     terrain: bool = False
     noisy_current: bool = False
+    kinds: tuple[int, ...] = (0, 1, 2)
+
+    def __post_init__(self) -> None:
+        k = self.kinds
+        if not k or any(v not in (0, 1, 2) for v in k) or len(set(k)) != len(k):
+            raise ValueError(f"traffic encounter kinds must be distinct values of 0, 1, 2, got "
+                             f"{k!r}")  # fmt: skip
 
     def max_spheres(self, config: ScenarioConfig) -> int:
         return 1 + len(_FISH)
@@ -235,7 +244,7 @@ class TrafficEncounters:
     def sample(self, rng: np.random.Generator, config: ScenarioConfig,
                current_params: CurrentParams | None = None) -> Scenario:  # fmt: skip
         """One episode (in still water: `current_params` is not used)."""
-        kind = int(rng.integers(3))
+        kind = self.kinds[int(rng.integers(len(self.kinds)))]
         side = 1.0 if rng.random() < 0.5 else -1.0
         timing = rng.uniform(0.85, 1.15)
         if kind == 0:
@@ -254,7 +263,8 @@ class TrafficEncounters:
                        timing)  # fmt: skip
 
 
-LEVELS = {"traffic": TrafficLevel(), "traffic_encounters": TrafficEncounters()}
+LEVELS = {"traffic": TrafficLevel(), "traffic_encounters": TrafficEncounters(),
+          "traffic_turners": TrafficEncounters(kinds=(2,))}
 """The traffic training levels."""
 
 
