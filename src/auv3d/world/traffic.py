@@ -263,8 +263,11 @@ class TrafficEncounters:
                        timing)  # fmt: skip
 
 
-LEVELS = {"traffic": TrafficLevel(), "traffic_encounters": TrafficEncounters(),
-          "traffic_turners": TrafficEncounters(kinds=(2,))}
+LEVELS = {
+    "traffic": TrafficLevel(),
+    "traffic_encounters": TrafficEncounters(),
+    "traffic_turners": TrafficEncounters(kinds=(2,)),
+}
 """The traffic training levels."""
 
 
