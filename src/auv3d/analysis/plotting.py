@@ -421,7 +421,7 @@ def plot_robustness(
                              sharex=True, sharey=True, squeeze=False)  # fmt: skip
     xs = np.arange(len(settings), dtype=float)
     noisy = np.array([s != "0" for s in settings])
-    names = [{"0": "0", "1": "1", "2": "2", "stress30": "s30"}.get(s, s) for s in settings]
+    names = [{"stress30": "s30"}.get(s, s) for s in settings]
 
     def pct(ms, key):
         return np.array([100 * m[key] for m in ms])

@@ -339,7 +339,8 @@ class TerminalPolicy(OverFollower):
         # the autopilot acts at every decision, so its integrators stay settled
         auto, _ = self.autopilot.predict(self.autopilot_view(obs), None, episode_start)
         approach = self.approaching(obs, episode_start)  # reads this scan into the history
-        take = self.handed_over(obs, self.recent_scans()) & ~approach
+        scans = self.recent_scans() if self.cfg.closeness_scans > 1 else None
+        take = self.handed_over(obs, scans) & ~approach
         self.taken = take
         out = np.array(action, dtype=np.float32, copy=True)
         flat = np.atleast_2d(out)  # a view: a single observation's action is written through
